@@ -186,12 +186,12 @@ static int check_range(Instance *inst, const char *fn, const VarInfo *vi, double
     return 1;
 }
 
-/* Generic checks of the solver settings and of every Real value, then the model's. */
-static int check_all(Instance *inst, const char *fn)
+/* Generic checks of the solver settings and of every Real value of v, then (with_model)
+ * the model's. */
+static int check_vars(Instance *inst, const char *fn, const Variables *v, int with_model)
 {
     char msg[512];
     size_t i;
-    const Variables *v = &inst->s.v;
     for (i = 0; i < N_VARS; i++) {
         const VarInfo *vi = &MODEL_VARS[i];
         double x;
@@ -201,6 +201,7 @@ static int check_all(Instance *inst, const char *fn)
         else continue;
         if (!check_range(inst, fn, vi, x)) return 0;
     }
+    if (!with_model) return 1;
     if (!(v->rel_tol > 0) || !(v->abs_tol > 0) || !(v->max_step > 0)) {
         core_log(inst, ST_ERROR, "logStatusError",
                  "%s: solver settings must be > 0: rel_tol = %.16g, abs_tol = %.16g, "
@@ -211,6 +212,28 @@ static int check_all(Instance *inst, const char *fn)
     if (model_check(v, msg, sizeof msg) != 0) {
         core_log(inst, ST_ERROR, "logStatusError", "%s: invalid parameter: %s", fn, msg);
         return 0;
+    }
+    return 1;
+}
+
+static int check_all(Instance *inst, const char *fn) { return check_vars(inst, fn, &inst->s.v, 1); }
+
+/* Every Real variable of v finite?  Logs the first one that is not. */
+static int check_finite_values(Instance *inst, const char *fn, const Variables *v,
+                               const char *hint)
+{
+    size_t i;
+    for (i = 0; i < N_VARS; i++) {
+        const VarInfo *vi = &MODEL_VARS[i];
+        double x;
+        if (vi->type != VT_REAL) continue;
+        x = *(const double *)((const char *)v + vi->offset);
+        if (isnan(x) || isinf(x)) {
+            core_log(inst, ST_ERROR, "logStatusError",
+                     "%s: variable %s (value reference %u) = %.16g is not finite%s", fn,
+                     vi->name, vi->vr, x, hint);
+            return 0;
+        }
     }
     return 1;
 }
@@ -261,6 +284,7 @@ DEFINE_GET(core_get_bool, int, VT_BOOLEAN, int)
             p = (FIELDTYPE *)((char *)&inst->s.v + vi->offset);                                \
             *p = CONVERT(value[i]);                                                            \
             if (VT == VT_REAL) input_was_set(&inst->s, vi->vr, (double)*p);                    \
+            if (vi->vr == VR_rel_tol) inst->s.rel_tol_set = 1;                                 \
             if (vi->causality == CA_PARAMETER && (inst->s.mode & (MODE_STEP | MODE_EVENT)))    \
                 tunable_changed = 1;                                                           \
         }                                                                                      \
@@ -307,7 +331,8 @@ void core_free(Instance *inst)
     inst->name = NULL;
 }
 
-Status core_enter_init(Instance *inst, double start_time)
+Status core_enter_init(Instance *inst, double start_time, int tolerance_defined,
+                       double tolerance)
 {
     int i;
     if (core_bad_mode(inst, "EnterInitializationMode", MODE_INSTANTIATED)) return ST_ERROR;
@@ -316,6 +341,13 @@ Status core_enter_init(Instance *inst, double start_time)
                  "EnterInitializationMode: startTime = %.16g is not finite.", start_time);
         return ST_ERROR;
     }
+    if (tolerance_defined && !(tolerance > 0 && tolerance < 1)) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "EnterInitializationMode: the experiment tolerance = %.16g must be in (0, 1).",
+                 tolerance);
+        return ST_ERROR;
+    }
+    if (tolerance_defined && !inst->s.rel_tol_set) inst->s.v.rel_tol = tolerance;
     inst->s.v.time = start_time;
     inst->s.start_time = start_time;
     for (i = 0; i < NU; i++) anchor_input(&inst->s, i, *input_ptr(&inst->s.v, i));
@@ -337,6 +369,12 @@ Status core_exit_init(Instance *inst)
     if (!check_all(inst, "ExitInitializationMode")) return ST_ERROR;
     model_initialize(&inst->s.v);
     model_calculate(&inst->s.v);
+    if (!check_finite_values(inst, "ExitInitializationMode", &inst->s.v,
+                             " after initialization: the parameters or start values are too "
+                             "extreme for the model (still in Initialization Mode).")) {
+        inst->s.dirty = 1;
+        return ST_ERROR;
+    }
     if (inst->kind == KIND_CS) {
         memset(&info, 0, sizeof info);
         info.next_event_time = INFINITY;
@@ -430,30 +468,67 @@ static void handle_event(Instance *inst)
     inst->s.n_events++;
 }
 
+/* Refuse a doStep that cannot start: wrong mode, non-finite or non-positive step size,
+ * a communication point that is not finite or not the FMU's time, a step needing more
+ * internal steps than CORE_MAX_STEPS_PER_DOSTEP. */
+static int bad_step_request(Instance *inst, double tc, double H)
+{
+    const Variables *v = &inst->s.v;
+    double tol_t, n_min;
+    if (core_bad_mode(inst, "DoStep", MODE_STEP)) return 1;
+    if (!(H > 0) || isinf(H)) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "DoStep: communicationStepSize = %.16g must be > 0 and finite.", H);
+        return 1;
+    }
+    tol_t = 1e-9 * fmax(1.0, fabs(v->time));
+    if (isnan(tc) || isinf(tc) || fabs(tc - v->time) > tol_t) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "DoStep: expected currentCommunicationPoint = %.16g but was %.16g.", v->time, tc);
+        return 1;
+    }
+    n_min = NX > 0 ? H / v->max_step : 0.0;
+    if (isinf(tc + H) || n_min > CORE_MAX_STEPS_PER_DOSTEP) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "DoStep: communicationStepSize = %.16g at t = %.16g needs at least %.3g internal "
+                 "steps of max_step = %.3g (the limit is %.3g per doStep): use shorter "
+                 "communication steps or a larger max_step.", H, tc, n_min, v->max_step,
+                 CORE_MAX_STEPS_PER_DOSTEP);
+        return 1;
+    }
+    return 0;
+}
+
+/* The work one doStep may do (internal steps, events): see core.h. */
+static unsigned long step_budget(const Variables *v, double H)
+{
+    double n = NX > 0 ? ceil(H / v->max_step) : 0.0;
+    return CORE_STEP_BUDGET + (unsigned long)(CORE_STEPS_PER_MAX_STEP * n);
+}
+
+/* End a doStep in Error at t (states x): the instance goes to Error mode. */
+static Status step_failed(Instance *inst, double t, const double x[])
+{
+    load_states(inst, t, x);
+    inst->s.mode = MODE_ERROR;
+    return ST_ERROR;
+}
+
 Status core_do_step(Instance *inst, double tc, double H)
 {
     CoreState *s = &inst->s;
     Variables *v = &s->v;
     double x[SOLVER_NX], xn[SOLVER_NX], err[SOLVER_NX], zn[NZ > 0 ? NZ : 1];
-    double t, t_end, tol_t;
+    double t, t_end;
     Dp5Stages st;
-    int i, nonfinite = 0;
+    int i, nonfinite = 0, after_rejection = 0;
+    unsigned long budget, n_tries = 0, n_rejected = 0, n_events = 0;
 
-    if (core_bad_mode(inst, "DoStep", MODE_STEP)) return ST_ERROR;
-    if (!(H > 0) || isinf(H)) {
-        core_log(inst, ST_ERROR, "logStatusError",
-                 "DoStep: communicationStepSize = %.16g must be > 0 and finite.", H);
-        return ST_ERROR;
-    }
-    tol_t = 1e-9 * fmax(1.0, fabs(tc));
-    if (isnan(tc) || fabs(tc - v->time) > tol_t) {
-        core_log(inst, ST_ERROR, "logStatusError",
-                 "DoStep: expected currentCommunicationPoint = %.16g but was %.16g.", v->time, tc);
-        return ST_ERROR;
-    }
+    if (bad_step_request(inst, tc, H)) return ST_ERROR;
     core_update(inst);
     t = tc;
     t_end = tc + H;
+    budget = step_budget(v, H);
     for (i = 0; i < NX; i++) x[i] = *state_ptr(v, i);
     if (!s->z_valid) {
         load_states(inst, t, x);
@@ -463,14 +538,24 @@ Status core_do_step(Instance *inst, double tc, double H)
 
     while (t < t_end) {
         double target = fmin(t_end, s->next_event_time);
-        double rem = target - t, h, en, fac;
+        double rem = target - t, h, en, fac, h_min;
         int landing = 0;
         double ev_tol = 1e-12 + 8.0 * DBL_EPSILON * fabs(t);
+        if (n_tries >= budget || n_events >= budget) {
+            core_log(inst, ST_ERROR, "logStatusError",
+                     "DoStep: gave up at t = %.16g of the step [%.16g, %.16g] after %lu internal "
+                     "steps (%lu rejected, step size %.3g) and %lu events: the model is too "
+                     "stiff here or its values are extreme (check the parameters, start values "
+                     "and inputs; rel_tol = %.3g, abs_tol = %.3g).", t, tc, t_end, n_tries,
+                     n_rejected, s->h, n_events, v->rel_tol, v->abs_tol);
+            return step_failed(inst, t, x);
+        }
         if (rem <= ev_tol) {
             if (s->next_event_time > t + ev_tol) break;  /* at t_end up to rounding */
             /* time event at t */
             load_states(inst, t, x);
             handle_event(inst);
+            n_events++;
             for (i = 0; i < NX; i++) x[i] = *state_ptr(v, i);
             if (s->next_event_time <= t) s->next_event_time = INFINITY;
             continue;
@@ -482,7 +567,11 @@ Status core_do_step(Instance *inst, double tc, double H)
             h = rem;
             landing = 1;
         }
-        if (h < 1e-14 * fmax(1.0, fabs(t))) {
+        /* smallest step: relative to t, but never more than a small part of the step
+         * asked for (a legal tiny step far from t = 0 is integrated), and always one
+         * that moves t */
+        h_min = fmin(1e-14 * fmax(1.0, fabs(t)), 1e-3 * H);
+        if (h < h_min || !(t + h > t)) {
             if (nonfinite) {
                 core_log(inst, ST_ERROR, "logStatusError",
                          "DoStep: the derivatives are not finite after t = %.16g (step size "
@@ -490,18 +579,20 @@ Status core_do_step(Instance *inst, double tc, double H)
             } else {
                 core_log(inst, ST_ERROR, "logStatusError",
                          "DoStep: step size %.3g too small at t = %.16g (rel_tol = %.3g, "
-                         "abs_tol = %.3g).", h, t, v->rel_tol, v->abs_tol);
+                         "abs_tol = %.3g): the model is too stiff here or its values are "
+                         "extreme.", h, t, v->rel_tol, v->abs_tol);
             }
-            load_states(inst, t, x);
-            s->mode = MODE_ERROR;
-            return ST_ERROR;
+            return step_failed(inst, t, x);
         }
+        n_tries++;
         dp5_step(rhs, inst, NX, t, h, x, xn, err, &st);
         en = dp5_error_norm(NX, x, xn, err, v->rel_tol, v->abs_tol);
         nonfinite = !all_finite(xn, NX) || isnan(en) || isinf(en);
         if (nonfinite) {
             s->h = 0.25 * h;
             s->n_rejected++;
+            n_rejected++;
+            after_rejection = 1;
             continue;
         }
         fac = en > 0 ? 0.9 * pow(en, -0.2) : 5.0;
@@ -509,8 +600,13 @@ Status core_do_step(Instance *inst, double tc, double H)
         if (en > 1.0) {
             s->h = h * fac;
             s->n_rejected++;
+            n_rejected++;
+            after_rejection = 1;
             continue;
         }
+        /* no growth right after a rejection (Hairer, Norsett & Wanner I, II.4) */
+        if (after_rejection) fac = fmin(fac, 1.0);
+        after_rejection = 0;
         s->n_steps++;
         if (landing && s->h > 0) s->h = fac >= 1.0 ? fmax(s->h, h * fac) : fmin(s->h, h * fac);
         else s->h = h * fac;
@@ -536,6 +632,7 @@ Status core_do_step(Instance *inst, double tc, double H)
                 for (i = 0; i < NX; i++) x[i] = xn[i];
                 load_states(inst, t, x);
                 handle_event(inst);
+                n_events++;
                 for (i = 0; i < NX; i++) x[i] = *state_ptr(v, i);
                 continue;
             }
@@ -546,6 +643,7 @@ Status core_do_step(Instance *inst, double tc, double H)
         if (t >= s->next_event_time) {
             load_states(inst, t, x);
             handle_event(inst);
+            n_events++;
             for (i = 0; i < NX; i++) x[i] = *state_ptr(v, i);
         }
     }
@@ -630,6 +728,14 @@ Status core_set_states(Instance *inst, const double x[], size_t nx)
     if (core_bad_mode(inst, "SetContinuousStates", MODE_CONT | MODE_EVENT)) return ST_ERROR;
     if (check_nx(inst, "SetContinuousStates", "nx", nx, NX)) return ST_ERROR;
     if (core_null_arg(inst, "SetContinuousStates", "x", x, nx)) return ST_ERROR;
+    for (i = 0; i < nx; i++) {
+        if (isnan(x[i]) || isinf(x[i])) {
+            core_log(inst, ST_ERROR, "logStatusError",
+                     "SetContinuousStates: x[%lu] = %.16g is not finite.", (unsigned long)i,
+                     x[i]);
+            return ST_ERROR;
+        }
+    }
     for (i = 0; i < nx; i++) *state_ptr(&inst->s.v, (int)i) = x[i];
     inst->s.dirty = 1;
     return ST_OK;
@@ -646,6 +752,24 @@ Status core_get_states(Instance *inst, double x[], size_t nx)
     return ST_OK;
 }
 
+/* Values computed at states the model cannot evaluate: Discard (FMI 2.0, 2.1.3: the
+ * importer may retry with a smaller step; FMI 3.0, 2.2.3 alike). */
+static Status discard_non_finite(Instance *inst, const char *fn, const char *what,
+                                 const double y[], size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        if (isnan(y[i]) || isinf(y[i])) {
+            core_log(inst, ST_DISCARD, "logStatusDiscard",
+                     "%s: %s %lu = %.16g is not finite at t = %.16g: the states are outside the "
+                     "range the model can evaluate.", fn, what, (unsigned long)i, y[i],
+                     inst->s.v.time);
+            return ST_DISCARD;
+        }
+    }
+    return ST_OK;
+}
+
 Status core_get_derivatives(Instance *inst, double dx[], size_t nx)
 {
     size_t i;
@@ -654,7 +778,7 @@ Status core_get_derivatives(Instance *inst, double dx[], size_t nx)
     if (core_null_arg(inst, "GetDerivatives", "derivatives", dx, nx)) return ST_ERROR;
     core_update(inst);
     for (i = 0; i < nx; i++) dx[i] = *der_ptr(&inst->s.v, (int)i);
-    return ST_OK;
+    return discard_non_finite(inst, "GetDerivatives", "derivative", dx, nx);
 }
 
 Status core_get_event_indicators(Instance *inst, double z[], size_t nz)
@@ -665,7 +789,7 @@ Status core_get_event_indicators(Instance *inst, double z[], size_t nz)
     if (core_null_arg(inst, "GetEventIndicators", "eventIndicators", z, nz)) return ST_ERROR;
     core_update(inst);
     for (i = 0; i < nz; i++) z[i] = *ind_ptr(&inst->s.v, (int)i);
-    return ST_OK;
+    return discard_non_finite(inst, "GetEventIndicators", "event indicator", z, nz);
 }
 
 Status core_get_nominals(Instance *inst, double x[], size_t nx)
@@ -712,6 +836,55 @@ Status core_get_snapshot(Instance *inst, void **state)
     return ST_OK;
 }
 
+static int finite_array(const double a[], int n)
+{
+    int i;
+    for (i = 0; i < n; i++) if (isnan(a[i]) || isinf(a[i])) return 0;
+    return 1;
+}
+
+/* Is s a state this model can be in?  One mode, the parameters and inputs as a set would
+ * accept them (and the model's check after initialization), finite time, states and
+ * solver/input bookkeeping.  Logs the first defect as "<fn>: invalid FMU state: ...". */
+static int valid_state(Instance *inst, const char *fn, const CoreState *s)
+{
+    static const int modes[] = {MODE_INSTANTIATED, MODE_INIT, MODE_STEP, MODE_EVENT,
+                                MODE_CONT, MODE_TERMINATED, MODE_ERROR};
+    const char *bad = NULL;
+    size_t i;
+    int k, one_mode = 0, initialized;
+    for (i = 0; i < sizeof modes / sizeof modes[0]; i++) one_mode |= s->mode == modes[i];
+    if (!one_mode) bad = "its mode is not one of the FMU's modes";
+    else if (isnan(s->v.time) || isinf(s->v.time) || isnan(s->start_time) ||
+             isinf(s->start_time))
+        bad = "its time is not finite";
+    else if (!(s->h >= 0) || isinf(s->h)) bad = "its solver step size is not finite and >= 0";
+    else if (isnan(s->next_event_time) || s->next_event_time < -DBL_MAX)
+        bad = "its next event time is not a time";
+    else if ((s->dirty != 0 && s->dirty != 1) || (s->z_valid != 0 && s->z_valid != 1) ||
+             (s->rel_tol_set != 0 && s->rel_tol_set != 1))
+        bad = "its flags are not 0 or 1";
+    else if (!finite_array(s->z_prev, NZ)) bad = "its event indicators are not finite";
+    else if (!finite_array(s->u_der, NU) || !finite_array(s->u_ref, NU) ||
+             !finite_array(s->u_tref, NU))
+        bad = "its input derivatives are not finite";
+    if (bad) {
+        core_log(inst, ST_ERROR, "logStatusError", "%s: invalid FMU state: %s.", fn, bad);
+        return 0;
+    }
+    for (k = 0; k < NX; k++) {
+        double x = *state_ptr((Variables *)&s->v, k);
+        if (isnan(x) || isinf(x)) {
+            core_log(inst, ST_ERROR, "logStatusError",
+                     "%s: invalid FMU state: continuous state %d = %.16g is not finite.", fn,
+                     k, x);
+            return 0;
+        }
+    }
+    initialized = !(s->mode & (MODE_INSTANTIATED | MODE_INIT));
+    return check_vars(inst, fn, &s->v, initialized);
+}
+
 Status core_set_snapshot(Instance *inst, const void *state)
 {
     const CoreSnapshot *snap = (const CoreSnapshot *)state;
@@ -733,6 +906,7 @@ Status core_set_snapshot(Instance *inst, const void *state)
                  inst->kind == KIND_CS ? "Co-Simulation" : "Model Exchange");
         return ST_ERROR;
     }
+    if (!valid_state(inst, "SetFMUstate", &snap->s)) return ST_ERROR;
     inst->s = snap->s;
     return ST_OK;
 }
@@ -781,6 +955,7 @@ Status core_deserialize(Instance *inst, const unsigned char buf[], size_t size, 
 {
     unsigned char h[SER_HEADER];
     CoreSnapshot *snap;
+    CoreState contents;
     if (core_null_arg(inst, "DeSerializeFMUstate", "FMUstate", state, 1)) return ST_ERROR;
     ser_header(h);
     if (!buf || size != core_serialized_size() || memcmp(buf, h, SER_HEADER) != 0) {
@@ -790,6 +965,8 @@ Status core_deserialize(Instance *inst, const unsigned char buf[], size_t size, 
                  (unsigned long)core_serialized_size(), MODEL_GUID);
         return ST_ERROR;
     }
+    memcpy(&contents, buf + SER_HEADER, sizeof contents);
+    if (!valid_state(inst, "DeSerializeFMUstate", &contents)) return ST_ERROR;
     snap = (CoreSnapshot *)*state;
     if (!snap) snap = (CoreSnapshot *)calloc(1, sizeof *snap);
     if (!snap) {
@@ -797,7 +974,7 @@ Status core_deserialize(Instance *inst, const unsigned char buf[], size_t size, 
         return ST_ERROR;
     }
     snap->magic = CORE_SNAPSHOT_MAGIC;
-    memcpy(&snap->s, buf + SER_HEADER, sizeof snap->s);
+    snap->s = contents;
     *state = snap;
     return ST_OK;
 }

@@ -44,6 +44,8 @@ typedef struct {
     double u_der[NU > 0 ? NU : 1];
     double u_ref[NU > 0 ? NU : 1];
     double u_tref[NU > 0 ? NU : 1];
+    int rel_tol_set;             /* rel_tol was set by the importer: the experiment
+                                  * tolerance does not replace it */
 } CoreState;
 
 struct Instance;
@@ -96,8 +98,19 @@ Status core_set_real(Instance *inst, const char *fn, const unsigned int vr[], si
 Status core_set_int(Instance *inst, const char *fn, const unsigned int vr[], size_t n, const int value[]);
 Status core_set_bool(Instance *inst, const char *fn, const unsigned int vr[], size_t n, const int value[]);
 
-/* Mode transitions. */
-Status core_enter_init(Instance *inst, double start_time);
+/* Bounded work of one Co-Simulation doStep: at most CORE_STEP_BUDGET internal solver
+ * steps (accepted + rejected) and as many events, plus CORE_STEPS_PER_MAX_STEP per
+ * max_step the communication step covers; a communication step needing more than
+ * CORE_MAX_STEPS_PER_DOSTEP steps of max_step is refused at once. */
+#define CORE_STEP_BUDGET 300000UL
+#define CORE_STEPS_PER_MAX_STEP 4.0
+#define CORE_MAX_STEPS_PER_DOSTEP 1e7
+
+/* Mode transitions.  With tolerance_defined, the experiment tolerance (FMI 2
+ * fmi2SetupExperiment, FMI 3 fmi3EnterInitializationMode) becomes rel_tol unless the
+ * importer set rel_tol itself. */
+Status core_enter_init(Instance *inst, double start_time, int tolerance_defined,
+                       double tolerance);
 Status core_exit_init(Instance *inst);   /* checks parameters; CS: -> MODE_STEP, ME: -> MODE_EVENT */
 
 /* Co-Simulation step over [tc, tc + h]; the inputs are held, or follow their first

@@ -10,6 +10,8 @@ typedef struct {
     Instance core;              /* first member: Instance* and Fmi2Instance* convert */
     fmi2CallbackFunctions cb;
     double start_time;
+    int tolerance_defined;      /* from fmi2SetupExperiment */
+    double tolerance;
 } Fmi2Instance;
 
 static void fmi2_log_cb(Instance *inst, Status status, const char *category, const char *message)
@@ -84,20 +86,22 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
     Fmi2Instance *ci = (Fmi2Instance *)c;
-    (void)toleranceDefined;
-    (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
     CHECK_C("SetupExperiment");
     if (core_bad_mode(INST, "fmi2SetupExperiment", MODE_INSTANTIATED)) return fmi2Error;
     ci->start_time = startTime;
+    ci->tolerance_defined = toleranceDefined != fmi2False;
+    ci->tolerance = tolerance;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     CHECK_C("EnterInitializationMode");
-    return (fmi2Status)core_enter_init(INST, ((Fmi2Instance *)c)->start_time);
+    Fmi2Instance *ci = (Fmi2Instance *)c;
+    return (fmi2Status)core_enter_init(INST, ci->start_time, ci->tolerance_defined,
+                                       ci->tolerance);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)

@@ -122,9 +122,10 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
                                        fmi3Float64 tolerance, fmi3Float64 startTime,
                                        fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
-    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    (void)stopTimeDefined; (void)stopTime;
     CHECK_I;
-    return (fmi3Status)core_enter_init(INST, startTime);
+    return (fmi3Status)core_enter_init(INST, startTime, toleranceDefined != fmi3False,
+                                       tolerance);
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)

@@ -118,3 +118,111 @@ def test_state_of_the_other_interface_is_refused(two_mass_fmu, version):
     finally:
         me.close()
         cs.close()
+
+
+# ---- validation of deserialized and set states (issue 12)
+
+MARK = 0.1234567890123   # a distinctive parameter value, found in the serialized bytes
+
+
+def _serialized(d):
+    state = d.get_state()
+    data = bytes(d.serialize(state))
+    d.free_state(state)
+    return data
+
+
+def _patch_double(data: bytes, old: float, new: float) -> bytes:
+    import struct
+    o, n = struct.pack("<d", old), struct.pack("<d", new)
+    i = data.find(o)    # the first: the variable (an input's value is kept twice)
+    assert i >= 0
+    return data[:i] + n + data[i + 8:]
+
+
+def _refused(d, data, expected):
+    from fmus_driver import FMICallException
+    n = len(d.log)
+    with pytest.raises(FMICallException):
+        d.deserialize(data)
+    msg = "\n".join(m for _, m in d.log[n:])
+    assert "DeSerializeFMUstate: " in msg and expected in msg, msg
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("name,value,expected", [
+    ("a", float("nan"), "variable a (value reference 29): value nan is not finite"),
+    ("c", -1.0, "variable c (value reference 31): value -1 is outside [0, inf]"),
+    ("m1", -1.0, "invalid parameter: m1 = -1 kg: expected m1 > 0"),
+    ("u", float("inf"), "variable u (value reference 1): value inf is not finite"),
+])
+def test_deserialize_rejects_invalid_contents(two_mass_fmu, version, name, value, expected):
+    """A serialized state whose parameter or input was edited to a value a set would
+    refuse is refused with Error naming it; the instance stays usable."""
+    d = Driver(two_mass_fmu[version])
+    try:
+        d.setup(**{name: MARK})
+        d.step(0.0, 0.01)
+        _refused(d, _patch_double(_serialized(d), MARK, value), expected)
+        d.step(0.01, 0.01)
+        assert d.time() == pytest.approx(0.02, abs=1e-15)
+    finally:
+        d.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_deserialize_rejects_non_finite_states_and_modes(two_mass_fmu, version):
+    import struct
+    d = Driver(two_mass_fmu[version])
+    try:
+        d.setup(x1_0=MARK)       # the state x1 and the parameter x1_0 hold MARK
+        data = _serialized(d)
+        mark = struct.pack("<d", MARK)
+        where = [i for i in range(len(data) - 7) if data[i:i + 8] == mark]
+        assert len(where) == 2
+        messages = []
+        from fmus_driver import FMICallException
+        for i in where:
+            d.log.clear()
+            with pytest.raises(FMICallException):
+                d.deserialize(data[:i] + struct.pack("<d", float("nan")) + data[i + 8:])
+            messages.append(d.messages())
+        assert any("invalid FMU state: continuous state 0 = nan is not finite" in m
+                   for m in messages), messages
+        assert any("variable x1_0 (value reference 33): value nan is not finite" in m
+                   for m in messages), messages
+        # the mode: a state in Step Mode (4) and the same after Terminate (32) differ in it
+        step = _serialized(d)
+        d.fmu.terminate()
+        term = _serialized(d)
+        diffs = [k for k in range(0, len(step) - 3, 4)
+                 if struct.unpack_from("<i", step, k)[0] == 4
+                 and struct.unpack_from("<i", term, k)[0] == 32]
+        assert len(diffs) == 1
+        k = diffs[0]
+        for mode in (0, 4 | 32, 1 << 12):
+            d.log.clear()
+            with pytest.raises(FMICallException):
+                d.deserialize(step[:k] + struct.pack("<i", mode) + step[k + 4:])
+            assert "its mode is not one of the FMU's modes" in d.messages()
+    finally:
+        d.close()
+
+
+def test_fmi2_and_fmi3_builds_accept_each_others_states(two_mass_fmu):
+    """Documented in fmus/README.md: a serialized state is valid for the same model
+    sources on the same platform, FMI 2 and FMI 3 builds alike (same token, same core)."""
+    a, b = Driver(two_mass_fmu[2]), Driver(two_mass_fmu[3])
+    try:
+        a.setup(contact_model=1)
+        b.setup(contact_model=1)
+        _advance(a, 0, N1)
+        data = _serialized(a)
+        first = _advance(a, N1, N2)
+        restored = b.deserialize(data)
+        b.set_state(restored)
+        b.free_state(restored)
+        assert np.array_equal(first, _advance(b, N1, N2))
+    finally:
+        a.close()
+        b.close()
