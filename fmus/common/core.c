@@ -238,7 +238,38 @@ static int check_finite_values(Instance *inst, const char *fn, const Variables *
     return 1;
 }
 
-#define DEFINE_GET(NAME, CTYPE, VT, FIELDTYPE)                                                  \
+/* Before Step Mode (values from start values not checked yet) and in the Model Exchange
+ * modes (states given by the importer), a Real value that is NaN or infinite is not
+ * returned with OK: Discard with a message (FMI 2.0, 2.1.3 and FMI 3.0, 2.2.3 on
+ * Discard).  The values are written.  In Step Mode the states are the embedded solver's
+ * (finite) and the parameters checked: a non-finite output is the model's and is
+ * returned as it is, for the importer to see. */
+static Status finite_or_discard(Instance *inst, const char *fn, const unsigned int vr[],
+                                size_t n, const double value[])
+{
+    size_t i;
+    if (!(inst->s.mode & (MODE_INSTANTIATED | MODE_INIT | MODE_EVENT | MODE_CONT))) return ST_OK;
+    for (i = 0; i < n; i++) {
+        if (isnan(value[i]) || isinf(value[i])) {
+            const VarInfo *vi = &MODEL_VARS[MODEL_VR_INDEX[vr[i]]];
+            core_log(inst, ST_DISCARD, "logStatusDiscard",
+                     "%s: variable %s (value reference %u) = %.16g is not finite at t = %.16g: "
+                     "the parameters, start values, inputs or states are outside what the "
+                     "model can evaluate.", fn, vi->name, vi->vr, value[i], inst->s.v.time);
+            return ST_DISCARD;
+        }
+    }
+    return ST_OK;
+}
+
+static Status no_check(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const int value[])
+{
+    (void)inst; (void)fn; (void)vr; (void)n; (void)value;
+    return ST_OK;
+}
+
+#define DEFINE_GET(NAME, CTYPE, VT, FIELDTYPE, CHECK)                                           \
     Status NAME(Instance *inst, const char *fn, const unsigned int vr[], size_t n, CTYPE value[]) \
     {                                                                                           \
         size_t i;                                                                               \
@@ -252,12 +283,12 @@ static int check_finite_values(Instance *inst, const char *fn, const Variables *
             if (!vi) return ST_ERROR;                                                           \
             value[i] = (CTYPE) * (const FIELDTYPE *)((const char *)&inst->s.v + vi->offset);    \
         }                                                                                       \
-        return ST_OK;                                                                           \
+        return CHECK(inst, fn, vr, n, value);                                                   \
     }
 
-DEFINE_GET(core_get_real, double, VT_REAL, double)
-DEFINE_GET(core_get_int, int, VT_INTEGER, int32_t)
-DEFINE_GET(core_get_bool, int, VT_BOOLEAN, int)
+DEFINE_GET(core_get_real, double, VT_REAL, double, finite_or_discard)
+DEFINE_GET(core_get_int, int, VT_INTEGER, int32_t, no_check)
+DEFINE_GET(core_get_bool, int, VT_BOOLEAN, int, no_check)
 
 /* Set with checks; a tunable parameter changed during simulation is validated with the
  * model's check and reverted if invalid. */

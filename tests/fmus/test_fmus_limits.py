@@ -221,3 +221,12 @@ def test_experiment_tolerance_sets_rel_tol(two_mass_fmu, version):
     loose, tight = error(1e-2), error(1e-9)
     assert loose > 100 * tight, (loose, tight)
     assert error(1e-2, rel_tol=1e-9) == pytest.approx(tight, rel=1e-6, abs=1e-15)
+
+
+def test_get_of_a_non_finite_value_is_not_ok(plant):
+    """In Initialization Mode the outputs follow the start values before any check: a
+    NaN output is returned with Discard and a message, not with OK."""
+    plant.init(k=0.0, x1_0=1e308, x2_0=-1e308)
+    msg = _fails(plant, plant.get, "f")
+    assert "variable f (value reference 16) = " in msg and "nan is not finite" in msg
+    assert plant.get("x1") == [1e308]     # finite values are still OK
