@@ -167,11 +167,23 @@ class MEComponent(FMUComponent):
             fmu.setContinuousStates(self._cx, self._nx)
 
     def _rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        from fmpy.fmi1 import FMICallException
+
+        # a trial point the FMU cannot evaluate (non-finite states, which it refuses, or
+        # Discard from GetDerivatives: FMI 2.0, 2.1.3 "perform a smaller step size"):
+        # NaN derivatives make the integrator reject the step and shrink it
+        if not np.all(np.isfinite(x)):
+            return np.full(self._nx, np.nan)
         self._set_x(t, x)
-        if self.info.fmi_version == 2:
-            self._fmu.getDerivatives(self._cdx, self._nx)
-        else:
-            self._fmu.getContinuousStateDerivatives(self._cdx, self._nx)
+        try:
+            if self.info.fmi_version == 2:
+                self._fmu.getDerivatives(self._cdx, self._nx)
+            else:
+                self._fmu.getContinuousStateDerivatives(self._cdx, self._nx)
+        except FMICallException as exc:
+            if exc.status != 2:   # not Discard
+                raise
+            return np.full(self._nx, np.nan)
         return self._dxv.copy()
 
     def step(self, time: float, step_size: float) -> None:

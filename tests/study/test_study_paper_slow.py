@@ -12,7 +12,7 @@ from cosim.study import load_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1200)]  # the study: minutes
 
 
 @pytest.fixture(scope="module")
