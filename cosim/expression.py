@@ -9,6 +9,11 @@ Allowed: numbers, the variable ``t``, the constants ``pi``, ``e``, ``inf``, the 
 operators ``+ - * / // % **``, unary ``+ -``, comparisons (giving 0.0 or 1.0, usable as
 switches: ``(t >= 1)*2``) and the functions ``sin cos tan asin acos atan atan2 sinh
 cosh tanh exp log log10 sqrt abs min max sign floor ceil hypot``.
+
+Bounded (:mod:`cosim.expression_limits`): at most 10,000 characters, 2,000 terms and
+operators, 100 levels of nesting; evaluated in floating point (``9**9**9`` is ``inf``);
+a constant part that overflows (``10.0**400``) or cannot be evaluated (``1/0``) is
+refused when the expression is compiled.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import ast
 import math
 from collections.abc import Callable
 
+from . import expression_limits as limits
 from .errors import ConfigError
 
 __all__ = ["compile_expression", "ALLOWED_FUNCTIONS", "ALLOWED_CONSTANTS"]
@@ -105,14 +111,17 @@ def compile_expression(expression: str, *, key: str | None = None,
     """
     if not isinstance(expression, str):
         raise ConfigError("expected an expression string", file=file, key=key, value=expression)
+    limits.check_source(expression, key=key, file=file)
     try:
-        tree = ast.parse(expression.strip(), mode="eval")
+        tree = limits.parse_bounded(expression, key=key, file=file)
     except SyntaxError as exc:
         raise ConfigError(f"expression {expression!r} is not valid: {exc.msg}",
                           file=file, key=key) from None
     _check(tree, expression, key, file)
-    code = compile(tree, f"<expression {expression!r}>", "eval")
     namespace = {"__builtins__": {}, **ALLOWED_FUNCTIONS, **ALLOWED_CONSTANTS}
+    # evaluated in floating point, constant parts checked (cosim/expression_limits.py)
+    tree = limits.to_float_tree(tree, namespace, expression=expression, key=key, file=file)
+    code = compile(tree, f"<expression {expression!r}>", "eval")
 
     def f(t: float) -> float:
         return float(eval(code, namespace, {"t": t}))  # noqa: S307 - whitelisted AST only

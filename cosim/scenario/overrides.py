@@ -14,6 +14,7 @@ import tomllib
 from collections.abc import Mapping
 
 from ..errors import ConfigError
+from ..toml_errors import integer_too_long
 
 __all__ = ["apply_overrides", "parse_assignment", "flatten"]
 
@@ -74,6 +75,8 @@ def parse_assignment(text: str) -> tuple[str, object]:
         parsed = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
         parsed = value
+    except ValueError as exc:    # an integer literal too long to convert
+        raise ConfigError(f"{key}: {integer_too_long(exc)}", key="--set") from None
     return key, parsed
 
 

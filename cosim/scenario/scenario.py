@@ -15,6 +15,7 @@ from typing import Any
 
 from ..errors import ConfigError, CosimError, UserError
 from ..results import RunResult
+from ..toml_errors import integer_too_long
 from .build import build_master
 from .overrides import apply_overrides
 from .schema import ScenarioSpec, validate
@@ -317,4 +318,6 @@ def load_scenario(path: str | pathlib.Path, overrides: Mapping[str, Any] | None 
         raise ConfigError(f"cannot read the scenario file: {exc.strerror}", file=str(p)) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"invalid TOML: {exc}", file=str(p)) from None
+    except ValueError as exc:    # an integer literal too long to convert
+        raise ConfigError(integer_too_long(exc), file=str(p)) from None
     return Scenario(doc, file=str(p), base_dir=p.parent, overrides=overrides)

@@ -59,6 +59,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..toml_errors import integer_too_long
 from .metrics import METRICS
 
 __all__ = [
@@ -249,6 +250,8 @@ def read_sweep_config(path: str | Path) -> SweepConfig:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML: {exc}", file=str(path)) from None
+    except ValueError as exc:    # an integer literal too long to convert
+        raise ConfigError(integer_too_long(exc), file=str(path)) from None
     return parse_sweep_config(raw, path)
 
 
