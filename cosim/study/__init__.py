@@ -13,7 +13,9 @@ See ``docs/study.md`` for the sweep file format and the outputs.
 from .config import SweepConfig, read_sweep_config
 from .critical import CriticalResult, LogBisection, bracket_on_grid, find_critical_period
 from .executors import DaskExecutor, ProcessExecutor, SerialExecutor, make_executor
+from .lock import OutputLocked
 from .points import FunctionRunner, RunOutcome, compute_point, evaluate_metric
+from .runners import is_point_runner, point_runner
 from .store import PointStore
 from .sweep import Sweep, SweepResult, load_sweep
 
@@ -22,4 +24,5 @@ __all__ = [
     "CriticalResult", "LogBisection", "bracket_on_grid", "find_critical_period",
     "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
     "FunctionRunner", "RunOutcome", "compute_point", "evaluate_metric", "PointStore",
+    "point_runner", "is_point_runner", "OutputLocked",
 ]

@@ -5,7 +5,8 @@ which yields ``(index, result, error)`` for each item as it completes:
 
 * :class:`SerialExecutor` - in this process, in order;
 * :class:`ProcessExecutor` - a local :class:`concurrent.futures.ProcessPoolExecutor`
-  (the default, one worker per core);
+  (the default, one worker per core); its workers end with the sweep's process, even
+  after ``kill -9`` (:func:`die_with_parent`);
 * :class:`DaskExecutor` - a ``dask.distributed.Client`` (any cluster, including a
   ``LocalCluster``).
 
@@ -19,11 +20,17 @@ from __future__ import annotations
 
 import abc
 import concurrent.futures as cf
+import ctypes
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor"]
+__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
+           "die_with_parent"]
 
 Item = tuple[int, Any, BaseException | None]
 
@@ -81,7 +88,9 @@ class ProcessExecutor(Executor):
 
     def _get_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
-            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers)
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers,
+                                                initializer=die_with_parent,
+                                                initargs=(os.getpid(),))
         return self._pool
 
     def imap_unordered(self, fn, items):
@@ -123,6 +132,38 @@ class ProcessExecutor(Executor):
                 p.terminate()
         for p in processes:
             p.join(timeout=5)
+
+
+def die_with_parent(parent_pid: int, poll: float = 1.0) -> None:
+    """Make this (worker) process end when ``parent_pid`` ends, even by ``kill -9``.
+
+    On Linux the kernel sends SIGKILL when the parent dies (``PR_SET_PDEATHSIG``); on
+    every system a daemon thread also checks every ``poll`` seconds that the parent is
+    still this process's parent, and exits otherwise.
+
+    Parameters
+    ----------
+    parent_pid : int
+        The process that created the pool.
+    poll : float
+        Seconds between the checks of the thread.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)   # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:   # died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="cosim-die-with-parent", daemon=True).start()
 
 
 class DaskExecutor(Executor):

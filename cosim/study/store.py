@@ -1,4 +1,4 @@
-"""The point store: one JSON file per completed run, written atomically.
+"""The point store: one JSON file per completed run, written atomically, checksummed.
 
 ``DIR/points/<key>.json`` where ``key`` is the resolved run's key
 (``Scenario.key()``).  A record is written to a temporary file in the same
@@ -6,15 +6,42 @@ directory, flushed and fsynced, then moved into place with :func:`os.replace`, s
 that a reader (or a rerun after ``kill -9``) sees either nothing or a complete
 record.  A record whose fingerprint differs from the sweep's (other metric
 definitions, or other code: :mod:`cosim.study.provenance`) counts as missing.
+
+Each record carries a ``checksum``: the SHA-256 of its canonical JSON without the
+checksum.  A record that does not parse, lacks a field the sweep reads (``key``,
+``status``, ``reason``, ``metrics``), or whose checksum does not match (it was edited
+or damaged) is *corrupt*: it counts as missing, so the point is recomputed, and it is
+listed in :attr:`PointStore.corrupt` for the sweep to report.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
 
-__all__ = ["PointStore"]
+__all__ = ["PointStore", "record_checksum"]
+
+#: Fields a stored record must have, with their types.
+_REQUIRED = {"key": str, "status": str, "reason": (str, type(None)), "metrics": dict}
+
+
+def record_checksum(record: dict) -> str:
+    """SHA-256 of ``record`` without its ``checksum`` field (canonical JSON).
+
+    Parameters
+    ----------
+    record : dict
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
+    body = {k: v for k, v in record.items() if k != "checksum"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 class PointStore:
@@ -24,29 +51,55 @@ class PointStore:
     ----------
     root : str or Path
         Directory of the records (created when missing).
+
+    Attributes
+    ----------
+    corrupt : dict
+        ``{key: reason}`` of the corrupt records met by :meth:`get` (they were treated
+        as missing).
     """
 
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
+        self.corrupt: dict[str, str] = {}
 
     def path(self, key: str) -> Path:
         """File of the record ``key``."""
         return self.root / f"{key}.json"
 
     def get(self, key: str, fingerprint: str | None = None) -> dict | None:
-        """The record ``key``, or ``None`` when missing, unreadable or of other metrics."""
+        """The record ``key``, or ``None`` when missing, of other metrics, or corrupt
+        (then noted in :attr:`corrupt`)."""
         try:
             with open(self.path(key), encoding="utf-8") as f:
                 record = json.load(f)
-        except (OSError, ValueError):
+        except FileNotFoundError:
             return None
+        except (OSError, ValueError) as exc:
+            return self._corrupt(key, f"unreadable ({type(exc).__name__})")
+        if not isinstance(record, dict):
+            return self._corrupt(key, "not a JSON object")
         if fingerprint is not None and record.get("fingerprint") != fingerprint:
             return None
+        for field, kind in _REQUIRED.items():
+            if not isinstance(record.get(field), kind):
+                return self._corrupt(key, f"no valid {field!r}")
+        if record.get("checksum") != record_checksum(record):
+            return self._corrupt(key, "checksum mismatch (edited or damaged)"
+                                 if "checksum" in record else "no checksum")
+        if record["key"] != key:
+            return self._corrupt(key, f"holds the record of {record['key']!r}")
         return record
 
+    def _corrupt(self, key: str, reason: str) -> None:
+        self.corrupt[key] = reason
+        return None
+
     def put(self, record: dict) -> None:
-        """Store ``record`` (which has a ``key``) atomically."""
+        """Store ``record`` (which has a ``key``) atomically, with its checksum."""
+        record = {**record, "checksum": None}
+        record["checksum"] = record_checksum(record)
         final = self.path(record["key"])
         tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
         with open(tmp, "w", encoding="utf-8") as f:
@@ -54,6 +107,7 @@ class PointStore:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, final)
+        self.corrupt.pop(record["key"], None)
 
     def keys(self) -> set[str]:
         """Keys of every stored record."""

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import itertools
+import logging
 import math
 import os
 import time
@@ -44,8 +45,13 @@ from .grid import GridPoint, expand_grid, resolve_overrides
 from .outputs import write_outputs
 from .points import FunctionRunner, PointTask, compute_point, metrics_fingerprint, overrides_key
 from .provenance import code_fingerprint
+from .runners import is_point_runner
 from .progress import make_progress
+from .lock import acquire as acquire_lock
+from .lock import release as release_lock
 from .store import PointStore
+
+_logger = logging.getLogger("cosim.study")
 
 __all__ = ["Sweep", "SweepResult", "load_sweep"]
 
@@ -71,6 +77,9 @@ class SweepResult:
     out_dir : Path
     n_computed, n_reused : int
         Runs computed in this call, records found in the store.
+    n_corrupt : int
+        Stored records found corrupt (edited, damaged, incomplete) and recomputed; each
+        is listed in ``runs.log``.
     executor : str
     wall_time : float
     """
@@ -85,6 +94,7 @@ class SweepResult:
     n_reused: int = 0
     executor: str = ""
     wall_time: float = 0.0
+    n_corrupt: int = 0
 
     @property
     def table(self) -> np.ndarray:
@@ -128,10 +138,12 @@ class SweepResult:
                 name = f"[{c['criterion_name']}] " if several else ""
                 parts.append(f"{name}{c['line']}: {value}")
             crit = "; critical " + ", ".join(parts)
+        corrupt = (f" ({self.n_corrupt} corrupt stored points recomputed, see runs.log)"
+                   if self.n_corrupt else "")
         return (f"sweep {self.config.name}: {len(self.rows)} points "
                 f"({self.count('ok')} ok, {self.count('diverged')} diverged, "
                 f"{self.count('failed')} failed), {self.n_computed} computed, "
-                f"{self.n_reused} reused, {self.executor}, {self.wall_time:.1f} s{crit}; "
+                f"{self.n_reused} reused{corrupt}, {self.executor}, {self.wall_time:.1f} s{crit}; "
                 f"results in {self.out_dir}")
 
 
@@ -182,14 +194,19 @@ class Sweep:
         start = time.perf_counter()
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        state = _RunState(self, PointStore(out / "points"), out / "runs.log", progress)
-        with make_executor(workers, client) as executor:
-            rows = state.run_grid(self.points(), executor)
-            critical, refinement = state.run_critical(self.points(), rows, executor)
-        result = SweepResult(self.config, _columns(self.config), rows, critical, refinement,
-                             out, state.n_computed, state.n_reused, executor.description,
-                             time.perf_counter() - start)
-        write_outputs(result)
+        lock = acquire_lock(out)   # one sweep per folder (OutputLocked names the holder)
+        try:
+            state = _RunState(self, PointStore(out / "points"), out / "runs.log", progress)
+            with make_executor(workers, client) as executor:
+                rows = state.run_grid(self.points(), executor)
+                critical, refinement = state.run_critical(self.points(), rows, executor)
+            result = SweepResult(self.config, _columns(self.config), rows, critical,
+                                 refinement, out, state.n_computed, state.n_reused,
+                                 executor.description, time.perf_counter() - start,
+                                 n_corrupt=len(state.corrupt))
+            write_outputs(result)
+        finally:
+            release_lock(lock)
         return result
 
 
@@ -199,7 +216,7 @@ def load_sweep(path: str | Path) -> Sweep:
     A ``runner = "module:function"`` sweep runs ``function(overrides: dict)``, which
     returns a structured array (``time`` and signal columns) or a
     :class:`~cosim.study.points.RunOutcome`; the module must be importable by the
-    workers.
+    workers and the function declared with :func:`cosim.study.point_runner`.
 
     Parameters
     ----------
@@ -233,6 +250,10 @@ def _import_function(config: SweepConfig):
                           key="runner", value=config.runner) from None
     if not callable(fn):
         raise ConfigError("not callable", file=str(config.file), key="runner", value=config.runner)
+    if not is_point_runner(fn):
+        raise ConfigError("not a declared point runner: a sweep file may name only functions "
+                          "decorated with @cosim.study.point_runner (docs/study.md)",
+                          file=str(config.file), key="runner", value=config.runner)
     return fn
 
 
@@ -253,6 +274,7 @@ class _RunState:
         self.progress = progress
         self.n_computed = 0
         self.n_reused = 0
+        self.corrupt: dict[str, str] = {}
 
     # -- resolving and running -------------------------------------------------
     def _prepare(self, overrides: tuple) -> tuple[str, Any, str | None]:
@@ -273,6 +295,8 @@ class _RunState:
                 records[key] = _failed_record(key, " ".join(error.split()), self._fp)
             elif key not in records and key not in tasks:
                 stored = self.store.get(key, self._fp)
+                if key in self.store.corrupt and key not in self.corrupt:
+                    self._log_corrupt(key, self.store.corrupt[key])
                 save_dir = str(self.store.root.parent / "runs" / key) if save else None
                 if stored is not None and (save_dir is None or os.path.isdir(save_dir)):
                     records[key] = stored
@@ -315,6 +339,12 @@ class _RunState:
     @property
     def _fp(self) -> str:
         return self.sweep._fingerprint
+
+    def _log_corrupt(self, key: str, reason: str) -> None:
+        self.corrupt[key] = reason
+        _logger.warning("stored point %s is corrupt (%s): recomputed", key, reason)
+        with open(self.log, "a", encoding="utf-8") as f:
+            f.write(f"{time.time():.6f} corrupt {key} {reason}: recomputed\n")
 
     def _log(self, record: dict) -> None:
         with open(self.log, "a", encoding="utf-8") as f:

@@ -14,9 +14,11 @@ import time
 import numpy as np
 
 from cosim.errors import ConfigError
+from cosim.study import point_runner
 from cosim.study.points import RunOutcome
 
 
+@point_runner
 def integrator_loop(ov):
     h = float(ov["ctrl.sample_period"])
     k = float(ov.get("ctrl.gain", 2.0))

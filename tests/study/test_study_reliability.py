@@ -1,0 +1,127 @@
+"""Sweep store integrity, the output-folder lock, workers that die with the sweep, and
+declared point runners (issue 12)."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+
+import psutil
+import pytest
+
+from cosim.cli import main
+from cosim.errors import ConfigError
+from cosim.study import OutputLocked, load_sweep
+
+
+def _run(sweep_file, out, workers=1):
+    return load_sweep(sweep_file).run(out, workers=workers, progress=False)
+
+
+def _point_files(out):
+    return sorted((out / "points").glob("*.json"))
+
+
+@pytest.mark.parametrize("damage", ["edit_metric", "drop_metrics", "truncate", "no_checksum"])
+def test_corrupt_point_is_recomputed_and_reported(loop_sweep, tmp_path, damage):
+    sweep_file = loop_sweep(num=3, gains="[2.0]")
+    out = tmp_path / "out"
+    first = _run(sweep_file, out)
+    n = first.n_computed
+    victim = out / "points" / f"{first.rows[0]['key']}.json"
+    record = json.loads(victim.read_text())
+    original = dict(record["metrics"])
+    if damage == "edit_metric":
+        record["metrics"]["iae"] = 12345.0
+        victim.write_text(json.dumps(record))
+    elif damage == "drop_metrics":
+        del record["metrics"]
+        victim.write_text(json.dumps(record))
+    elif damage == "truncate":
+        victim.write_text(victim.read_text()[:40])
+    else:
+        del record["checksum"]
+        victim.write_text(json.dumps(record))
+    again = _run(sweep_file, out)
+    assert (again.n_corrupt, again.n_computed, again.n_reused) == (1, 1, n - 1)
+    row = next(r for r in again.rows if r["key"] == record["key"])
+    assert row["iae"] == original["iae"] and row["status"] == "ok"
+    assert json.loads(victim.read_text())["metrics"] == original      # stored again
+    reason = {"edit_metric": "checksum mismatch", "drop_metrics": "no valid 'metrics'",
+              "truncate": "unreadable", "no_checksum": "no checksum"}[damage]
+    log = (out / "runs.log").read_text()
+    assert f"corrupt {record['key']} {reason}" in log
+    assert "1 corrupt stored points recomputed, see runs.log" in again.summary_line()
+    # and a third run finds everything intact
+    assert _run(sweep_file, out).n_corrupt == 0
+
+
+def test_second_sweep_into_the_same_folder_is_refused(loop_sweep, tmp_path, capsys):
+    sweep_file = loop_sweep(num=2, gains="[2.0]")
+    out = tmp_path / "out"
+    out.mkdir()
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (out / ".sweep.lock").write_text(f"{holder.pid} {os.uname().nodename}\n")
+        with pytest.raises(OutputLocked, match=f"another sweep \\(PID {holder.pid}\\)"):
+            _run(sweep_file, out)
+        assert main(["sweep", str(sweep_file), "--out", str(out), "--workers", "1",
+                     "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("cosim: error: ") and err.count("\n") == 1
+        assert f"PID {holder.pid}" in err and "Traceback" not in err
+        assert not (out / "points").exists() or not list((out / "points").glob("*.json"))
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder is dead now: its stale lock is taken over, and released at the end
+    result = _run(sweep_file, out)
+    assert result.n_computed == len(_point_files(out)) > 0
+    assert not (out / ".sweep.lock").exists()
+
+
+def test_pool_workers_die_with_a_killed_sweep(loop_sweep, tmp_path):
+    sweep_file = loop_sweep(num=6, gains="[2.0]", extra=', "sleep" = 3.0')
+    script = ("import sys; from cosim.study import load_sweep; "
+              "load_sweep(sys.argv[1]).run(sys.argv[2], workers=2, progress=False)")
+    proc = subprocess.Popen([sys.executable, "-c", script, str(sweep_file),
+                             str(tmp_path / "out")])
+    try:
+        deadline = time.monotonic() + 60
+        parent = psutil.Process(proc.pid)
+        while len(workers := parent.children(recursive=True)) < 2:
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        time.sleep(0.5)  # the workers are running points now
+        proc.kill()      # kill -9 of the sweep alone (not its process group)
+        proc.wait()
+        gone, alive = psutil.wait_procs(workers, timeout=5)
+        assert not alive, f"workers still alive 5 s after kill -9: {alive}"
+    finally:
+        for p in psutil.Process().children(recursive=True):
+            p.kill()
+
+
+def test_undeclared_runner_is_refused(tmp_path, capsys):
+    marker = tmp_path / "created-by-the-sweep"
+    sweep_file = tmp_path / "evil.toml"
+    sweep_file.write_text(textwrap.dedent(f"""
+        runner = "subprocess:run"
+        [[axis]]
+        key = "touch"
+        values = ["{marker}"]
+        [[metric]]
+        name = "m"
+        kind = "final_value"
+        signal = "x"
+    """))
+    with pytest.raises(ConfigError) as exc:
+        load_sweep(sweep_file)
+    msg = str(exc.value)
+    assert msg.startswith(f"{sweep_file}: runner: not a declared point runner")
+    assert "@cosim.study.point_runner" in msg and "(got 'subprocess:run')" in msg
+    assert main(["sweep", str(sweep_file), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+    assert not marker.exists()
