@@ -206,6 +206,13 @@ class FMUComponent(Component):
                               f"supported", key=key, value=value)
         return var
 
+    @property
+    def handles_variable_steps(self) -> bool:
+        """Can the communication step vary from step to step (sample-time jitter)?
+        Co-Simulation: the FMU's ``canHandleVariableCommunicationStepSize``."""
+        return bool(getattr(self.info.md.coSimulation,
+                            "canHandleVariableCommunicationStepSize", False))
+
     def describe(self) -> dict:
         """Metadata about the FMU (for results)."""
         md = self.info.md
@@ -252,10 +259,19 @@ class FMUComponent(Component):
     def _setup2(self, unzip: str, md, start_time: float, logging_on: bool) -> None:
         from fmpy.fmi2 import FMU2Slave
 
-        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
-                              modelIdentifier=md.coSimulation.modelIdentifier,
-                              instanceName=self.name)
+        self._fmu = self._load_binary(FMU2Slave, md, unzip, md.coSimulation.modelIdentifier)
         self._instantiate2(start_time, logging_on)
+
+    def _load_binary(self, cls, md, unzip: str, ident: str):
+        """``cls(...)`` (an fmpy FMU class): loads the shared library.  fmpy raises a
+        bare ``Exception`` when it is missing or does not load: an FMULoadError."""
+        try:
+            return cls(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
+                       instanceName=self.name)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exceptions here
+            msg = " ".join(str(exc).split())
+            raise FMULoadError(f"{self.info.path}: cannot load the FMU's binary "
+                               f"({msg})") from None
 
     def _instantiate2(self, start_time: float, logging_on: bool) -> None:
         """Instantiate ``self._fmu`` (FMI 2.0, CS or ME) with the logger callback, set
@@ -294,9 +310,7 @@ class FMUComponent(Component):
     def _setup3(self, unzip: str, md, start_time: float, logging_on: bool) -> None:
         from fmpy.fmi3 import FMU3Slave
 
-        self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzip,
-                              modelIdentifier=md.coSimulation.modelIdentifier,
-                              instanceName=self.name)
+        self._fmu = self._load_binary(FMU3Slave, md, unzip, md.coSimulation.modelIdentifier)
         self._instantiate3("fmi3InstantiateCoSimulation", start_time, logging_on)
 
     def _instantiate3(self, call: str, start_time: float, logging_on: bool) -> None:

@@ -13,6 +13,7 @@ import pathlib
 import shutil
 import threading
 import zipfile
+import zlib
 from dataclasses import dataclass
 
 import fmpy
@@ -68,8 +69,10 @@ class FMUInfo:
             if d is None or not os.path.isdir(d):
                 try:
                     d = fmpy.extract(str(self.path))
-                except (zipfile.BadZipFile, OSError) as exc:
-                    raise FMULoadError(f"{self.path}: cannot extract the FMU ({exc})") from None
+                except (zipfile.BadZipFile, OSError, zlib.error, EOFError) as exc:
+                    # zlib.error, EOFError: a damaged member of a valid archive
+                    raise FMULoadError(f"{self.path}: cannot extract the FMU: the archive is "
+                                       f"damaged ({exc})") from None
                 _unzipped.append(d)
                 object.__setattr__(self, "_dir", d)
             return d
@@ -94,6 +97,42 @@ def _feedthrough(md: ModelDescription, inputs: tuple[str, ...],
         if deps:
             ft[o] = deps
     return ft
+
+
+def _check_binaries(p: pathlib.Path, md: ModelDescription) -> None:
+    """Each interface's model identifier must name a binary of this platform."""
+    with zipfile.ZipFile(p) as z:
+        names = set(z.namelist())
+    folder = f"binaries/{fmpy.platform if md.fmiVersion == '2.0' else fmpy.platform_tuple}/"
+    present = sorted(n for n in names if n.startswith(folder) and n != folder)
+    for kind, iface in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange)):
+        if iface is None:
+            continue
+        wanted = folder + iface.modelIdentifier + fmpy.sharedLibraryExtension
+        if wanted not in names:
+            raise FMULoadError(f"{p}: the {kind} model identifier {iface.modelIdentifier!r} "
+                               f"names no binary of this platform (expected {wanted}; the "
+                               f"FMU has: {', '.join(present) or 'none'})")
+
+
+_TYPE_CLASS = {"Float64": "Real", "Float32": "Real", "Int32": "Integer"}
+
+
+def _check_input_references(p: pathlib.Path, md: ModelDescription) -> None:
+    """An input must not share its value reference with another variable of its type:
+    a value set for one would overwrite the other (silently wrong results)."""
+    owners: dict[tuple[str, int], list] = {}
+    for v in md.modelVariables:
+        owners.setdefault((_TYPE_CLASS.get(v.type, v.type), v.valueReference), []).append(v)
+    for (kind, vr), group in owners.items():
+        inputs = [v for v in group if v.causality == "input"]
+        if inputs and len(group) > 1:
+            first = inputs[0]
+            other = next(v for v in group if v is not first)
+            raise FMULoadError(
+                f"{p}: {first.causality} {first.name!r} and {other.causality} {other.name!r} "
+                f"share the value reference {vr} ({kind}): a value set for one would "
+                f"overwrite the other; the FMU's model description is inconsistent")
 
 
 def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
@@ -142,6 +181,8 @@ def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
     if fmpy.platform not in platforms:
         raise FMULoadError(f"{p}: the FMU has no binary for this platform ({fmpy.platform}); "
                            f"it has: {', '.join(platforms) or 'none'}")
+    _check_binaries(p, md)
+    _check_input_references(p, md)
     inputs = tuple(v.name for v in md.modelVariables
                    if v.causality == "input" and v.type in REAL_TYPES)
     outputs = tuple(v.name for v in md.modelVariables

@@ -94,6 +94,12 @@ class MEComponent(FMUComponent):
     def _capabilities(self):
         return self.info.md.modelExchange
 
+    @property
+    def handles_variable_steps(self) -> bool:
+        """Always: the wrapper's integrator takes any step (the Co-Simulation flag does
+        not apply)."""
+        return True
+
     def describe(self) -> dict:
         d = super().describe()
         d.update({"interface": "model-exchange", "integrator": dict(self.integrator)})
@@ -112,14 +118,12 @@ class MEComponent(FMUComponent):
         if info.fmi_version == 2:
             from fmpy.fmi2 import FMU2Model
 
-            self._fmu = FMU2Model(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
-                                  instanceName=self.name)
+            self._fmu = self._load_binary(FMU2Model, md, unzip, ident)
             self._instantiate2(start_time, logging_on)
         else:
             from fmpy.fmi3 import FMU3Model
 
-            self._fmu = FMU3Model(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
-                                  instanceName=self.name)
+            self._fmu = self._load_binary(FMU3Model, md, unzip, ident)
             self._instantiate3("fmi3InstantiateModelExchange", start_time, logging_on)
         self._event_iteration(start_time)
         self._guard("EnterContinuousTimeMode", start_time, self._fmu.enterContinuousTimeMode)

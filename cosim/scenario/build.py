@@ -81,7 +81,7 @@ def resolve_fmu(target: str, fmi_version: int | None, key: str) -> pathlib.Path:
         path = pathlib.Path(locate(target, fmi_version or 2))
         _located[(target, fmi_version or 2)] = path
         return path
-    except (KeyError, FileNotFoundError, LookupError) as exc:
+    except (KeyError, FileNotFoundError, LookupError, FMULoadError) as exc:
         raise ConfigError(f"unknown FMU model name ({exc}); give a model of fmus/ or a .fmu "
                           f"path", key=key, value=target) from None
 
@@ -167,9 +167,7 @@ def build_master(spec: ScenarioSpec) -> Master:
     jitter = {c.name: (c.jitter_steps, c.jitter_seed) for c in spec.components
               if c.jitter_steps}
     for comp in components:
-        info = getattr(comp, "info", None)
-        if comp.name in jitter and info is not None and not getattr(
-                info.md.coSimulation, "canHandleVariableCommunicationStepSize", False):
+        if comp.name in jitter and not getattr(comp, "handles_variable_steps", True):
             raise ConfigError("jitter needs variable communication steps, which this FMU "
                               "does not support (canHandleVariableCommunicationStepSize "
                               "is false)", key=f"components.{comp.name}.jitter",
