@@ -31,7 +31,8 @@ def main(argv=None) -> int:
                    help="seconds per sequence before it counts as a hang")
     args = p.parse_args(argv)
     fmus = {v: locate(args.model, v) for v in (2, 3)}
-    r = run_campaign(fmus, args.sequences, seed=args.seed, timeout=args.timeout)
+    r = run_campaign(fmus, args.sequences, seed=args.seed, timeout=args.timeout,
+                     report=lambda so_far: print(f"  ... {so_far.summary()}", flush=True))
     print(f"{args.model}: {r.summary()}")
     for line in r.examples:
         print("  " + line[:400])

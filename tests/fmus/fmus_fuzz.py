@@ -329,7 +329,8 @@ class _WorkerProcess:
 
 
 def run_campaign(fmus: dict, sequences: int, seed: int = 0, timeout: float = 10.0,
-                 first_timeout: float = 60.0) -> CampaignResult:
+                 first_timeout: float = 60.0, report=None,
+                 report_every: int = 1000) -> CampaignResult:
     """Run ``sequences`` random call sequences in worker processes.
 
     Parameters
@@ -345,6 +346,11 @@ def run_campaign(fmus: dict, sequences: int, seed: int = 0, timeout: float = 10.
     first_timeout : float
         Seconds for the first sequence of a new worker (it imports fmpy and loads the
         FMUs).
+    report : callable, optional
+        Called with the :class:`CampaignResult` so far every ``report_every``
+        sequences (progress of a long campaign).
+    report_every : int
+        See ``report``.
 
     Returns
     -------
@@ -361,6 +367,9 @@ def run_campaign(fmus: dict, sequences: int, seed: int = 0, timeout: float = 10.
             answer = worker.ask(s, first_timeout if fresh else timeout)
             fresh = False
             result.sequences += 1
+            if report is not None and result.sequences % report_every == 0:
+                result.seconds = time.monotonic() - t0
+                report(result)
             if isinstance(answer, dict):
                 result.calls += answer["calls"]
                 result.errors += answer["errors"]
