@@ -55,6 +55,7 @@ def c_header(spec: ModelSpec) -> str:
         f"#define NX {nx}", f"#define NZ {nz}",
         f"#define NU {nu}  /* continuous Real inputs (input derivatives) */",
         f"#define MODEL_CAN_INTERPOLATE_INPUTS {int(spec.can_interpolate_inputs)}",
+        f"#define MODEL_PASS_NON_FINITE_OUTPUTS {int(spec.pass_non_finite_outputs)}",
         f"#define N_VARS {len(spec.variables)}",
         f"#define MAX_VR {max(v.vr for v in spec.variables)}", "",
     ]

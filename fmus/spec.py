@@ -124,6 +124,10 @@ class ModelSpec:
         ``[model] can_interpolate_inputs``: the FMI 2.0 Co-Simulation FMU declares
         ``canInterpolateInputs`` and accepts first input derivatives
         (``fmi2SetRealInputDerivatives``); default false.
+    pass_non_finite_outputs : bool
+        ``[model] pass_non_finite_outputs``: the getters return NaN/inf outputs with OK
+        (as a third-party FMU may; for test models of the importer's checks); default
+        false: a non-finite value is returned with Discard.
     """
 
     name: str
@@ -134,6 +138,7 @@ class ModelSpec:
     source: Path
     token: str
     can_interpolate_inputs: bool = False
+    pass_non_finite_outputs: bool = False
 
     @property
     def states(self) -> list[Variable]:
@@ -373,8 +378,13 @@ def load_spec(model_dir: str | Path) -> ModelSpec:
     interpolate = model.get("can_interpolate_inputs", False)
     if not isinstance(interpolate, bool):
         raise _err(path, "model.can_interpolate_inputs", "expected true or false", interpolate)
+    pass_non_finite = model.get("pass_non_finite_outputs", False)
+    if not isinstance(pass_non_finite, bool):
+        raise _err(path, "model.pass_non_finite_outputs", "expected true or false",
+                   pass_non_finite)
     digest = hashlib.sha256(text).digest()
     token = "{" + str(uuid.UUID(bytes=digest[:16], version=4)) + "}"
     return ModelSpec(name=name, description=str(model.get("description", name)),
                      variables=tuple(variables), units=units, default_experiment=experiment,
-                     source=path, token=token, can_interpolate_inputs=interpolate)
+                     source=path, token=token, can_interpolate_inputs=interpolate,
+                     pass_non_finite_outputs=pass_non_finite)

@@ -238,20 +238,19 @@ static int check_finite_values(Instance *inst, const char *fn, const Variables *
     return 1;
 }
 
-/* Before Step Mode (values from start values not checked yet) and in the Model Exchange
- * modes (states given by the importer), a Real value that is NaN or infinite is not
- * returned with OK: Discard with a message (FMI 2.0, 2.1.3 and FMI 3.0, 2.2.3 on
- * Discard).  The values are written.  In Step Mode the states are the embedded solver's
- * (finite) and the parameters checked: a non-finite output is the model's and is
- * returned as it is, for the importer to see. */
+/* A Real value that is NaN or infinite is not returned with OK: Discard with a message
+ * (the parameters, start values, inputs or states are outside what the model can
+ * evaluate; FMI 2.0, 2.1.3 and FMI 3.0, 2.2.3 on Discard).  The values are written.
+ * A model built with [model] pass_non_finite_outputs = true (test models of an
+ * importer's checks) returns its outputs as computed. */
 static Status finite_or_discard(Instance *inst, const char *fn, const unsigned int vr[],
                                 size_t n, const double value[])
 {
     size_t i;
-    if (!(inst->s.mode & (MODE_INSTANTIATED | MODE_INIT | MODE_EVENT | MODE_CONT))) return ST_OK;
     for (i = 0; i < n; i++) {
         if (isnan(value[i]) || isinf(value[i])) {
             const VarInfo *vi = &MODEL_VARS[MODEL_VR_INDEX[vr[i]]];
+            if (MODEL_PASS_NON_FINITE_OUTPUTS && vi->causality == CA_OUTPUT) continue;
             core_log(inst, ST_DISCARD, "logStatusDiscard",
                      "%s: variable %s (value reference %u) = %.16g is not finite at t = %.16g: "
                      "the parameters, start values, inputs or states are outside what the "

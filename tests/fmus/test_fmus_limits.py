@@ -230,3 +230,11 @@ def test_get_of_a_non_finite_value_is_not_ok(plant):
     msg = _fails(plant, plant.get, "f")
     assert "variable f (value reference 16) = " in msg and "nan is not finite" in msg
     assert plant.get("x1") == [1e308]     # finite values are still OK
+
+
+def test_get_in_step_mode_never_returns_non_finite_with_ok(plant):
+    """Finite inputs whose sum overflows: the derivative is inf; GetReal says Discard."""
+    plant.setup()
+    plant.set(u=1.7e308, w1=1.7e308)
+    msg = _fails(plant, plant.get, "der(v1)")
+    assert "variable der(v1) (value reference 52) = inf is not finite" in msg
