@@ -86,6 +86,15 @@ def resolve_fmu(target: str, fmi_version: int | None, key: str) -> pathlib.Path:
                           f"path", key=key, value=target) from None
 
 
+def _isolated(component: Component, spec: ComponentSpec) -> Component:
+    """``isolation = "process"``: the component runs in a child process."""
+    if getattr(spec, "isolation", "none") != "process":
+        return component
+    from ..isolation import ProcessIsolated
+
+    return ProcessIsolated(component)
+
+
 def build_component(spec: ComponentSpec) -> Component:
     """Construct one component (cheap: an FMU is only read, not instantiated).
 
@@ -159,7 +168,7 @@ def build_master(spec: ScenarioSpec) -> Master:
     Master
         The master with fresh components, its recorded signals checked.
     """
-    components = [build_component(c) for c in spec.components]
+    components = [_isolated(build_component(c), c) for c in spec.components]
     connections = [Connection(c.src, c.src_port, c.dst, c.dst_port, c.effects, c.key)
                    for c in spec.connections]
     input_start = {f"{c.name}.{p}": x for c in spec.components for p, x in c.start.items()}

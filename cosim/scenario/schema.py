@@ -30,7 +30,7 @@ SIMULATION_KEYS = ("start", "stop", "step", "ordering", "loop_solver", "on_failu
 LOOP_KEYS = ("enabled", "tolerance", "max_iterations", "method")
 COMMON_KEYS = ("sample_period", "computation_delay", "start", "jitter", "jitter_seed")
 FMU_KEYS = ("fmu", "fmi_version", "parameters", "input_extrapolation", "logging", "feedthrough",
-            "interface", "integrator")
+            "interface", "integrator", "isolation")
 INTERFACES = ("auto", "co-simulation", "model-exchange")
 CLASS_KEYS = ("class", "parameters")
 CONNECTION_KEYS = ("from", "to", "delay", "delay_steps", "delay_samples", "noise_std",
@@ -66,6 +66,7 @@ class ComponentSpec:
     feedthrough: Mapping[str, tuple[str, ...]] | None = None
     interface: str = "auto"
     integrator: Mapping[str, Any] | None = None
+    isolation: str = "none"
 
 
 @dataclass(frozen=True)
@@ -291,6 +292,8 @@ def _component(v: _V, name: str, raw: Any, base_dir: pathlib.Path, step: float) 
                                  t.get("input_extrapolation", "hold"),
                                  f"{where}.input_extrapolation", ("hold", "linear")),
                              logging=v.boolean(t.get("logging", False), f"{where}.logging"),
+                             isolation=v.string(t.get("isolation", "none"),
+                                                f"{where}.isolation", ("none", "process")),
                              **common)
     if kind == "class":
         v.keys(t, CLASS_KEYS + COMMON_KEYS, where)

@@ -1,0 +1,275 @@
+"""Process isolation: run a component (an FMU) in a child process.
+
+:class:`ProcessIsolated` wraps a component that has not been set up yet and implements
+the :class:`~cosim.component.Component` protocol by forwarding every call through a
+:mod:`multiprocessing` pipe to a child process that owns the real component.  An FMU
+that crashes (a NULL dereference, ``abort()``, ``exit()`` in its ``doStep``) or is
+killed ends the child, not the master: the call raises
+:class:`~cosim.errors.StepFailed` with status ``"crashed"`` and a one-line message
+naming the call, the time and how the process ended; the master keeps its partial
+result as for any failing step.
+
+Cost: one pipe round trip per call.  For a component without direct feedthrough (a
+plant FMU), ``step`` returns the outputs after the step with its reply, so that the
+next ``evaluate`` is answered without a round trip: one round trip per communication
+step.  ``bench/bench_isolation.py`` measures it against the in-process component.
+
+The child is forked (Linux) or spawned (elsewhere; the wrapped component must then be
+picklable, as FMU components are before ``setup``).  FMU log messages are logged in the
+child; the FMU's recent log travels with a :class:`~cosim.errors.StepFailed`.  Saved
+states (``get_state``) stay in the child; the parent holds handles.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import pickle
+import signal
+import sys
+from typing import Any
+
+import numpy as np
+
+from .component import Component
+from .errors import InitializationRejected, StepFailed
+
+__all__ = ["ProcessIsolated"]
+
+_STEP_FAILED = {"StepFailed": StepFailed, "InitializationRejected": InitializationRejected}
+
+
+# ---------------------------------------------------------------- the child side
+
+
+def _encode_error(exc: BaseException, time: float, call: str, name: str):
+    """An exception as something the parent can rebuild."""
+    if isinstance(exc, StepFailed):
+        kind = type(exc).__name__ if type(exc).__name__ in _STEP_FAILED else "StepFailed"
+        return ("step_failed", kind, (exc.component, exc.time, exc.status, exc.call, exc.log))
+    try:
+        data = pickle.dumps(exc)
+        pickle.loads(data)
+        return ("pickled", data)
+    except Exception:  # noqa: BLE001 - not transportable: described instead
+        return ("step_failed", "StepFailed",
+                (name, time, type(exc).__name__, call, " ".join(str(exc).split())))
+
+
+def _serve(conn, parent_end, component: Component) -> None:
+    """The child's loop: run each request on ``component``, answer on ``conn``."""
+    parent_end.close()   # so that the parent's death is an EOF here
+    if sys.platform.startswith("linux"):   # end with the parent, even after kill -9
+        try:
+            import ctypes
+            ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    states: dict[int, object] = {}
+    next_handle = 0
+    time = 0.0
+    while True:
+        try:
+            request = conn.recv()
+        except (EOFError, OSError):
+            return
+        op, args = request[0], request[1:]
+        try:
+            if op == "setup":
+                time = args[0]
+                component.setup(time)
+                reply = None
+            elif op == "evaluate":
+                component.set_inputs(args[0])
+                reply = component.evaluate()
+            elif op == "step":
+                u, time, h, with_outputs = args
+                component.set_inputs(u)
+                component.step(time, h)
+                reply = component.evaluate() if with_outputs else None
+            elif op == "get_state":
+                next_handle += 1
+                states[next_handle] = component.get_state()
+                reply = next_handle
+            elif op == "set_state":
+                component.set_state(states[args[0]])
+                reply = None
+            elif op == "free_state":
+                state = states.pop(args[0], None)
+                if state is not None:
+                    component.free_state(state)
+                reply = None
+            elif op == "terminate":
+                component.terminate()
+                conn.send(("ok", None))
+                return
+            else:  # pragma: no cover - a bug of the parent
+                raise ValueError(f"unknown request {op!r}")
+        except BaseException as exc:  # noqa: BLE001 - every failure goes to the parent
+            conn.send(("error", _encode_error(exc, time, op, component.name)))
+            continue
+        conn.send(("ok", reply))
+
+
+# ---------------------------------------------------------------- the parent side
+
+
+def _how_it_ended(process) -> str:
+    process.join(timeout=5)
+    code = process.exitcode
+    if code is None:
+        return "stopped answering"
+    if code < 0:
+        try:
+            return f"was killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"was killed by signal {-code}"
+    return f"exited with code {code}"
+
+
+class ProcessIsolated(Component):
+    """A component run in a child process (crash isolation).
+
+    Parameters
+    ----------
+    component : Component
+        The component to isolate, not set up yet (e.g. an
+        :class:`~cosim.fmu_component.FMUComponent`).  Its ports, start values,
+        feedthrough and sample period are those of the proxy.
+
+    Examples
+    --------
+    >>> from cosim.fmu_component import FMUComponent            # doctest: +SKIP
+    >>> plant = ProcessIsolated(FMUComponent("plant", "plant.fmu"))  # doctest: +SKIP
+    """
+
+    def __init__(self, component: Component) -> None:
+        self.inner = component
+        self.name = component.name
+        self.input_names = tuple(component.input_names)
+        self.output_names = tuple(component.output_names)
+        self.input_start = dict(component.input_start)
+        self.direct_feedthrough = dict(component.direct_feedthrough)
+        self.sample_period = component.sample_period
+        self._outputs_follow_step = not any(self.direct_feedthrough.values())
+        self._u = np.array([self.input_start.get(n, 0.0) for n in self.input_names],
+                           dtype=float)
+        self._cached: np.ndarray | None = None
+        self._process = None
+        self._conn = None
+        self._time = 0.0
+
+    # ---- passthrough of static information
+    def __getattr__(self, attr: str) -> Any:
+        # info, describe-like extras of the wrapped component (not its methods' state)
+        if attr in ("info", "handles_variable_steps", "fmi_version"):
+            return getattr(self.inner, attr)
+        raise AttributeError(attr)
+
+    def describe(self) -> dict:
+        """The wrapped component's description, with ``isolation = "process"``."""
+        describe = getattr(self.inner, "describe", None)
+        d = dict(describe()) if callable(describe) else {}
+        d["isolation"] = "process"
+        return d
+
+    # ---- the pipe
+    def _call(self, call: str, *args):
+        if self._conn is None:
+            raise StepFailed(self.name, self._time, "not running", call=call,
+                             log="the isolated component is not set up")
+        try:
+            self._conn.send((call, *args))
+            status, payload = self._conn.recv()
+        except (EOFError, OSError, BrokenPipeError):
+            how = _how_it_ended(self._process)
+            self._conn = None
+            raise StepFailed(self.name, self._time, "crashed", call=call,
+                             log=f"the component's process {how} (process isolation: the "
+                                 f"master goes on)") from None
+        if status == "ok":
+            return payload
+        self._cached = None
+        kind = payload[0]
+        if kind == "step_failed":
+            raise _STEP_FAILED[payload[1]](*payload[2])
+        raise pickle.loads(payload[1])
+
+    # ---- the protocol
+    def setup(self, start_time: float) -> None:
+        """Start the child process and set the component up there."""
+        if self._process is not None:
+            self.terminate()
+        method = "fork" if sys.platform.startswith("linux") else "spawn"
+        ctx = mp.get_context(method)
+        parent, child = ctx.Pipe()
+        self._process = ctx.Process(target=_serve, args=(child, parent, self.inner),
+                                    name=f"cosim-isolated-{self.name}", daemon=True)
+        self._process.start()
+        child.close()
+        self._conn = parent
+        self._time = start_time
+        self._cached = None
+        self._call("setup", start_time)
+
+    def set_inputs(self, values: np.ndarray) -> None:
+        """Keep the inputs; they travel with the next evaluate or step."""
+        if not np.array_equal(values, self._u):
+            self._u = np.array(values, dtype=float)
+            if not self._outputs_follow_step:
+                self._cached = None
+
+    def evaluate(self) -> np.ndarray:
+        """The outputs at the current instant (one round trip unless known)."""
+        if self._cached is None:
+            self._cached = np.asarray(self._call("evaluate", self._u), dtype=float)
+        return self._cached.copy()
+
+    def evaluate_into(self, out: np.ndarray) -> None:
+        """Write :meth:`evaluate` into ``out``."""
+        out[:] = self._cached if self._cached is not None else self.evaluate()
+
+    def step(self, time: float, step_size: float) -> None:
+        """Advance in the child; the outputs after the step come back with the reply
+        when they do not depend on the inputs."""
+        self._time = time
+        outputs = self._call("step", self._u, time, step_size, self._outputs_follow_step)
+        self._time = time + step_size
+        self._cached = None if outputs is None else np.asarray(outputs, dtype=float)
+
+    def get_state(self) -> object:
+        """A handle of a state saved in the child."""
+        return ("isolated-state", self._call("get_state"))
+
+    def set_state(self, state: object) -> None:
+        """Restore a state saved by :meth:`get_state`."""
+        self._cached = None
+        self._call("set_state", state[1])
+
+    def free_state(self, state: object) -> None:
+        """Release a saved state in the child (nothing if the child is gone)."""
+        if self._conn is not None:
+            self._call("free_state", state[1])
+
+    def terminate(self) -> None:
+        """Terminate the component and end the child (idempotent)."""
+        process, conn = self._process, self._conn
+        self._process = self._conn = None
+        if conn is not None:
+            try:
+                conn.send(("terminate",))
+                if conn.poll(10):
+                    conn.recv()
+            except (EOFError, OSError):
+                pass
+            conn.close()
+        if process is not None:
+            process.join(timeout=5)
+            if process.is_alive():
+                process.kill()
+                process.join()
+
+    def __del__(self):  # pragma: no cover - best effort at interpreter exit
+        process = getattr(self, "_process", None)
+        if process is not None and process.is_alive() and os.getpid() != process.pid:
+            process.kill()
