@@ -203,8 +203,10 @@ def _experiment(root: ET.Element, spec: ModelSpec) -> None:
 
 
 def _initial_unknowns(spec: ModelSpec) -> list[Variable]:
+    """Outputs, continuous states (also local ones) and derivatives: all calculated
+    during initialization (FMI 2.0 3.3.1 / FMI 3.0 2.4.8: InitialUnknowns)."""
     return [v for v in spec.variables
-            if (v.causality == "output" and v.start is None) or v.derivative_of]
+            if ((v.causality == "output" or v.state) and v.start is None) or v.derivative_of]
 
 
 def _fmi2(spec: ModelSpec, sources: list[str]) -> ET.Element:

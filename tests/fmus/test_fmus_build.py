@@ -255,17 +255,18 @@ def _cli(argv):
 def test_cli_build_writes_both_versions(tmp_path, capsys):
     assert _cli(["fmus", "build", "--out", str(tmp_path / "out")]) == 0
     printed = capsys.readouterr().out.split()
-    expected = [str(tmp_path / "out" / "fmi2" / "TwoMassContact.fmu"),
-                str(tmp_path / "out" / "fmi3" / "TwoMassContact.fmu")]
+    expected = [str(tmp_path / "out" / f"fmi{v}" / f"{model}.fmu")
+                for v in (2, 3) for model in ("ConstrainedArm", "TwoMassContact")]
     assert printed == expected
     assert all(Path(p).is_file() for p in expected)
 
 
 def test_cli_build_one_version_and_list(tmp_path, capsys):
     assert _cli(["fmus", "build", "--out", str(tmp_path), "--fmi-version", "3"]) == 0
-    assert capsys.readouterr().out.split() == [str(tmp_path / "fmi3" / "TwoMassContact.fmu")]
+    assert capsys.readouterr().out.split() == [str(tmp_path / "fmi3" / f"{model}.fmu")
+                                               for model in ("ConstrainedArm", "TwoMassContact")]
     assert _cli(["fmus", "list"]) == 0
-    assert "TwoMassContact" in capsys.readouterr().out.split()
+    assert {"ConstrainedArm", "TwoMassContact"} <= set(capsys.readouterr().out.split())
 
 
 def test_cli_missing_compiler_is_one_line(tmp_path, monkeypatch, capsys):

@@ -185,3 +185,38 @@ description = "constant"
     assert '<Unknown index="5" dependencies="" />' in md2
     assert '<Output valueReference="4" dependencies="2" />' in md3
     assert '<Output valueReference="5" dependencies="" />' in md3
+
+
+def test_local_states_are_initial_unknowns(tmp_path):
+    """A continuous state that is not an output (ConstrainedArm's theta, omega) is
+    calculated during initialization, so FMI 2.0 and 3.0 list it in InitialUnknowns."""
+    from fmus import codegen
+    (tmp_path / "variables.toml").write_text("""
+[model]
+name = "L"
+[units]
+[[variable]]
+name = "x"
+vr = 1
+state = true
+description = "local state"
+[[variable]]
+name = "der(x)"
+vr = 2
+derivative_of = "x"
+description = "dx/dt"
+[[variable]]
+name = "y"
+vr = 3
+causality = "output"
+dependencies = ["x"]
+description = "2 x"
+""")
+    spec = load_spec(tmp_path)
+    md2 = codegen.model_description(spec, 2, [])
+    md3 = codegen.model_description(spec, 3, [])
+    initial2 = md2.split("<InitialUnknowns>")[1].split("</InitialUnknowns>")[0]
+    assert [line.strip() for line in initial2.strip().splitlines()] == [
+        '<Unknown index="1" />', '<Unknown index="2" />', '<Unknown index="3" />']
+    for vr in (1, 2, 3):
+        assert f'<InitialUnknown valueReference="{vr}" />' in md3
