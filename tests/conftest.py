@@ -12,3 +12,10 @@ def two_mass_fmu(tmp_path_factory) -> dict[int, "pathlib.Path"]:  # noqa: F821
     """TwoMassContact built from source for this run: ``{2: path, 3: path}``."""
     out = tmp_path_factory.mktemp("plant_fmus")
     return {v: build_fmu(FMUS_DIR / "TwoMassContact", out / f"fmi{v}", v) for v in (2, 3)}
+
+
+@pytest.fixture(scope="session")
+def arm_fmu(tmp_path_factory) -> dict[int, "pathlib.Path"]:  # noqa: F821
+    """ConstrainedArm built from source for this run: ``{2: path, 3: path}``."""
+    out = tmp_path_factory.mktemp("arm_fmus")
+    return {v: build_fmu(FMUS_DIR / "ConstrainedArm", out / f"fmi{v}", v) for v in (2, 3)}

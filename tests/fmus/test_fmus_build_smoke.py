@@ -7,15 +7,20 @@ import pytest
 from fmpy.validation import validate_fmu
 
 
-@pytest.mark.parametrize("version", [2, 3])
-def test_validate_clean(two_mass_fmu, version):
-    assert validate_fmu(str(two_mass_fmu[version])) == []
+PLANTS = ["two_mass_fmu", "arm_fmu"]
 
 
+@pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("version", [2, 3])
-def test_sources_included(two_mass_fmu, version):
-    names = set(zipfile.ZipFile(two_mass_fmu[version]).namelist())
-    expected = {"sources/model.c", "sources/core.c", "sources/solver.c", "sources/model_vars.c",
+def test_validate_clean(request, plant, version):
+    assert validate_fmu(str(request.getfixturevalue(plant)[version])) == []
+
+
+@pytest.mark.parametrize("plant", PLANTS)
+@pytest.mark.parametrize("version", [2, 3])
+def test_sources_included(request, plant, version):
+    names = set(zipfile.ZipFile(request.getfixturevalue(plant)[version]).namelist())
+    expected = {"sources/model.c", "documentation/readme.md", "sources/core.c", "sources/solver.c", "sources/model_vars.c",
                 "sources/model_vars.h", f"sources/fmi{version}_glue.c"}
     assert expected <= names
     assert ("sources/buildDescription.xml" in names) == (version == 3)

@@ -220,3 +220,55 @@ def test_fmi2_get_real_status_null_value(two_mass_fmu):
         assert "fmi2GetRealStatus: argument value must not be NULL" in msg
     finally:
         d.close()
+
+
+# ---- ConstrainedArm: the parameter ranges of fmus/ConstrainedArm/readme.md
+
+@pytest.fixture(params=VERSIONS)
+def arm(request, arm_fmu):
+    d = Driver(arm_fmu[request.param])
+    yield d
+    d.close()
+
+
+@pytest.mark.parametrize("name,value,vr,expected", [
+    ("m1", 0.0, 20, "value 0 is outside [1e-06, 1000000]."),
+    ("m1", 2e6, 20, "value 2000000 is outside [1e-06, 1000000]."),
+    ("m2", -1.0, 21, "value -1 is outside [1e-06, 1000000]."),
+    ("m2", 5e-7, 21, "value 5e-07 is outside [1e-06, 1000000]."),
+    ("g", 2e3, 22, "value 2000 is outside [-1000, 1000]."),
+    ("g", math.nan, 22, "value nan is not finite."),
+    ("r", 0.0, 23, "value 0 is outside [1e-06, 1000000]."),
+    ("r", -1.0, 23, "value -1 is outside [1e-06, 1000000]."),
+    ("q2_0", math.inf, 24, "value inf is not finite."),
+    ("dq2_0", -math.inf, 25, "value -inf is not finite."),
+    ("dq2_0", 1.5e6, 25, "value 1500000 is outside [-1000000, 1000000]."),
+    ("tau1", math.nan, 1, "value nan is not finite."),
+])
+def test_arm_parameter_out_of_range_rejected_on_set(arm, name, value, vr, expected):
+    arm.init()
+    msg = _fails(arm, arm.set, **{name: value})
+    setter = "fmi2SetReal" if arm.version == 2 else "fmi3SetFloat64"
+    assert msg == f"{setter}: variable {name} (value reference {vr}): {expected}"
+    arm.exit_init()  # the rejected value did not stick
+
+
+@pytest.mark.parametrize("values,expected", [
+    (dict(q2_0=1.0), "q2_0 = 1 m: expected |q2_0| < r = 1 m"),
+    (dict(q2_0=-1.0), "q2_0 = -1 m: expected |q2_0| < r = 1 m"),
+    (dict(q2_0=3.0, r=2.5), "q2_0 = 3 m: expected |q2_0| < r = 2.5 m"),
+    (dict(r=0.05), "q2_0 = 0.1 m: expected |q2_0| < r = 0.05 m"),
+])
+def test_arm_initial_position_off_the_branch_rejected_at_exit_init(arm, values, expected):
+    arm.init(**values)
+    msg = _fails(arm, arm.exit_init)
+    assert msg == (f"ExitInitializationMode: invalid parameter: {expected} "
+                   "(a start on the branch q1 > 0 of the circle)")
+
+
+def test_arm_limits_of_the_ranges_are_accepted(arm):
+    """The admissible ranges are closed at the stated bounds (|q2_0| < r open)."""
+    arm.setup(m1=1e-6, m2=1e6, g=-1e3, r=1e6, q2_0=-0.999999e6, dq2_0=1e6)
+    assert all(math.isfinite(x) for x in arm.get("q1", "q2", "dq1", "dq2", "lambda"))
+    arm.step(0.0, 1e-3)
+    assert all(math.isfinite(x) for x in arm.get("q1", "q2", "dq1", "dq2", "lambda"))

@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 import pytest
 
 import fmus_reference as ref
@@ -104,17 +106,19 @@ def test_model_structure(two_mass_fmu, version):
         d.close()
 
 
+@pytest.mark.parametrize("plant", ["two_mass_fmu", "arm_fmu"])
 @pytest.mark.parametrize("version", [2, 3])
-def test_generated_header_matches_model_description(two_mass_fmu, version):
+def test_generated_header_matches_model_description(request, plant, version):
     """The VR_<name> constants compiled into the binary (sources/model_vars.h) agree
-    with the model description, name by name."""
+    with the model description, name by name (every plant of fmus/)."""
     import re
     import zipfile
-    with zipfile.ZipFile(two_mass_fmu[version]) as z:
+    fmu = request.getfixturevalue(plant)[version]
+    with zipfile.ZipFile(fmu) as z:
         header = z.read("sources/model_vars.h").decode()
     defines = dict((m.group(1), int(m.group(2)))
                    for m in re.finditer(r"#define VR_(\w+) (\d+)", header))
-    d = Driver(two_mass_fmu[version])
+    d = Driver(fmu)
     try:
         listed = {re.sub(r"\W+", "_", v.name).strip("_"): v.valueReference
                   for v in d.md.modelVariables}
@@ -220,3 +224,99 @@ description = "2 x"
         '<Unknown index="1" />', '<Unknown index="2" />', '<Unknown index="3" />']
     for vr in (1, 2, 3):
         assert f'<InitialUnknown valueReference="{vr}" />' in md3
+
+
+#: the session fixture of each plant of fmus/ (the parametrized tests cover them all)
+PLANT_FIXTURES = {"ConstrainedArm": "arm_fmu", "TwoMassContact": "two_mass_fmu"}
+
+
+def test_every_plant_has_a_fixture():
+    from fmus.build import list_models
+    assert list_models() == sorted(PLANT_FIXTURES)
+
+
+# ---- ConstrainedArm: the interface the controllers rely on
+
+ARM_INTERFACE = dict(
+    inputs={"tau1": "N", "tau2": "N"},
+    outputs={"q1": "m", "q2": "m", "dq1": "m/s", "dq2": "m/s", "lambda": "N/m"},
+    parameters={"m1": ("kg", 1.0), "m2": ("kg", 1.0), "g": ("m/s2", 9.81), "r": ("m", 1.0),
+                "q2_0": ("m", 0.1), "dq2_0": ("m/s", 0.0), "rel_tol": ("1", 1e-8),
+                "abs_tol": ("1", 1e-10), "max_step": ("s", 0.01)},
+)
+#: outputs -> the states and inputs they depend on (lambda: direct feedthrough)
+ARM_DEPENDENCIES = {"q1": ["theta"], "q2": ["theta"], "dq1": ["theta", "omega"],
+                    "dq2": ["theta", "omega"], "lambda": ["theta", "omega", "tau1", "tau2"]}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_arm_interface(arm_fmu, version):
+    d = Driver(arm_fmu[version])
+    try:
+        assert d.md.modelName == "ConstrainedArm"
+        by = {c: {v.name: v for v in d.md.modelVariables if v.causality == c}
+              for c in ("input", "output", "parameter")}
+        assert {n: v.unit for n, v in by["input"].items()} == ARM_INTERFACE["inputs"]
+        assert {n: v.unit for n, v in by["output"].items()} == ARM_INTERFACE["outputs"]
+        assert {n: (v.unit, float(v.start)) for n, v in by["parameter"].items()} \
+            == ARM_INTERFACE["parameters"]
+        assert all(float(v.start) == 0.0 for v in by["input"].values())
+        assert all(v.variability == "fixed" for v in by["parameter"].values())
+        description = by["output"]["lambda"].description
+        assert "A^T lambda [N]" in description and "lambda > 0 pushes the arm outward" in description
+    finally:
+        d.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_arm_model_structure_declares_exactly_the_feedthrough(arm_fmu, version):
+    d = Driver(arm_fmu[version])
+    try:
+        md = d.md
+        deps = {u.variable.name: [x.name for x in u.dependencies] for u in md.outputs}
+        assert deps == ARM_DEPENDENCIES
+        assert [u.variable.derivative.name for u in md.derivatives] == ["theta", "omega"]
+        assert md.numberOfEventIndicators == 0
+        assert md.coSimulation.canHandleVariableCommunicationStepSize
+        assert md.coSimulation.canGetAndSetFMUstate and md.modelExchange is not None
+        assert md.guid == load_spec(FMUS_DIR / "ConstrainedArm").token
+    finally:
+        d.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_arm_states_outputs_and_derivatives_by_vr(arm_fmu, version):
+    """Distinct parameters and torques: the binary's state, outputs and derivatives at
+    t = 0 agree with the reduced dynamics of arm_reference (q2'' maps to omega')."""
+    import arm_reference as aref
+    p = aref.ArmParams(m1=0.7, m2=1.3, g=9.0, r=1.6, q2_0=-0.4, dq2_0=0.9)
+    tau = (21.0, -2.5)
+    d = Driver(arm_fmu[version])
+    try:
+        d.init(tau1=tau[0], tau2=tau[1], **p.start_values())
+        theta, omega = d.get("theta", "omega")
+        assert math.isclose(theta, math.asin(p.q2_0 / p.r), rel_tol=1e-15)
+        assert math.isclose(p.r * omega * math.cos(theta), p.dq2_0, rel_tol=1e-14)
+        got = d.get(*aref.OUTPUTS)
+        want = aref.reduced_outputs(np.array([p.q2_0, p.dq2_0]), tau, p)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-14)
+        # q2 = r sin(theta): q2'' = r (omega' cos - omega^2 sin)
+        dtheta, domega = d.get("der(theta)", "der(omega)")
+        assert dtheta == omega
+        q2dd = p.r * (domega * math.cos(theta) - omega ** 2 * math.sin(theta))
+        assert math.isclose(q2dd, aref.reduced_q2dd(p.q2_0, p.dq2_0, tau, p), rel_tol=1e-12)
+    finally:
+        d.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_arm_start_values_through_binary_by_vr(arm_fmu, version):
+    d = Driver(arm_fmu[version])
+    try:
+        d.init()
+        starts = [v for v in d.md.modelVariables if v.start is not None]
+        assert len(starts) == 11
+        for v in starts:
+            assert d.get(v.name)[0] == float(v.start), v.name
+    finally:
+        d.close()
