@@ -1,8 +1,10 @@
-"""The plant FMU in ecos (ecospy), FMI 2.0 and FMI 3.0, against fmpy's low-level loop.
+"""The plant FMUs (TwoMassContact, ConstrainedArm) in ecos (ecospy), FMI 2.0 and FMI 3.0,
+against fmpy's low-level loop.
 
 ecos imports FMUs through fmi4c and runs both FMI 2.0 and FMI 3.0 Co-Simulation FMUs.
-Python drives every step: ``set_real("plant::u", u_k)`` (applied when the next step
-starts), ``step()``, then ``get_real`` of each output (read after the step).
+Python drives every step: ``set_real("plant::u", u_k)`` (ConstrainedArm: ``plant::tau1``,
+``plant::tau2``; applied when the next step starts), ``step()``, then ``get_real`` of
+each output (read after the step).
 
 Tolerance: bit for bit (``assert_array_equal``) against fmpy fed ecos's own
 communication points (time accumulated in double, ``t_{k+1} = t_k + H``, see
@@ -22,18 +24,19 @@ import pytest
 
 ecospy = pytest.importorskip("ecospy")  # needs Debian's libtbb12
 
-from fmpy_loop import (OUTPUTS, ecos_grid, fmpy_outputs, input_u,  # noqa: E402
-                       multiplied_grid)
+from fmpy_loop import PLANTS, ecos_grid, fmpy_outputs, multiplied_grid  # noqa: E402
 
 STEP = 1e-3
 N_STEPS = 2000  # 2 s
 
 
-def run_ecos(fmu_path, u, start_values=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Plant alone in ecos, ``u[k]`` set before step ``k``.
+def run_ecos(fmu_path, plant, u,
+             start_values=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Plant alone in ecos, the inputs ``u[k]`` of ``plant`` (a ``fmpy_loop.Plant``)
+    set before step ``k``.
 
     Returns the outputs after initialization, the outputs after each step
-    ``(len(u), len(OUTPUTS))`` and the times ecos reported after each step.
+    ``(len(u), len(plant.outputs))`` and the times ecos reported after each step.
     """
     ecospy.EcosLib.set_log_level("warn")
     structure = ecospy.EcosSimulationStructure()
@@ -45,12 +48,13 @@ def run_ecos(fmu_path, u, start_values=None) -> tuple[np.ndarray, np.ndarray, np
     sim = ecospy.EcosSimulation(structure=structure, step_size=STEP)
     try:
         sim.init(**init_args)
-        names = [f"plant::{n}" for n in OUTPUTS]
+        names = [f"plant::{n}" for n in plant.outputs]
         initial = np.array([sim.get_real(n) for n in names])
-        rows = np.empty((len(u), len(OUTPUTS)))
+        rows = np.empty((len(u), len(plant.outputs)))
         times = np.empty(len(u))
         for k, uk in enumerate(u):
-            sim.set_real("plant::u", float(uk))
+            for name, value in zip(plant.inputs, uk):
+                sim.set_real(f"plant::{name}", float(value))
             times[k] = sim.step()
             rows[k] = [sim.get_real(n) for n in names]
         sim.terminate()
@@ -60,38 +64,57 @@ def run_ecos(fmu_path, u, start_values=None) -> tuple[np.ndarray, np.ndarray, np
     return initial, rows, times
 
 
+#: initial outputs with the default parameters: TwoMassContact the paper's initial
+#: condition (x1_0 = 0.00762, x2_0 = 0.2219, at rest); ConstrainedArm q2_0 = 0.1 m at
+#: rest on the branch q1 = +sqrt(1 - 0.01) m
+INITIAL = {"TwoMassContact": [0.00762, 0.2219, 0.0, 0.0],
+           "ConstrainedArm": [np.sqrt(1.0 - 0.1 ** 2), 0.1, 0.0, 0.0]}
+
+
+def _fmpy(fmu, plant, t, h, u, start_values=None):
+    return fmpy_outputs(fmu, t, h, u, start_values, plant.inputs, plant.outputs)
+
+
+@pytest.mark.parametrize("model", sorted(PLANTS))
 @pytest.mark.parametrize("fmi_version", [2, 3])
-def test_per_step_input_bit_for_bit(two_mass_fmu, fmi_version):
+def test_per_step_input_bit_for_bit(request, model, fmi_version):
+    plant = PLANTS[model]
+    fmu = request.getfixturevalue(plant.fixture)[fmi_version]
     t, h = ecos_grid(N_STEPS, STEP)
-    u = input_u(t)
-    initial, got, times = run_ecos(two_mass_fmu[fmi_version], u)
+    u = plant.u(t)
+    initial, got, times = run_ecos(fmu, plant, u)
     np.testing.assert_array_equal(times, t + h)  # ecos's clock is the accumulated one
-    want = fmpy_outputs(two_mass_fmu[fmi_version], t, h, u)
-    assert np.ptp(want[:, OUTPUTS.index("f")]) > 1.0  # the contact force acts
+    want = _fmpy(fmu, plant, t, h, u)
+    # the contact force acts (TwoMassContact), lambda varies (ConstrainedArm)
+    assert np.ptp(want[:, plant.outputs.index(plant.moving)]) > plant.min_range
     np.testing.assert_array_equal(got, want)
     t_mul, h_mul = multiplied_grid(N_STEPS, STEP)
-    np.testing.assert_allclose(got, fmpy_outputs(two_mass_fmu[fmi_version], t_mul, h_mul, u),
-                               rtol=0, atol=1e-9)
-    # initial outputs: the paper's initial condition (x1_0 = 0.00762, x2_0 = 0.2219, at rest)
-    np.testing.assert_array_equal(initial[:4], [0.00762, 0.2219, 0.0, 0.0])
+    np.testing.assert_allclose(got, _fmpy(fmu, plant, t_mul, h_mul, u), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(initial[:4], INITIAL[model], rtol=0, atol=1e-15)
 
 
+@pytest.mark.parametrize("model", sorted(PLANTS))
 @pytest.mark.parametrize("fmi_version", [2, 3])
-def test_start_values_of_parameter_and_input(two_mass_fmu, fmi_version):
-    """An Integer parameter (the smooth contact model 3), a Real parameter and a
-    constant disturbance input set through an ecos parameter set."""
-    start = {"contact_model": 3, "w1": 0.3, "m2": 1.3}
+def test_start_values_of_parameter_and_input(request, model, fmi_version):
+    """Start values set through an ecos parameter set (TwoMassContact: the Integer
+    contact model 3, a Real parameter and a constant disturbance input;
+    ConstrainedArm: m2, r and the initial position q2_0)."""
+    plant = PLANTS[model]
+    fmu = request.getfixturevalue(plant.fixture)[fmi_version]
     t, h = ecos_grid(N_STEPS, STEP)
-    u = input_u(t)
-    _, got, _ = run_ecos(two_mass_fmu[fmi_version], u, start)
-    want = fmpy_outputs(two_mass_fmu[fmi_version], t, h, u, start)
-    assert np.abs(want - fmpy_outputs(two_mass_fmu[fmi_version], t, h, u)).max() > 1e-3
+    u = plant.u(t)
+    _, got, _ = run_ecos(fmu, plant, u, plant.start_values)
+    want = _fmpy(fmu, plant, t, h, u, plant.start_values)
+    assert np.abs(want - _fmpy(fmu, plant, t, h, u)).max() > 1e-3
     np.testing.assert_array_equal(got, want)
 
 
-def test_fmi2_and_fmi3_agree(two_mass_fmu):
+@pytest.mark.parametrize("model", sorted(PLANTS))
+def test_fmi2_and_fmi3_agree(request, model):
     """The FMI 2.0 and FMI 3.0 binaries share the C core: same outputs in ecos."""
+    plant = PLANTS[model]
+    fmus = request.getfixturevalue(plant.fixture)
     t, _ = ecos_grid(N_STEPS, STEP)
-    u = input_u(t)
-    np.testing.assert_array_equal(run_ecos(two_mass_fmu[2], u)[1],
-                                  run_ecos(two_mass_fmu[3], u)[1])
+    u = plant.u(t)
+    np.testing.assert_array_equal(run_ecos(fmus[2], plant, u)[1],
+                                  run_ecos(fmus[3], plant, u)[1])

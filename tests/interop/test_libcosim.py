@@ -1,10 +1,11 @@
-"""The plant FMU in libcosim (libcosimpy), against fmpy's low-level loop.
+"""The plant FMUs (TwoMassContact, ConstrainedArm) in libcosim (libcosimpy), against
+fmpy's low-level loop.
 
 libcosim supports FMI 1.0 and 2.0 only: an FMI 3.0 FMU is refused when the slave is
 created ("Unsupported FMI version"), which ``test_fmi3_is_refused`` asserts.
 
-Python drives every step: the per-step input ``u_k`` goes through libcosim's override
-manipulator (applied when the next step commences), the outputs are read from a
+Python drives every step: the per-step inputs (``u_k``; ``tau1_k, tau2_k``) go through
+libcosim's override manipulator (applied when the next step commences), the outputs are read from a
 last-value observer after the step.
 
 Tolerance: bit for bit (``assert_array_equal``) against fmpy fed libcosim's own
@@ -26,8 +27,7 @@ from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 from libcosimpy.CosimSlave import CosimLocalSlave  # noqa: E402
 from libcosimpy._internal import get_last_error_message  # noqa: E402
 
-from fmpy_loop import (OUTPUTS, fmpy_outputs, input_u, libcosim_grid,  # noqa: E402
-                       multiplied_grid)
+from fmpy_loop import PLANTS, fmpy_outputs, libcosim_grid, multiplied_grid  # noqa: E402
 
 CosimExecution = libcosim_execution.CosimExecution
 
@@ -40,27 +40,30 @@ def variable_references(execution, index) -> dict[str, int]:
     return {v.name.decode(): v.reference for v in execution.slave_variables(index)}
 
 
-def run_libcosim(fmu_path, u, integer_start=None, real_start=None) -> np.ndarray:
-    """Plant alone in libcosim, ``u[k]`` overridden before step ``k``; outputs after
-    each step, ``(len(u), len(OUTPUTS))``."""
+def run_libcosim(fmu_path, plant, u, start_values=None) -> np.ndarray:
+    """Plant alone in libcosim, the inputs ``u[k]`` of ``plant`` (a ``fmpy_loop.Plant``)
+    overridden before step ``k``; start values (Integer if ``int``, else Real) set as
+    initial values; outputs after each step, ``(len(u), len(plant.outputs))``."""
     log_output_level(CosimLogLevel.WARNING)
     execution = CosimExecution.from_step_size(STEP_NS)
     slave = CosimLocalSlave(fmu_path=str(fmu_path), instance_name="plant")
     index = execution.add_local_slave(slave)
     assert index >= 0, get_last_error_message()
     vr = variable_references(execution, index)
-    for name, value in (integer_start or {}).items():
-        assert execution.integer_initial_value(index, vr[name], value)
-    for name, value in (real_start or {}).items():
-        assert execution.real_initial_value(index, vr[name], value)
+    for name, value in (start_values or {}).items():
+        if isinstance(value, int):
+            assert execution.integer_initial_value(index, vr[name], value)
+        else:
+            assert execution.real_initial_value(index, vr[name], value)
     observer = CosimObserver.create_last_value()
     assert execution.add_observer(observer)
     override = CosimManipulator.create_override()
     assert execution.add_manipulator(override)
-    out_vrs = [vr[n] for n in OUTPUTS]
-    rows = np.empty((len(u), len(OUTPUTS)))
+    in_vrs = [vr[n] for n in plant.inputs]
+    out_vrs = [vr[n] for n in plant.outputs]
+    rows = np.empty((len(u), len(plant.outputs)))
     for k, uk in enumerate(u):
-        assert override.slave_real_values(index, [vr["u"]], [float(uk)])
+        assert override.slave_real_values(index, in_vrs, [float(x) for x in uk])
         assert execution.step(), get_last_error_message()
         rows[k] = observer.last_real_values(index, out_vrs)
     assert execution.status().current_time == len(u) * STEP_NS
@@ -72,29 +75,38 @@ def grid():
     return libcosim_grid(N_STEPS, STEP_NS)
 
 
-def test_fmi2_per_step_input_bit_for_bit(two_mass_fmu, grid):
+def _fmpy(fmu, plant, t, h, u, start_values=None):
+    return fmpy_outputs(fmu, t, h, u, start_values, plant.inputs, plant.outputs)
+
+
+@pytest.mark.parametrize("model", sorted(PLANTS))
+def test_fmi2_per_step_input_bit_for_bit(request, model, grid):
+    plant = PLANTS[model]
+    fmu = request.getfixturevalue(plant.fixture)[2]
     t, h = grid
-    u = input_u(t)
-    got = run_libcosim(two_mass_fmu[2], u)
-    want = fmpy_outputs(two_mass_fmu[2], t, h, u)
-    assert np.ptp(want[:, OUTPUTS.index("f")]) > 1.0  # the contact force acts
+    u = plant.u(t)
+    got = run_libcosim(fmu, plant, u)
+    want = _fmpy(fmu, plant, t, h, u)
+    # the contact force acts (TwoMassContact), lambda varies (ConstrainedArm)
+    assert np.ptp(want[:, plant.outputs.index(plant.moving)]) > plant.min_range
     np.testing.assert_array_equal(got, want)
     # libcosim's grid is not fmpy's t_k = k H, but the same steps up to an ulp
     t_mul, h_mul = multiplied_grid(N_STEPS, STEP_NS * 1e-9)
-    np.testing.assert_allclose(got, fmpy_outputs(two_mass_fmu[2], t_mul, h_mul, u),
-                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got, _fmpy(fmu, plant, t_mul, h_mul, u), rtol=0, atol=1e-9)
 
 
-def test_fmi2_start_values_of_parameter_and_input(two_mass_fmu, grid):
-    """An Integer parameter (the smooth contact model 3) and a constant disturbance
-    input set as initial values reach the FMU as they do through fmpy."""
+@pytest.mark.parametrize("model", sorted(PLANTS))
+def test_fmi2_start_values_of_parameter_and_input(request, model, grid):
+    """Start values set as initial values reach the FMU as they do through fmpy
+    (TwoMassContact: the Integer contact model 3, a constant disturbance input w1 and
+    m2; ConstrainedArm: m2, r and the initial position q2_0)."""
+    plant = PLANTS[model]
+    fmu = request.getfixturevalue(plant.fixture)[2]
     t, h = grid
-    u = input_u(t)
-    got = run_libcosim(two_mass_fmu[2], u, integer_start={"contact_model": 3},
-                       real_start={"w1": 0.3, "m2": 1.3})
-    want = fmpy_outputs(two_mass_fmu[2], t, h, u,
-                        {"contact_model": 3, "w1": 0.3, "m2": 1.3})
-    default = fmpy_outputs(two_mass_fmu[2], t, h, u)
+    u = plant.u(t)
+    got = run_libcosim(fmu, plant, u, plant.start_values)
+    want = _fmpy(fmu, plant, t, h, u, plant.start_values)
+    default = _fmpy(fmu, plant, t, h, u)
     assert np.abs(want - default).max() > 1e-3  # the start values matter
     np.testing.assert_array_equal(got, want)
 
