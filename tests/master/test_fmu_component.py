@@ -190,6 +190,24 @@ def test_cosim_info_by_model_name(capsys):
     assert "direct feedthrough:" in out and "x1 <-" not in out  # states: no feedthrough
 
 
+@pytest.mark.parametrize("version", [2, 3])
+def test_cosim_info_constrained_arm(capsys, version):
+    """The plant of Lian & Lin: lambda is the only output with direct feedthrough, from
+    both torques; the master reads the same from the model structure."""
+    from fmus.build import locate
+    assert main(["info", "ConstrainedArm", "--fmi-version", str(version)]) == 0
+    out = capsys.readouterr().out
+    assert f"ConstrainedArm  (FMI {version}.0 Co-Simulation + Model Exchange" in out
+    assert "direct feedthrough: lambda <- {tau1, tau2}\n" in out
+    lines = {ln.split()[0]: ln.split() for ln in out.splitlines()[1:] if ln.startswith("  ")}
+    assert lines["lambda"][1:2] + lines["lambda"][3:4] == ["output", "N/m"]
+    assert lines["tau1"][1:5] == ["input", "Real" if version == 2 else "Float64", "N", "0"]
+    assert lines["q2_0"][1:5] == ["parameter", "Real" if version == 2 else "Float64", "m", "0.1"]
+    plant = FMUComponent("arm", locate("ConstrainedArm", version))
+    assert {k: sorted(v) for k, v in plant.direct_feedthrough.items()} == \
+        {"lambda": ["tau1", "tau2"]}
+
+
 def test_feedthrough_override(build_test_fmu):
     path = build_test_fmu("Feedthrough", 2)
     assert FMUComponent("f", path, feedthrough={"y": []}).direct_feedthrough == {}
