@@ -20,8 +20,8 @@ loading, unzipping, instantiating, terminating), best of ``--repeat`` runs:
 
 - hand-written loops, libcosim and ecos: from the end of the first step to the end of
   the last, divided by ``N - 1`` (libcosim initializes its FMUs inside its first step);
-- the master: its ``Master._loop`` (all ``N + 1`` points and ``N`` steps, including
-  the master's recording), divided by ``N``;
+- the master: ``Master.advance()`` after ``initialize()`` (all ``N + 1`` points and
+  ``N`` steps, including the master's recording), divided by ``N``;
 - ``fmpy.simulate_fmu``: from its first to its last ``step_finished`` callback (the
   callback adds one Python call per step), divided by ``N - 1``.
 
@@ -113,18 +113,12 @@ def _scenario(s: Setup, n: int, closed_loop: bool):
 
 def _run_master(s: Setup, n: int, closed_loop: bool):
     master = _scenario(s, n, closed_loop).build_master()
-    loop = getattr(master, "_loop", None)  # private: time the stepping loop alone
-    timed = {}
-    if loop is not None:
-        def timed_loop(recorder):
-            clock = _Clock()
-            loop(recorder)
-            timed["dt"] = clock.stop()
-
-        master._loop = timed_loop
+    master.initialize()
     clock = _Clock()
-    result = master.run()
-    return timed.get("dt", clock.stop()), n, float(result["plant.x2"][-1])
+    master.advance()  # the stepping loop alone, set-up and termination not timed
+    dt = clock.stop()
+    master.terminate()
+    return dt, n, float(master.result()["plant.x2"][-1])
 
 
 def master_a(s: Setup, n: int) -> tuple[float, int, float]:

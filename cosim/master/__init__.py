@@ -1,0 +1,77 @@
+"""The co-simulation master: fixed communication steps, exchange, stepping.
+
+Time
+----
+Time is an integer count ``n`` of communication steps: ``t_n = t0 + n*H``, computed
+from ``n``, never accumulated.  A component with sample period ``T`` steps at the
+points ``n = 0, m, 2m, ...`` with ``m = T/H`` (which must be a whole number, else
+:class:`~cosim.errors.ConfigError`), with step size ``m*H``; between its instants its
+outputs are held (zero-order hold) and its inputs are not set.  A component is
+not stepped past the stop time (a last partial period is not simulated).  With
+sample-time jitter the instants are ``n_k = k*m + j_k`` (see :class:`Master`).
+
+Exchange at a communication point ``t_n``
+----------------------------------------
+*Gauss-Seidel* (default): outputs are evaluated in dependency order (a component
+whose outputs depend directly on an input is evaluated after the component feeding
+that input), each component receiving the outputs of the current point; algebraic
+loops are solved by :mod:`cosim.loops` if enabled.  Then every due component gets
+its final inputs of this point, and the due components advance over
+``[t_n, t_n + m*H]`` with these inputs held.  So a sampled controller without
+computation delay applies ``u_k = K(y(t_k))`` over ``[t_k, t_{k+1})``.
+
+Who receives the final inputs after the evaluation (*late delivery*,
+:func:`cosim.master.plan.late_receivers`): a component whose outputs depend directly
+on its inputs got them set before its last evaluation; if every source feeding it
+was final by then, they are its final inputs already.  Every other component with
+inputs receives them after all evaluations: one without direct feedthrough, one
+with a computation delay, a loop member, or one fed by an output that becomes final
+only in or after its last evaluation.
+
+*Jacobi*: every due component gets the outputs of the previous exchange (at
+``t_{n-1}``; at ``t0`` its inputs' start values), through the connections' effects,
+is evaluated, and advances.  Every connection thus carries a one-step lag, and no
+algebraic loop can arise.
+
+The recorded values at ``t_n`` are the outputs of that exchange.  The last point
+``t_N`` is evaluated and recorded but not stepped from.
+
+A component with ``computation_delay = N`` (samples) publishes at its instant
+``t_k`` the outputs it computed at ``t_{k-N}`` (zeros before ``t_N``); it is
+evaluated after all other components of the point, from that point's inputs.
+
+Stepping and rollback
+---------------------
+::
+
+    master.initialize()            # components set up; at point n = 0
+    master.advance(k)              # exchange, record, step points n..n+k-1 (the last
+                                   # point N is exchanged and recorded when reached)
+    snap = master.snapshot()       # the run's complete state at point n
+    master.restore(snap)           # back to it; recording continues from there
+    master.terminate(); master.result()
+
+:meth:`Master.run` is ``initialize(); advance(); terminate(); result()``.
+
+Modules
+-------
+:mod:`~cosim.master.options`
+    :class:`Connection`, :class:`MasterOptions`, :func:`decimation_factor`: the settings.
+:mod:`~cosim.master.plan`
+    :func:`~cosim.master.plan.make_plan`: the configuration checked and turned into the
+    value-vector layout, the effects, the evaluation program and the late-delivery rule.
+:mod:`~cosim.master.snapshot`
+    The run's mutable state, its saved copies, :class:`MasterSnapshot`.
+:mod:`~cosim.master.loop`
+    :class:`~cosim.master.loop.Stepper`: the exchange at each point, one helper per
+    action, in the order above.
+:mod:`~cosim.master.master`
+    :class:`Master`: set-up, :meth:`~Master.advance`, rollback, results.
+"""
+
+from .master import Master
+from .options import FAILURE_MODES, ORDERINGS, Connection, MasterOptions, decimation_factor
+from .snapshot import MasterSnapshot
+
+__all__ = ["Connection", "MasterOptions", "Master", "MasterSnapshot", "decimation_factor",
+           "ORDERINGS", "FAILURE_MODES"]

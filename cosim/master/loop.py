@@ -1,0 +1,509 @@
+"""The exchange-and-step loop: one communication point after another.
+
+:meth:`Stepper.run` does, at each point ``n`` (``t_n = t0 + n*H``), the actions of
+the exchange described in :mod:`cosim.master`, one helper each, in this order:
+
+1. :meth:`~Stepper.due_at`: the components due at ``n`` (multi-rate, jitter);
+2. :meth:`~Stepper.start_point`: time-driven components get ``t_n`` (``set_time``);
+   computation-delayed components publish what they computed ``N`` samples ago;
+3. the exchange: :meth:`~Stepper.exchange_gauss_seidel` (the plan's stages in
+   order: deliver inputs and evaluate, or solve a loop) or
+   :meth:`~Stepper.exchange_jacobi` (deliver the previous exchange's values and
+   evaluate);
+4. :meth:`~Stepper.check_outputs`: non-finite values, divergence limit;
+5. :meth:`~Stepper.deliver_late` (Gauss-Seidel): the *late receivers* (see
+   :func:`cosim.master.plan.late_receivers`) get their final inputs of the point;
+6. :meth:`~Stepper.compute_delayed`: computation-delayed components evaluate from
+   this point's inputs (published ``N`` samples later);
+7. :meth:`~Stepper.commit_effects`: the delay lines of the connections store this
+   point's source values;
+8. the recorder samples the point; under Jacobi the values become "the previous
+   exchange";
+9. :meth:`~Stepper.step_due`: unless ``n`` is the last point, the due components
+   advance to their next instant.
+
+Delivering inputs (:meth:`~Stepper.deliver`) is always the same action: read each
+input's source in a value vector, apply the connection's effects, ``set_inputs``.
+
+Only component calls are inside the component-failure handling: an exception from
+``set_time``, ``set_inputs``, ``evaluate``, ``step`` becomes a
+:class:`~cosim.errors.StepFailed` naming the component and the call (an error the
+component raises as a :class:`~cosim.errors.CosimError` is kept as it is).  An
+exception of the master's own code, or of the recorder, propagates as itself.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..component import Component
+from ..errors import CosimError, LoopNotConverged, SignalNotFinite, StepFailed
+from ..loops import solve_loop
+from .options import MasterOptions
+from .plan import Plan, SolveLoop
+from .snapshot import RunState
+
+__all__ = ["RunFailure", "Diverged", "Stepper", "component_failure"]
+
+
+class RunFailure(Exception):
+    """A failure of the run at a point, carrying the typed error (:attr:`error`):
+    a component call failed, a signal is not finite or diverged, a loop did not
+    converge.  Internal to the master, which records and raises :attr:`error`."""
+
+    def __init__(self, error: CosimError) -> None:
+        super().__init__(str(error))
+        self.error = error
+
+
+class Diverged(SignalNotFinite):
+    """A signal exceeded the divergence limit."""
+
+    def __init__(self, component: str, variable: str, time: float, value: float,
+                 limit: float) -> None:
+        super().__init__(component, variable, time, value)
+        self.limit = limit
+        self.args = (f"{component}.{variable} = {value:.6g} at t = {time:.16g} exceeds the "
+                     f"divergence limit {limit:g}",)
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+def component_failure(exc: Exception, component: Component, call: str,
+                      time: float) -> RunFailure:
+    """The :class:`RunFailure` for an exception raised by a component call.
+
+    Parameters
+    ----------
+    exc : Exception
+        What the component raised.
+    component : Component
+        The component called.
+    call : str
+        The call (``"set_inputs"``, ``"evaluate"``, ``"step"``, ``"set_time"``).
+    time : float
+        The communication point's time.
+
+    Returns
+    -------
+    RunFailure
+        Carrying ``exc`` itself if it is a :class:`~cosim.errors.CosimError` (an FMU's
+        :class:`~cosim.errors.StepFailed` names its call and status), else a
+        :class:`~cosim.errors.StepFailed` with the exception's type as status.
+    """
+    if isinstance(exc, CosimError):
+        return RunFailure(exc)
+    return RunFailure(StepFailed(component.name, time, type(exc).__name__, call=call,
+                                 log=str(exc)))
+
+
+class Stepper:
+    """Exchanges and steps the points of one run (the hot loop).
+
+    Component methods are bound and index arrays prepared once, when the stepper is
+    made (after the components are set up).
+
+    Parameters
+    ----------
+    plan : Plan
+        The master's plan.
+    components : list of Component
+        The master's components.
+    options : MasterOptions
+        Simulation settings.
+    state : RunState
+        The run's state (changed in place).
+    """
+
+    def __init__(self, plan: Plan, components: list[Component], options: MasterOptions,
+                 state: RunState) -> None:
+        self.plan, self.components, self.options, self.state = plan, components, options, state
+        self.jacobi = options.ordering == "jacobi"
+        self.multirate = any(m != 1 for m in plan.decimation) or bool(plan.jitter)
+        self.all_components = list(range(len(components)))
+        self.has_inputs = [len(c.input_names) > 0 for c in components]
+        self.time_driven = [(i, c.set_time) for i, c in enumerate(components)
+                            if callable(getattr(c, "set_time", None))]
+        self.set_inputs = [c.set_inputs for c in components]
+        self.evaluate = [c.evaluate for c in components]
+        # evaluate_into(out) where a component provides it (FMUs: the C call writes into
+        # the master's output vector, no copy), else outputs[slice] = evaluate()
+        self.evaluate_into = [c.evaluate_into if type(c).evaluate_into
+                              is not Component.evaluate_into else None for c in components]
+        self.step = [c.step for c in components]
+        self.check_limit = math.isfinite(options.divergence_limit)
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, first: int, last: int) -> None:
+        """Exchange, record and step the points ``first..last`` (the last point of the
+        run, ``N``, is exchanged and recorded, not stepped from).
+
+        Parameters
+        ----------
+        first, last : int
+            The points; ``state.n`` is ``last + 1`` on return, the failing point when
+            a :class:`RunFailure` (or any other exception) is raised.
+        """
+        state, opts = self.state, self.options
+        t0, H, N = opts.start, opts.step, opts.n_steps
+        every, sample = state.recorder.every, state.recorder.sample
+        for n in range(first, last + 1):
+            state.n = n
+            t = t0 + n * H
+            due = self.due_at(n)
+            self.start_point(due, t)
+            if self.jacobi:
+                self.exchange_jacobi(due, n, t)
+            else:
+                self.exchange_gauss_seidel(due, n, t)
+            self.check_outputs(t)
+            if not self.jacobi:
+                self.deliver_late(n, t)
+            self.compute_delayed(n, t)
+            self.commit_effects(n)
+            if n % every == 0:
+                sample(n, t, state.outputs, state.inputs)
+            if self.jacobi:
+                state.previous[:] = state.values
+            if n == N:
+                break
+            self.step_due(due, n, t)
+        state.n = last + 1
+
+    # ----------------------------------------------------------- the actions
+    def due_at(self, n: int) -> list[int]:
+        """The components due at point ``n`` (also kept in ``state.due``).
+
+        Parameters
+        ----------
+        n : int
+            The point.
+
+        Returns
+        -------
+        list of int
+        """
+        if not self.multirate:
+            return self.all_components
+        due, next_instant = self.state.due, self.state.next_instant
+        for i in self.all_components:
+            due[i] = next_instant[i] == n
+        return [i for i in self.all_components if due[i]]
+
+    def start_point(self, due: list[int], t: float) -> None:
+        """``set_time(t)`` of the due time-driven components; the due
+        computation-delayed components publish their delayed outputs.
+
+        Parameters
+        ----------
+        due : list of int
+            The due components.
+        t : float
+            ``t_n``.
+        """
+        state = self.state
+        for i, set_time in self.time_driven:
+            if state.due[i]:
+                try:
+                    set_time(t)
+                except Exception as exc:
+                    raise component_failure(exc, self.components[i], "set_time", t) from exc
+        for i, d in self.plan.computation_delay.items():
+            if state.due[i]:
+                state.outputs[state.output_slices[i]] = \
+                    state.delay_buffers[i][state.delay_counts[i] % d]
+
+    def deliver(self, i: int, values: np.ndarray | None, n: int, t: float) -> None:
+        """Set component ``i``'s inputs: each input's source read in ``values`` (``None``:
+        the inputs' start values), through its connection's effects.
+
+        Parameters
+        ----------
+        i : int
+            The component.
+        values : numpy.ndarray or None
+            A value vector (``state.values`` or, under Jacobi, ``state.previous``).
+        n : int
+            The point (for the effects).
+        t : float
+            ``t_n``.
+        """
+        self.set_component_inputs(i, self.gather_inputs(i, values, n), t)
+
+    def gather_inputs(self, i: int, values: np.ndarray | None, n: int) -> np.ndarray:
+        """Component ``i``'s input vector read from ``values`` (``None``: its inputs'
+        start values) through the connection effects, not yet set.
+
+        Parameters
+        ----------
+        i : int
+            The component.
+        values : numpy.ndarray or None
+            A value vector.
+        n : int
+            The point.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``state.inputs[i]``, filled in.
+        """
+        u = self.state.inputs[i]
+        if values is None:
+            u[:] = self.plan.input_start[i]
+        else:
+            values.take(self.plan.sources[i], out=u)
+        for e in self.state.effects[i]:
+            u[e.input] = e.chain.value(n, u[e.input])
+        return u
+
+    def set_component_inputs(self, i: int, u: np.ndarray, t: float) -> None:
+        """Component call ``set_inputs(u)``.
+
+        Parameters
+        ----------
+        i : int
+            The component.
+        u : numpy.ndarray
+            Its inputs.
+        t : float
+            ``t_n`` (for a failure).
+        """
+        try:
+            self.set_inputs[i](u)
+        except Exception as exc:
+            raise component_failure(exc, self.components[i], "set_inputs", t) from exc
+
+    def evaluate_component(self, i: int, t: float) -> None:
+        """Component call ``evaluate``: its outputs into the value vector.
+
+        Parameters
+        ----------
+        i : int
+            The component.
+        t : float
+            ``t_n`` (for a failure).
+        """
+        into = self.evaluate_into[i]
+        try:
+            if into is not None:
+                into(self.state.component_outputs[i])
+                return
+            y = self.evaluate[i]()
+        except Exception as exc:
+            raise component_failure(exc, self.components[i], "evaluate", t) from exc
+        self.state.outputs[self.state.output_slices[i]] = y
+
+    def exchange_gauss_seidel(self, due: list[int], n: int, t: float) -> None:
+        """Evaluate the plan's stages in order: a due component gets its inputs from
+        the current values (if its outputs depend on them directly) and is evaluated;
+        a loop stage is solved.
+
+        Parameters
+        ----------
+        due : list of int
+            The due components.
+        n : int
+            The point.
+        t : float
+            ``t_n``.
+        """
+        values, is_due = self.state.values, self.state.due
+        for stage in self.plan.program:
+            if type(stage) is SolveLoop:
+                self.solve_loop(stage.stage, due, n, t)
+            elif is_due[stage.component]:
+                if stage.set_inputs_first:
+                    self.deliver(stage.component, values, n, t)
+                self.evaluate_component(stage.component, t)
+
+    def exchange_jacobi(self, due: list[int], n: int, t: float) -> None:
+        """Every due component gets the values of the previous exchange (at ``t0``: its
+        inputs' start values), through the connection effects, and is evaluated
+        (a computation-delayed one later, in :meth:`compute_delayed`).
+
+        Parameters
+        ----------
+        due : list of int
+            The due components.
+        n : int
+            The point.
+        t : float
+            ``t_n``.
+        """
+        previous = self.state.previous if n > 0 else None
+        for i in due:
+            if self.has_inputs[i]:
+                self.deliver(i, previous, n, t)
+            if i not in self.plan.computation_delay:
+                self.evaluate_component(i, t)
+
+    def check_outputs(self, t: float) -> None:
+        """Raise a :class:`RunFailure` if an output is not finite or exceeds the
+        divergence limit.
+
+        Parameters
+        ----------
+        t : float
+            ``t_n``.
+        """
+        Y = self.state.outputs
+        if not math.isfinite(Y.sum()):
+            bad = np.flatnonzero(~np.isfinite(Y))
+            if len(bad):  # (a finite vector may still overflow in the quick sum check)
+                name, output = self.plan.output_name(self.components, int(bad[0]))
+                raise RunFailure(SignalNotFinite(name, output, t, float(Y[bad[0]])))
+        if self.check_limit:
+            k = int(np.argmax(np.abs(Y)))
+            limit = self.options.divergence_limit
+            if abs(Y[k]) > limit:
+                name, output = self.plan.output_name(self.components, k)
+                raise RunFailure(Diverged(name, output, t, float(Y[k]), limit))
+
+    def deliver_late(self, n: int, t: float) -> None:
+        """The due late receivers get their final inputs of the point.
+
+        Parameters
+        ----------
+        n : int
+            The point.
+        t : float
+            ``t_n``.
+        """
+        values, is_due = self.state.values, self.state.due
+        for i in self.plan.late_receivers:
+            if is_due[i]:
+                self.deliver(i, values, n, t)
+
+    def compute_delayed(self, n: int, t: float) -> None:
+        """The due computation-delayed components evaluate from this point's inputs
+        into their delay buffers.
+
+        Parameters
+        ----------
+        n : int
+            The point.
+        t : float
+            ``t_n``.
+        """
+        state = self.state
+        for i, d in self.plan.computation_delay.items():
+            if state.due[i]:
+                try:
+                    y = self.evaluate[i]()
+                except Exception as exc:
+                    raise component_failure(exc, self.components[i], "evaluate", t) from exc
+                state.delay_buffers[i][state.delay_counts[i] % d] = y
+                state.delay_counts[i] += 1
+
+    def commit_effects(self, n: int) -> None:
+        """The connections' delay lines store this point's source values.
+
+        Parameters
+        ----------
+        n : int
+            The point.
+        """
+        values = self.state.values
+        for e in self.state.all_effects:
+            e.chain.commit(n, float(values[e.source]))
+
+    def step_due(self, due: list[int], n: int, t: float) -> None:
+        """The due components advance from ``t_n`` to their next instant (never past
+        the stop time).
+
+        Parameters
+        ----------
+        due : list of int
+            The due components.
+        n : int
+            The point.
+        t : float
+            ``t_n``.
+        """
+        H, N = self.options.step, self.options.n_steps
+        for i in due:
+            if self.multirate:
+                n_next = self.next_instant(i)
+                if n_next > N:  # never step past the stop time
+                    continue
+                h = (n_next - n) * H
+            else:
+                h = H
+            try:
+                self.step[i](t, h)
+            except Exception as exc:
+                raise component_failure(exc, self.components[i], "step", t) from exc
+
+    def next_instant(self, i: int) -> int:
+        """Count a sample of component ``i`` and return its next instant
+        ``k*m (+ jitter j_k in 0..J)``.
+
+        Parameters
+        ----------
+        i : int
+            The component.
+
+        Returns
+        -------
+        int
+            The point of its next instant (also kept in ``state.next_instant``).
+        """
+        state = self.state
+        state.sample_count[i] += 1
+        n_next = state.sample_count[i] * self.plan.decimation[i]
+        if i in state.jitter_rngs:
+            steps, rng = state.jitter_rngs[i]
+            n_next += int(rng.integers(0, steps + 1))
+        state.next_instant[i] = n_next
+        return n_next
+
+    # ---------------------------------------------------------- algebraic loops
+    def solve_loop(self, k: int, due: list[int], n: int, t: float) -> None:
+        """Solve the algebraic loop of stage ``k`` for its due members (see
+        :mod:`cosim.loops`); on return the members are evaluated at the solution.
+
+        Parameters
+        ----------
+        k : int
+            The stage.
+        due : list of int
+            The due components.
+        n : int
+            The point.
+        t : float
+            ``t_n``.
+        """
+        stage = self.plan.stages[k]
+        members = [i for i in stage.members if i in due]
+        if not members:
+            return
+        tears = self.plan.tears[k]
+        values, effect_of = self.state.values, self.state.effect_of
+
+        def delivered(x: np.ndarray) -> np.ndarray:
+            """Evaluate the members with the loop variables ``x``; return what the
+            loop's connections then deliver."""
+            for i in members:
+                u = self.gather_inputs(i, values, n)
+                for kk, tear in enumerate(tears):
+                    if tear.component == i:
+                        u[tear.input] = x[kk]
+                self.set_component_inputs(i, u, t)
+                self.evaluate_component(i, t)
+            out = np.empty(len(tears))
+            for kk, tear in enumerate(tears):
+                chain = effect_of.get((tear.component, tear.input))
+                raw = values[tear.source]
+                out[kk] = raw if chain is None else chain.value(n, raw)
+            return out
+
+        x0 = np.array([self.state.inputs[tear.component][tear.input] for tear in tears])
+        try:
+            solve_loop(delivered, x0, self.options.loop_solver, time=t,
+                       members=list(stage.description))
+        except LoopNotConverged as exc:
+            raise RunFailure(exc) from exc

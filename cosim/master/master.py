@@ -1,0 +1,379 @@
+"""The :class:`Master`: set-up, stepping under the caller's control, rollback, results.
+
+The master checks its configuration into a :class:`~cosim.master.plan.Plan` when it is
+made; :meth:`Master.initialize` sets the components up and makes the run's
+:class:`~cosim.master.snapshot.RunState` and :class:`~cosim.master.loop.Stepper`;
+:meth:`Master.advance` runs the stepper over the points asked for and turns a
+failure into the run's outcome (see :mod:`cosim.master` for the semantics).
+"""
+
+from __future__ import annotations
+
+import logging
+import time as _time
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from ..component import Component
+from ..errors import ConfigError, CosimError, RollbackNotSupported, StepFailed
+from ..recording import Recorder
+from ..results import RunResult
+from .loop import Diverged, RunFailure, Stepper
+from .options import Connection, MasterOptions
+from .plan import Plan, make_plan
+from .snapshot import MasterSnapshot, RunState, free_states
+
+__all__ = ["Master"]
+
+log = logging.getLogger(__name__)
+
+
+class Master:
+    """Couples components through connections and steps them at fixed points.
+
+    Parameters
+    ----------
+    components : sequence of Component
+        The components (names unique); declaration order breaks ties in the
+        evaluation order.
+    connections : sequence of Connection
+        Each input is connected at most once; every unconnected input needs a
+        start value.
+    options : MasterOptions
+        Simulation settings.
+    computation_delay : mapping of str to int, optional
+        Computation delay in samples, per component name.
+    input_start : mapping of str to float, optional
+        Start values of inputs by ``component.port`` (override the component's own).
+    jitter : mapping of str to (int, int), optional
+        Sample-time jitter per component name: ``(J, seed)``; the component's instants
+        are ``n_k = k*m + j_k`` with ``j_0 = 0`` and ``j_k`` uniform in ``0..J``
+        (``J < m``) drawn from ``numpy.random.default_rng(seed)``; it is stepped with
+        the variable step ``(n_{k+1} - n_k)*H``.
+
+    Raises
+    ------
+    ConfigError
+        Unknown component or port, input connected twice, unconnected input
+        without start value, non-divisible period.
+    AlgebraicLoopError
+        Direct feedthrough forms a loop and the loop solver is disabled.
+
+    Notes
+    -----
+    :meth:`run` does a whole run.  Under the caller's control: :meth:`initialize`,
+    :meth:`advance` (any number of times), :meth:`terminate`, :meth:`result`;
+    :meth:`snapshot` / :meth:`restore` roll the run back (see the module docstring).
+    """
+
+    def __init__(self, components: Sequence[Component], connections: Sequence[Connection],
+                 options: MasterOptions, *, computation_delay: Mapping[str, int] | None = None,
+                 input_start: Mapping[str, float] | None = None,
+                 jitter: Mapping[str, tuple[int, int]] | None = None) -> None:
+        self.components = list(components)
+        self.connections = list(connections)
+        self.options = options
+        self._plan: Plan = make_plan(self.components, self.connections, options,
+                                     dict(computation_delay or {}), dict(jitter or {}),
+                                     dict(input_start or {}))
+        self._rs: RunState | None = None
+        self._stepper: Stepper | None = None
+
+    # ------------------------------------------------------------ configuration
+    @property
+    def evaluation_order(self) -> list[list[str]]:
+        """Evaluation stages by component name (a stage with several names is a loop;
+        a component may be evaluated in several stages)."""
+        return [[self._plan.names[i] for i in st.members] for st in self._plan.stages]
+
+    def signal_names(self) -> list[str]:
+        """All outputs as ``component.output``, in vector order."""
+        return [f"{c.name}.{o}" for c in self.components for o in c.output_names]
+
+    def check_recording(self) -> None:
+        """Raise ConfigError if a recorded signal is unknown."""
+        self._recorder(n_points=1)
+
+    def _recorder(self, n_points: int | None = None) -> Recorder:
+        rec = self.options.recording
+        names = rec.signals if rec.signals is not None else tuple(self.signal_names())
+        out_index = np.full(len(names), -1, dtype=np.intp)
+        in_refs = []
+        all_out = {n: k for k, n in enumerate(self.signal_names())}
+        seen: set[str] = set()
+        for col, name in enumerate(names):
+            if name in seen:
+                raise ConfigError("signal recorded twice", key="recording.signals", value=name)
+            seen.add(name)
+            if name in all_out:
+                out_index[col] = all_out[name]
+                continue
+            comp, _, port = name.partition(".")
+            index = self._plan.index
+            if comp in index and port in self.components[index[comp]].input_names:
+                i = index[comp]
+                in_refs.append((col, i, self.components[i].input_names.index(port)))
+                continue
+            raise ConfigError("unknown signal to record; expected component.output or "
+                              "component.input", key="recording.signals", value=name)
+        if n_points is None:
+            n_points = self.options.n_steps + 1
+        return Recorder(list(names), out_index, in_refs, n_points, rec.every)
+
+    # ---------------------------------------------------------------------- run
+    def run(self) -> RunResult:
+        """Set up, step from start to stop, terminate; return the result.
+
+        The simple path: ``initialize()``, ``advance()``, ``terminate()``, ``result()``.
+
+        Returns
+        -------
+        RunResult
+            Status ``"ok"``, or ``"diverged"`` (divergence limit exceeded, or a
+            failure with ``on_failure = "diverged"``) with the points recorded
+            before the failure.
+
+        Raises
+        ------
+        StepFailed, SignalNotFinite, LoopNotConverged
+            With ``on_failure = "error"`` (or a failing ``setup``); the partial result
+            is ``exc.result``.
+        """
+        try:
+            self.initialize()
+            self.advance()
+        except CosimError as exc:
+            if self._rs is None or exc is not self._rs.error:
+                raise
+        finally:
+            self.terminate()
+        result = self.result()
+        if result.status == "failed":
+            error = self._rs.error
+            error.result = result
+            raise error
+        return result
+
+    def initialize(self) -> None:
+        """Set up every component at the start time: the master is then at point 0.
+
+        Raises
+        ------
+        StepFailed
+            A component's ``setup`` failed (the run's status is ``"failed"``; the
+            components set up so far are terminated; ``exc.result`` is empty).
+        FMULoadError
+            An FMU's binary cannot be loaded (the components are terminated).
+        """
+        if self._rs is not None and not self._rs.terminated:
+            raise CosimError("the master is already initialized; terminate() it first")
+        wall0 = _time.perf_counter()
+        rs = self._rs = RunState(self._plan, self.components, self._recorder())
+        self._stepper = None
+        t0 = self.options.start
+        for c in self.components:
+            rs.started.append(c)  # a component whose setup fails is terminated too
+            try:
+                c.setup(t0)
+                continue
+            except StepFailed as exc:
+                error = exc
+            except CosimError:  # a user error (an FMU that cannot be loaded): no result
+                self.terminate()
+                raise
+            except Exception as exc:  # noqa: BLE001 - a Python component's setup
+                error = StepFailed(c.name, t0, type(exc).__name__, call="setup", log=str(exc))
+                error.__cause__ = exc
+            rs.fail(error, "failed")
+            self.terminate()
+            rs.wall += _time.perf_counter() - wall0
+            error.result = self.result()
+            raise error
+        self._stepper = Stepper(self._plan, self.components, self.options, rs)
+        rs.wall += _time.perf_counter() - wall0
+
+    def advance(self, n_steps: int | None = None) -> bool:
+        """Exchange and step over ``n_steps`` communication steps (default: to the stop
+        time).
+
+        At rest, the master is at a point ``n`` (:attr:`step_index`): every component
+        has been stepped to ``t_n`` and the exchange at ``t_n`` has not happened yet
+        (points ``0..n-1`` are recorded).  ``advance(k)`` exchanges, records and steps
+        points ``n..n+k-1``; when it reaches the last point ``N`` it also exchanges and
+        records that point, which completes the run (:attr:`step_index` is then
+        ``N + 1``).
+
+        Parameters
+        ----------
+        n_steps : int, optional
+            Number of communication steps, at most the steps left (``N - n``).
+
+        Returns
+        -------
+        bool
+            True when the run is over (complete, failed or diverged).
+
+        Raises
+        ------
+        StepFailed, SignalNotFinite, LoopNotConverged
+            With ``on_failure = "error"``; ``exc.result`` is the partial result (the
+            components are not terminated: :meth:`restore` a snapshot or
+            :meth:`terminate`).
+        ValueError
+            More steps than are left.
+        """
+        rs = self._running()
+        N = self.options.n_steps
+        if rs.status != "ok" or rs.n > N:
+            return True
+        if n_steps is not None:
+            if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 0:
+                raise ValueError(f"n_steps must be an integer >= 0 (got {n_steps!r})")
+            if rs.n + n_steps > N:
+                raise ValueError(f"cannot advance {n_steps} steps from point {rs.n}: "
+                                 f"{N - rs.n} steps are left")
+            if n_steps == 0:
+                return False
+        # the last point exchanged: N (which completes the run) or the one before n + k
+        last = N if n_steps is None or rs.n + n_steps == N else rs.n + n_steps - 1
+        wall0 = _time.perf_counter()
+        try:
+            self._stepper.run(rs.n, last)
+        except RunFailure as f:
+            error = f.error
+            diverged = isinstance(error, Diverged) or self.options.on_failure == "diverged"
+            rs.fail(error, "diverged" if diverged else "failed")
+        finally:
+            rs.wall += _time.perf_counter() - wall0
+        if rs.status == "failed":
+            rs.error.result = self.result()
+            raise rs.error
+        return self.finished
+
+    @property
+    def step_index(self) -> int:
+        """The current point ``n`` (see :meth:`advance`); ``N + 1`` once complete."""
+        return self._running(terminated_ok=True).n
+
+    @property
+    def time(self) -> float:
+        """``t_n = t0 + n*H`` of the current point (``t_N`` once complete)."""
+        n = min(self.step_index, self.options.n_steps)
+        return self.options.start + n * self.options.step
+
+    @property
+    def finished(self) -> bool:
+        """True when the run is complete, failed or diverged."""
+        rs = self._running(terminated_ok=True)
+        return rs.status != "ok" or rs.n > self.options.n_steps
+
+    def result(self) -> RunResult:
+        """The result so far: the points recorded, status, metadata."""
+        rs = self._running(terminated_ok=True)
+        return RunResult(rs.recorder.data(),
+                         self._metadata(rs.status, rs.message, rs.failure_time, rs.wall),
+                         rs.status, rs.message, rs.failure_time)
+
+    def terminate(self) -> None:
+        """Terminate every component set up (idempotent); frees their saved states."""
+        rs = self._rs
+        if rs is None or rs.terminated:
+            return
+        wall0 = _time.perf_counter()
+        rs.terminated = True
+        for c in reversed(rs.started):
+            try:
+                c.terminate()
+            except Exception as exc:  # noqa: BLE001 - report, keep terminating others
+                log.warning("%s: terminate failed: %s", c.name, exc)
+        rs.wall += _time.perf_counter() - wall0
+
+    def _running(self, terminated_ok: bool = False) -> RunState:
+        rs = self._rs
+        if rs is None or (rs.terminated and not terminated_ok):
+            raise CosimError("the master is not initialized; call initialize() first"
+                             if rs is None else "the master's run is terminated")
+        return rs
+
+    # ----------------------------------------------------------------- rollback
+    def snapshot(self) -> "MasterSnapshot":
+        """Save the complete state of the run at the current point (rollback).
+
+        Captures every component's state (FMUs through get FMU state, Python
+        components through ``get_state``), the point ``n``, the held outputs and
+        inputs, delay lines, noise and jitter generators, computation-delay buffers,
+        the multi-rate counters, the recorder's position and the run's status.
+
+        Returns
+        -------
+        MasterSnapshot
+            Restorable any number of times with :meth:`restore`; free its FMU states
+            with :meth:`MasterSnapshot.release` (or ``with master.snapshot() as s:``;
+            also done when it is garbage collected and when the master terminates).
+
+        Raises
+        ------
+        RollbackNotSupported
+            A component cannot save its state (the message names it).
+        """
+        rs = self._running()
+        states: list[tuple[Component, object]] = []
+        try:
+            for c in self.components:
+                try:
+                    states.append((c, c.get_state()))
+                except RollbackNotSupported as exc:
+                    raise RollbackNotSupported(
+                        f"cannot snapshot the master: component {c.name!r} cannot save its "
+                        f"state ({exc})") from exc
+        except BaseException:
+            free_states(states)
+            raise
+        return MasterSnapshot(self, rs, states, rs.save())
+
+    def restore(self, snapshot: "MasterSnapshot") -> None:
+        """Return the run to a :meth:`snapshot` (which stays valid and can be restored
+        again).
+
+        Recording continues from the restored point: the rows recorded after it are
+        overwritten by the next :meth:`advance`.
+
+        Raises
+        ------
+        ValueError
+            The snapshot is of another master or run, has been released, or was taken
+            after a point the run has since been rolled back past.
+        """
+        rs = self._running()
+        if snapshot._master is not self or snapshot._run is not rs:
+            raise ValueError("the snapshot belongs to another master or run")
+        if snapshot.released:
+            raise ValueError("the snapshot has been released")
+        if any(r < snapshot.rows for r in rs.rewinds[snapshot._rewinds:]):
+            raise ValueError(f"the snapshot at point {snapshot.n} was taken after a point "
+                             f"the run has since been rolled back past (its recorded rows "
+                             f"were overwritten)")
+        for c, st in snapshot._states:
+            c.set_state(st)
+        rs.load(snapshot._saved)
+        rs.rewinds.append(snapshot.rows)
+
+    def _metadata(self, status: str, message: str, t_fail: float | None, wall: float) -> dict:
+        o = self.options
+        comps = {}
+        for c, m in zip(self.components, self._plan.decimation):
+            d = {"type": f"{type(c).__module__}.{type(c).__qualname__}",
+                 "sample_period": c.sample_period, "decimation": m}
+            describe = getattr(c, "describe", None)
+            if callable(describe):
+                d.update(describe())
+            comps[c.name] = d
+        return {
+            "status": status, "message": message, "failure_time": t_fail,
+            "wall_time_s": wall, "start": o.start, "stop": o.stop, "step": o.step,
+            "n_steps": o.n_steps, "ordering": o.ordering,
+            "evaluation_order": self.evaluation_order, "components": comps,
+            "connections": [str(c) for c in self.connections],
+        }
+

@@ -1,0 +1,393 @@
+"""The plan of a run: the configuration checked and turned into index arrays.
+
+:func:`make_plan` checks the components, connections and options once (ports,
+inputs connected twice, start values, periods, computation delays, jitter, loops)
+and prepares what the exchange needs at every point:
+
+* the *value vector* layout: every component's outputs in declaration order, then
+  one constant slot per unconnected input (its start value); each input reads one
+  slot (:attr:`Plan.sources`);
+* the connection effects of each input;
+* the Gauss-Seidel evaluation program (:attr:`Plan.program`): the stages of
+  :func:`cosim.graph.schedule` in order, each evaluating one component (with or
+  without setting its inputs first) or solving one algebraic loop;
+* the *late delivery* rule (:func:`late_receivers`): which components receive their
+  final inputs of a point after the evaluation phase.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ..component import Component
+from ..effects import EffectConfig
+from ..errors import AlgebraicLoopError, ConfigError, ConnectionError_
+from ..graph import PortEdge, Stage, schedule
+from .options import Connection, MasterOptions, decimation_factor
+
+__all__ = ["InputEffect", "Tear", "Evaluate", "SolveLoop", "Plan", "make_plan",
+           "late_receivers"]
+
+
+class InputEffect(NamedTuple):
+    """The effects of the connection ending at input ``input`` of a component."""
+
+    input: int           #: index of the input in the component's ``input_names``
+    source: int          #: slot of the source output in the value vector
+    config: EffectConfig
+
+
+class Tear(NamedTuple):
+    """A connection inside an algebraic loop; the value it delivers is a loop variable."""
+
+    component: int       #: destination component
+    input: int           #: destination input index
+    source: int          #: slot of the source output in the value vector
+
+
+class Evaluate(NamedTuple):
+    """Gauss-Seidel stage: evaluate one component (setting its inputs first if its
+    outputs depend on them directly)."""
+
+    component: int
+    set_inputs_first: bool
+
+
+class SolveLoop(NamedTuple):
+    """Gauss-Seidel stage: solve the algebraic loop of :attr:`Plan.stages` ``[stage]``."""
+
+    stage: int
+
+
+@dataclass
+class Plan:
+    """The checked configuration of a master, as index arrays (see the module docstring).
+
+    Attributes
+    ----------
+    names : tuple of str
+        Component names, in declaration order.
+    index : dict of str to int
+        Component index by name.
+    decimation : tuple of int
+        ``m = T/H`` per component (1: every point).
+    computation_delay : dict of int to int
+        Computation delay in samples (> 0) by component index.
+    jitter : dict of int to (int, int)
+        ``(J, seed)`` (``J > 0``) by component index.
+    output_offsets : numpy.ndarray
+        Component ``i``'s outputs are the value vector's slots
+        ``output_offsets[i]:output_offsets[i + 1]``.
+    n_outputs : int
+        Number of outputs (the constant slots follow them).
+    constants : numpy.ndarray
+        The values of the constant slots (start values of unconnected inputs).
+    sources : list of numpy.ndarray
+        Per component, the value-vector slot each input reads.
+    input_start : list of numpy.ndarray
+        Per component, its inputs' start values.
+    effects : list of list of InputEffect
+        Per component, the inputs whose connection has effects.
+    feedthrough : list of dict
+        Per component, output -> inputs it depends on directly (empty for a
+        computation-delayed component).
+    stages : list of Stage
+        The evaluation stages of :func:`cosim.graph.schedule`.
+    program : list of Evaluate or SolveLoop
+        The Gauss-Seidel program (computation-delayed components are not in it).
+    tears : dict of int to list of Tear
+        The loop variables of each loop stage.
+    late_receivers : tuple of int
+        The components that receive their final inputs after the evaluation phase.
+    """
+
+    names: tuple[str, ...]
+    index: dict[str, int]
+    decimation: tuple[int, ...]
+    computation_delay: dict[int, int]
+    jitter: dict[int, tuple[int, int]]
+    output_offsets: np.ndarray
+    n_outputs: int
+    constants: np.ndarray
+    sources: list[np.ndarray]
+    input_start: list[np.ndarray]
+    effects: list[list[InputEffect]]
+    feedthrough: list[dict[str, frozenset[str]]]
+    stages: list[Stage]
+    program: list[Evaluate | SolveLoop]
+    tears: dict[int, list[Tear]]
+    late_receivers: tuple[int, ...] = ()
+
+    def component_of(self, slot: int) -> int:
+        """The component whose output is value-vector slot ``slot``.
+
+        Parameters
+        ----------
+        slot : int
+            An output slot (``< n_outputs``).
+
+        Returns
+        -------
+        int
+            The component index.
+        """
+        return int(np.searchsorted(self.output_offsets, slot, side="right") - 1)
+
+    def output_name(self, components: Sequence[Component], slot: int) -> tuple[str, str]:
+        """``(component name, output name)`` of output slot ``slot``.
+
+        Parameters
+        ----------
+        components : sequence of Component
+            The master's components.
+        slot : int
+            An output slot.
+
+        Returns
+        -------
+        tuple of str
+        """
+        i = self.component_of(slot)
+        c = components[i]
+        return c.name, c.output_names[slot - int(self.output_offsets[i])]
+
+
+class _Wiring(NamedTuple):
+    """What :func:`_wire` derives from the connections."""
+
+    output_offsets: np.ndarray
+    sources: list[list[int | None]]
+    effects: list[list[InputEffect]]
+    edges: list[PortEdge]   # the undelayed connections: same-instant dependencies
+
+
+def make_plan(components: Sequence[Component], connections: Sequence[Connection],
+              options: MasterOptions, computation_delay: Mapping[str, int],
+              jitter: Mapping[str, tuple[int, int]],
+              input_start: Mapping[str, float]) -> Plan:
+    """Check a master's configuration and return its :class:`Plan`.
+
+    Parameters
+    ----------
+    components : sequence of Component
+        The components (names unique).
+    connections : sequence of Connection
+        The connections.
+    options : MasterOptions
+        Simulation settings.
+    computation_delay : mapping of str to int
+        Computation delay in samples by component name.
+    jitter : mapping of str to (int, int)
+        ``(J, seed)`` by component name.
+    input_start : mapping of str to float
+        Start values by ``component.input`` (override the components' own).
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    ConfigError
+        Duplicate or unknown component, unknown port, input connected twice,
+        unconnected input without start value, bad period, delay or jitter.
+    AlgebraicLoopError
+        A loop through direct feedthrough and the loop solver disabled.
+    """
+    names = tuple(c.name for c in components)
+    index = {nm: i for i, nm in enumerate(names)}
+    if len(index) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise ConfigError("component names must be unique", key="components", value=dup)
+    decimation = tuple(1 if c.sample_period is None else
+                       decimation_factor(c.name, c.sample_period, options.step)
+                       for c in components)
+    delay = _computation_delays(computation_delay, index)
+    jit = _jitter(jitter, index, decimation)
+    wiring = _wire(components, connections, index)
+    n_out = int(wiring.output_offsets[-1])
+    starts, constants = _start_values(components, wiring.sources, input_start, n_out)
+    sources = [np.array(s, dtype=np.intp) for s in wiring.sources]
+    feedthrough = [{} if i in delay else {o: frozenset(d) for o, d in
+                                          c.direct_feedthrough.items() if d}
+                   for i, c in enumerate(components)]
+    stages = schedule([c.output_names for c in components], feedthrough, wiring.edges, names)
+    for st in stages:
+        if st.is_loop and options.ordering == "gauss-seidel" and not options.loop_solver.enabled:
+            raise AlgebraicLoopError(list(st.description))
+    program: list[Evaluate | SolveLoop] = []
+    for k, st in enumerate(stages):
+        if st.is_loop:
+            program.append(SolveLoop(k))
+        elif st.members[0] not in delay:
+            i = st.members[0]
+            program.append(Evaluate(i, bool(feedthrough[i]) and bool(components[i].input_names)))
+    tears = {k: [_tear(components, wiring.output_offsets, e) for e in st.tears]
+             for k, st in enumerate(stages) if st.is_loop}
+    plan = Plan(names=names, index=index, decimation=decimation, computation_delay=delay,
+                jitter=jit, output_offsets=wiring.output_offsets, n_outputs=n_out,
+                constants=constants, sources=sources, input_start=starts,
+                effects=wiring.effects, feedthrough=feedthrough, stages=stages,
+                program=program, tears=tears)
+    plan.late_receivers = late_receivers(components, plan)
+    return plan
+
+
+def _computation_delays(delays: Mapping[str, int], index: Mapping[str, int]) -> dict[int, int]:
+    for name, d in delays.items():
+        key = f"components.{name}.computation_delay"
+        if name not in index:
+            raise ConfigError("unknown component", key=key, value=name)
+        if isinstance(d, bool) or not isinstance(d, int) or d < 0:
+            raise ConfigError("computation_delay must be a whole number of samples >= 0",
+                              key=key, value=d)
+    return {index[name]: d for name, d in delays.items() if d > 0}
+
+
+def _jitter(jitter: Mapping[str, tuple[int, int]], index: Mapping[str, int],
+            decimation: Sequence[int]) -> dict[int, tuple[int, int]]:
+    for name, (steps, _seed) in jitter.items():
+        key = f"components.{name}.jitter"
+        if name not in index:
+            raise ConfigError("unknown component", key=key, value=name)
+        m = decimation[index[name]]
+        if isinstance(steps, bool) or not isinstance(steps, int) or not 0 <= steps < m:
+            raise ConfigError(f"the jitter of {name!r} must be a whole number of "
+                              f"communication steps from 0 to {m - 1} (less than its "
+                              f"period)", key=key, value=steps)
+    return {index[name]: tuple(js) for name, js in jitter.items() if js[0] > 0}
+
+
+def _port(components: Sequence[Component], index: Mapping[str, int], conn: Connection,
+          end: str) -> tuple[int, int]:
+    """``(component index, port index)`` of one end (``"from"`` or ``"to"``) of ``conn``."""
+    comp, port = (conn.src, conn.src_port) if end == "from" else (conn.dst, conn.dst_port)
+    if comp not in index:
+        raise ConnectionError_(f"unknown component {comp!r} in '{conn}'; components: "
+                               f"{', '.join(index)}", key=conn.key, value=str(conn))
+    c = components[index[comp]]
+    names = c.output_names if end == "from" else c.input_names
+    kind = "output" if end == "from" else "input"
+    if port not in names:
+        raise ConnectionError_(f"component {comp!r} has no {kind} {port!r} in '{conn}'; "
+                               f"its {kind}s: {', '.join(names) or '(none)'}",
+                               key=conn.key, value=str(conn))
+    return index[comp], list(names).index(port)
+
+
+def _wire(components: Sequence[Component], connections: Sequence[Connection],
+          index: Mapping[str, int]) -> _Wiring:
+    """Output offsets, the output slot each connected input reads, effects, and the
+    undelayed connections."""
+    offsets = np.cumsum([0] + [len(c.output_names) for c in components])
+    sources: list[list[int | None]] = [[None] * len(c.input_names) for c in components]
+    conn_of: list[list[Connection | None]] = [[None] * len(c.input_names) for c in components]
+    effects: list[list[InputEffect]] = [[] for _ in components]
+    edges: list[PortEdge] = []
+    for conn in connections:
+        i_src, o = _port(components, index, conn, "from")
+        i_dst, j = _port(components, index, conn, "to")
+        if conn_of[i_dst][j] is not None:
+            raise ConnectionError_(f"input {conn.dst}.{conn.dst_port} is connected twice "
+                                   f"('{conn_of[i_dst][j]}' and '{conn}')",
+                                   key=conn.key, value=str(conn))
+        conn_of[i_dst][j] = conn
+        slot = int(offsets[i_src]) + o
+        sources[i_dst][j] = slot
+        if conn.effects.active:
+            effects[i_dst].append(InputEffect(j, slot, conn.effects))
+        if conn.effects.delay_steps == 0:
+            edges.append(PortEdge(i_src, conn.src_port, i_dst, conn.dst_port))
+    return _Wiring(offsets, sources, effects, edges)
+
+
+def _start_values(components: Sequence[Component], sources: list[list[int | None]],
+                  overrides: Mapping[str, float], n_out: int
+                  ) -> tuple[list[np.ndarray], np.ndarray]:
+    """Start values of every input; gives every unconnected input a constant slot after
+    the outputs (completes ``sources`` in place)."""
+    starts: list[np.ndarray] = []
+    constants: list[float] = []
+    for i, c in enumerate(components):
+        s = np.zeros(len(c.input_names))
+        for j, u in enumerate(c.input_names):
+            full = f"{c.name}.{u}"
+            value = overrides.get(full, c.input_start.get(u))
+            if value is None and sources[i][j] is None:
+                raise ConfigError(f"input {full} is not connected and has no start value; "
+                                  f"connect it or give components.{c.name}.start.{u}",
+                                  key=f"components.{c.name}", value=full)
+            s[j] = 0.0 if value is None else float(value)
+            if sources[i][j] is None:
+                sources[i][j] = n_out + len(constants)
+                constants.append(s[j])
+        starts.append(s)
+    return starts, np.array(constants)
+
+
+def _tear(components: Sequence[Component], offsets: np.ndarray, e: PortEdge) -> Tear:
+    return Tear(e.dst, list(components[e.dst].input_names).index(e.dst_port),
+                int(offsets[e.src]) + list(components[e.src].output_names).index(e.src_port))
+
+
+def late_receivers(components: Sequence[Component], plan: Plan) -> tuple[int, ...]:
+    """The components that receive their final inputs after the evaluation phase.
+
+    Under Gauss-Seidel a component whose outputs depend directly on its inputs gets
+    its inputs set before each of its evaluations, from the values current at that
+    stage.  After its *last* evaluation stage these inputs are final when every
+    undelayed source feeding it was final before that stage; then nothing more is
+    needed.  Every other component with inputs *receives them late*: after all
+    stages of the point (and the output checks), from the complete values, before
+    it is stepped.  That is a component
+
+    * without direct feedthrough (its inputs are not set before evaluating),
+    * with a computation delay (not evaluated in the stages),
+    * in an algebraic loop (its inputs last held loop iterates), or
+    * fed by an output that becomes final only in or after its last stage.
+
+    Inputs read from constants or through delayed connections count as final from the
+    start of the point.
+
+    Parameters
+    ----------
+    components : sequence of Component
+        The master's components.
+    plan : Plan
+        The plan (its stages, sources, effects and delays are used).
+
+    Returns
+    -------
+    tuple of int
+        Component indices, in declaration order.
+    """
+    n = len(components)
+    last_stage = [-1] * n          # last stage evaluating each component (-1: none)
+    in_loop = [False] * n
+    for k, st in enumerate(plan.stages):
+        for i in st.members:
+            last_stage[i] = k
+            in_loop[i] = in_loop[i] or st.is_loop
+    # stage after which each output is final (-1: from the start of the point)
+    final_at = {node: k for k, st in enumerate(plan.stages) for node in st.finals}
+    for i in plan.computation_delay:  # published at the start of the point
+        for o in components[i].output_names:
+            final_at[(i, o)] = -1
+
+    def fed_late(i: int) -> bool:
+        delayed = {e.input for e in plan.effects[i] if e.config.delay_steps}
+        for j, slot in enumerate(plan.sources[i]):
+            if slot >= plan.n_outputs or j in delayed:
+                continue  # a constant, or a delayed connection: final from the start
+            c = plan.component_of(int(slot))
+            node = (c, components[c].output_names[int(slot) - int(plan.output_offsets[c])])
+            if final_at.get(node, -1) >= last_stage[i]:
+                return True
+        return False
+
+    return tuple(i for i, c in enumerate(components) if c.input_names and (
+        not plan.feedthrough[i] or i in plan.computation_delay or in_loop[i] or fed_late(i)))
