@@ -73,13 +73,28 @@ class ConnectionError_(ConfigError):
 
 
 class AlgebraicLoopError(UserError):
-    """Direct-feedthrough components form a loop and the loop solver is not enabled."""
+    """Direct-feedthrough components form a loop and the loop solver is not enabled.
 
-    def __init__(self, members: list[str]) -> None:
+    Parameters
+    ----------
+    members : list of str
+        One cycle of the loop as ``component.port`` names, closed
+        (``a.y, b.u, b.y, a.u, a.y``).
+    connections : list of str, optional
+        The connections inside the loop (``a.y -> b.u``): breaking one of them with
+        ``break_loop = true`` breaks the cycle through it.
+    """
+
+    def __init__(self, members: list[str], connections: list[str] | None = None) -> None:
         self.members = list(members)
+        self.connections = list(connections or [])
+        named = (f"; its connections: {', '.join(repr(c) for c in self.connections)}"
+                 if self.connections else "")
         super().__init__(
-            "algebraic loop through direct feedthrough: " + " -> ".join(self.members)
-            + "; enable the loop solver (simulation.loop_solver = true) or break the loop"
+            "algebraic loop through direct feedthrough: " + " -> ".join(self.members) + named
+            + "; either enable simulation.loop_solver to solve it, or break it at one of "
+            "these connections with break_loop = true (a one-step lag: that connection "
+            "delivers its source's output computed from the source's previous inputs)"
         )
 
 

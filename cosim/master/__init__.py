@@ -28,6 +28,12 @@ inputs receives them after all evaluations: one without direct feedthrough, one
 with a computation delay, a loop member, or one fed by an output that becomes final
 only in or after its last evaluation.
 
+A connection with ``break_loop`` delivers ``y(t_n^-)``: its source's output at
+``t_n`` with the source's inputs still as held over the previous step (evaluated
+before any input of the point is set; at ``t0`` with its inputs' start values),
+through the connection's effects.  It is no same-instant dependency, so it breaks
+algebraic loops through it (under both orderings).
+
 *Jacobi*: every due component gets the outputs of the previous exchange (at
 ``t_{n-1}``; at ``t0`` its inputs' start values), through the connections' effects,
 is evaluated, and advances.  Every connection thus carries a one-step lag, and no

@@ -6,6 +6,9 @@ the exchange described in :mod:`cosim.master`, one helper each, in this order:
 1. :meth:`~Stepper.due_at`: the components due at ``n`` (multi-rate, jitter);
 2. :meth:`~Stepper.start_point`: time-driven components get ``t_n`` (``set_time``);
    computation-delayed components publish what they computed ``N`` samples ago;
+   :meth:`~Stepper.hold_break_loop_values`: the sources of ``break_loop`` connections
+   are evaluated with their inputs as held over the previous step, and the values
+   these connections deliver at this point are kept;
 3. the exchange: :meth:`~Stepper.exchange_gauss_seidel` (the plan's stages in
    order: deliver inputs and evaluate, or solve a loop) or
    :meth:`~Stepper.exchange_jacobi` (deliver the previous exchange's values and
@@ -155,6 +158,8 @@ class Stepper:
             t = t0 + n * H
             due = self.due_at(n)
             self.start_point(due, t)
+            if self.plan.held:
+                self.hold_break_loop_values(n, t)
             if self.jacobi:
                 self.exchange_jacobi(due, n, t)
             else:
@@ -216,6 +221,33 @@ class Stepper:
                 state.outputs[state.output_slices[i]] = \
                     state.delay_buffers[i][state.delay_counts[i] % d]
 
+    def hold_break_loop_values(self, n: int, t: float) -> None:
+        """Keep ``y(t_n^-)`` of every ``break_loop`` connection's source in its held slot.
+
+        A due source is evaluated before any input of the point is set, i.e. with its
+        inputs as held over the previous step (at ``t0``: set to their start values
+        first); a source not due holds its outputs; a computation-delayed source gives
+        what it publishes at ``t_n``.
+
+        Parameters
+        ----------
+        n : int
+            The point.
+        t : float
+            ``t_n``.
+        """
+        state = self.state
+        for i in self.plan.held_sources:
+            if state.due[i]:
+                if n == 0 and self.has_inputs[i]:
+                    u = state.inputs[i]
+                    u[:] = self.plan.input_start[i]
+                    self.set_component_inputs(i, u, t)
+                self.evaluate_component(i, t)
+        values, previous = state.values, state.previous
+        for h in self.plan.held:
+            values[h.slot] = previous[h.slot] = values[h.source]
+
     def deliver(self, i: int, values: np.ndarray | None, n: int, t: float) -> None:
         """Set component ``i``'s inputs: each input's source read in ``values`` (``None``:
         the inputs' start values), through its connection's effects.
@@ -252,8 +284,10 @@ class Stepper:
             ``state.inputs[i]``, filled in.
         """
         u = self.state.inputs[i]
-        if values is None:
+        if values is None:  # Jacobi at t0; break_loop connections deliver y(t0^-) still
             u[:] = self.plan.input_start[i]
+            for j, slot in self.plan.break_inputs[i]:
+                u[j] = self.state.values[slot]
         else:
             values.take(self.plan.sources[i], out=u)
         for e in self.state.effects[i]:

@@ -374,6 +374,7 @@ class Master:
             "wall_time_s": wall, "start": o.start, "stop": o.stop, "step": o.step,
             "n_steps": o.n_steps, "ordering": o.ordering,
             "evaluation_order": self.evaluation_order, "components": comps,
-            "connections": [str(c) for c in self.connections],
+            "connections": [f"{c} (break_loop)" if c.break_loop else str(c)
+                            for c in self.connections],
         }
 

@@ -26,7 +26,21 @@ FAILURE_MODES = ("error", "diverged")
 
 @dataclass(frozen=True)
 class Connection:
-    """``src.src_port -> dst.dst_port`` with optional effects."""
+    """``src.src_port -> dst.dst_port`` with optional effects.
+
+    Attributes
+    ----------
+    src, src_port, dst, dst_port : str
+        Source component and output, destination component and input.
+    effects : EffectConfig
+        Sampled-data effects (delay, noise, quantization, saturation).
+    key : str
+        Where the connection was written (for error messages).
+    break_loop : bool
+        Break algebraic loops at this connection: at ``t_n`` it delivers ``y(t_n^-)``,
+        the source's output with the source's inputs still as held over the previous
+        step (see :mod:`cosim.master`); it is not a same-instant dependency.
+    """
 
     src: str
     src_port: str
@@ -34,6 +48,12 @@ class Connection:
     dst_port: str
     effects: EffectConfig = field(default_factory=EffectConfig)
     key: str = "connections"
+    break_loop: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.break_loop, bool):
+            raise ConfigError("break_loop must be true or false", key=f"{self.key}.break_loop",
+                              value=self.break_loop)
 
     def __str__(self) -> str:
         return f"{self.src}.{self.src_port} -> {self.dst}.{self.dst_port}"

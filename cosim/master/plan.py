@@ -5,8 +5,9 @@ inputs connected twice, start values, periods, computation delays, jitter, loops
 and prepares what the exchange needs at every point:
 
 * the *value vector* layout: every component's outputs in declaration order, then
-  one constant slot per unconnected input (its start value); each input reads one
-  slot (:attr:`Plan.sources`);
+  one constant slot per unconnected input (its start value), then one *held* slot per
+  ``break_loop`` connection (its source's output before the point's inputs are set);
+  each input reads one slot (:attr:`Plan.sources`);
 * the connection effects of each input;
 * the Gauss-Seidel evaluation program (:attr:`Plan.program`): the stages of
   :func:`cosim.graph.schedule` in order, each evaluating one component (with or
@@ -29,7 +30,7 @@ from ..errors import AlgebraicLoopError, ConfigError, ConnectionError_
 from ..graph import PortEdge, Stage, schedule
 from .options import Connection, MasterOptions, decimation_factor
 
-__all__ = ["InputEffect", "Tear", "Evaluate", "SolveLoop", "Plan", "make_plan",
+__all__ = ["InputEffect", "Tear", "HeldValue", "Evaluate", "SolveLoop", "Plan", "make_plan",
            "late_receivers"]
 
 
@@ -47,6 +48,16 @@ class Tear(NamedTuple):
     component: int       #: destination component
     input: int           #: destination input index
     source: int          #: slot of the source output in the value vector
+
+
+class HeldValue(NamedTuple):
+    """A ``break_loop`` connection: value-vector slot ``slot`` holds, at each point, the
+    value of output slot ``source`` (of component ``component``) evaluated before any
+    input of the point is set."""
+
+    slot: int            #: the held slot (after the outputs and constants)
+    source: int          #: slot of the source output
+    component: int       #: the source component
 
 
 class Evaluate(NamedTuple):
@@ -86,6 +97,14 @@ class Plan:
         Number of outputs (the constant slots follow them).
     constants : numpy.ndarray
         The values of the constant slots (start values of unconnected inputs).
+    held : list of HeldValue
+        The held slots of the ``break_loop`` connections (after the constants).
+    held_sources : tuple of int
+        The components evaluated at the start of a point for the held slots (the
+        sources of ``break_loop`` connections, without computation delay).
+    break_inputs : list of list of (int, int)
+        Per component, ``(input, held slot)`` of its inputs fed by a ``break_loop``
+        connection.
     sources : list of numpy.ndarray
         Per component, the value-vector slot each input reads.
     input_start : list of numpy.ndarray
@@ -113,6 +132,9 @@ class Plan:
     output_offsets: np.ndarray
     n_outputs: int
     constants: np.ndarray
+    held: list[HeldValue]
+    held_sources: tuple[int, ...]
+    break_inputs: list[list[tuple[int, int]]]
     sources: list[np.ndarray]
     input_start: list[np.ndarray]
     effects: list[list[InputEffect]]
@@ -160,9 +182,9 @@ class _Wiring(NamedTuple):
     """What :func:`_wire` derives from the connections."""
 
     output_offsets: np.ndarray
-    sources: list[list[int | None]]
-    effects: list[list[InputEffect]]
-    edges: list[PortEdge]   # the undelayed connections: same-instant dependencies
+    sources: list[list[int | None]]          # output slot of each connected input
+    connection_of: list[list[Connection | None]]
+    edges: list[PortEdge]   # same-instant dependencies: not delayed, not break_loop
 
 
 def make_plan(components: Sequence[Component], connections: Sequence[Connection],
@@ -211,14 +233,20 @@ def make_plan(components: Sequence[Component], connections: Sequence[Connection]
     wiring = _wire(components, connections, index)
     n_out = int(wiring.output_offsets[-1])
     starts, constants = _start_values(components, wiring.sources, input_start, n_out)
+    held = _hold_break_loop_sources(components, wiring, n_out + len(constants))
     sources = [np.array(s, dtype=np.intp) for s in wiring.sources]
+    effects = [[InputEffect(j, int(sources[i][j]), conn.effects)
+                for j, conn in enumerate(wiring.connection_of[i])
+                if conn is not None and conn.effects.active] for i in range(len(components))]
     feedthrough = [{} if i in delay else {o: frozenset(d) for o, d in
                                           c.direct_feedthrough.items() if d}
                    for i, c in enumerate(components)]
     stages = schedule([c.output_names for c in components], feedthrough, wiring.edges, names)
     for st in stages:
         if st.is_loop and options.ordering == "gauss-seidel" and not options.loop_solver.enabled:
-            raise AlgebraicLoopError(list(st.description))
+            raise AlgebraicLoopError(list(st.description), [
+                f"{names[e.src]}.{e.src_port} -> {names[e.dst]}.{e.dst_port}"
+                for e in st.tears])
     program: list[Evaluate | SolveLoop] = []
     for k, st in enumerate(stages):
         if st.is_loop:
@@ -230,8 +258,13 @@ def make_plan(components: Sequence[Component], connections: Sequence[Connection]
              for k, st in enumerate(stages) if st.is_loop}
     plan = Plan(names=names, index=index, decimation=decimation, computation_delay=delay,
                 jitter=jit, output_offsets=wiring.output_offsets, n_outputs=n_out,
-                constants=constants, sources=sources, input_start=starts,
-                effects=wiring.effects, feedthrough=feedthrough, stages=stages,
+                constants=constants, held=held,
+                held_sources=tuple(sorted({h.component for h in held} - set(delay))),
+                break_inputs=[[(j, int(sources[i][j])) for j, conn in enumerate(conns)
+                               if conn is not None and conn.break_loop]
+                              for i, conns in enumerate(wiring.connection_of)],
+                sources=sources, input_start=starts,
+                effects=effects, feedthrough=feedthrough, stages=stages,
                 program=program, tears=tears)
     plan.late_receivers = late_receivers(components, plan)
     return plan
@@ -281,12 +314,11 @@ def _port(components: Sequence[Component], index: Mapping[str, int], conn: Conne
 
 def _wire(components: Sequence[Component], connections: Sequence[Connection],
           index: Mapping[str, int]) -> _Wiring:
-    """Output offsets, the output slot each connected input reads, effects, and the
-    undelayed connections."""
+    """Output offsets, the output slot and connection of each connected input, and the
+    same-instant dependencies."""
     offsets = np.cumsum([0] + [len(c.output_names) for c in components])
     sources: list[list[int | None]] = [[None] * len(c.input_names) for c in components]
     conn_of: list[list[Connection | None]] = [[None] * len(c.input_names) for c in components]
-    effects: list[list[InputEffect]] = [[] for _ in components]
     edges: list[PortEdge] = []
     for conn in connections:
         i_src, o = _port(components, index, conn, "from")
@@ -296,13 +328,25 @@ def _wire(components: Sequence[Component], connections: Sequence[Connection],
                                    f"('{conn_of[i_dst][j]}' and '{conn}')",
                                    key=conn.key, value=str(conn))
         conn_of[i_dst][j] = conn
-        slot = int(offsets[i_src]) + o
-        sources[i_dst][j] = slot
-        if conn.effects.active:
-            effects[i_dst].append(InputEffect(j, slot, conn.effects))
-        if conn.effects.delay_steps == 0:
+        sources[i_dst][j] = int(offsets[i_src]) + o
+        if conn.effects.delay_steps == 0 and not conn.break_loop:
             edges.append(PortEdge(i_src, conn.src_port, i_dst, conn.dst_port))
-    return _Wiring(offsets, sources, effects, edges)
+    return _Wiring(offsets, sources, conn_of, edges)
+
+
+def _hold_break_loop_sources(components: Sequence[Component], wiring: _Wiring,
+                             first_slot: int) -> list[HeldValue]:
+    """Give every ``break_loop`` connection a held slot from ``first_slot`` on; its
+    input reads that slot (changes ``wiring.sources`` in place)."""
+    held: list[HeldValue] = []
+    for i, conns in enumerate(wiring.connection_of):
+        for j, conn in enumerate(conns):
+            if conn is not None and conn.break_loop:
+                source = wiring.sources[i][j]
+                src = int(np.searchsorted(wiring.output_offsets, source, side="right") - 1)
+                held.append(HeldValue(first_slot + len(held), source, src))
+                wiring.sources[i][j] = held[-1].slot
+    return held
 
 
 def _start_values(components: Sequence[Component], sources: list[list[int | None]],

@@ -78,7 +78,8 @@ class RunState:
     n : int
         The current point.
     values : numpy.ndarray
-        The value vector: every output of the current exchange, then the constants.
+        The value vector: every output of the current exchange, then the constants,
+        then the held values of the ``break_loop`` connections.
     previous : numpy.ndarray
         Jacobi: the value vector of the previous exchange.
     outputs : numpy.ndarray
@@ -103,7 +104,7 @@ class RunState:
         n_out = plan.n_outputs
         K = len(components)
         self.n = 0
-        self.values = np.concatenate([np.zeros(n_out), plan.constants])
+        self.values = np.concatenate([np.zeros(n_out), plan.constants, np.zeros(len(plan.held))])
         self.previous = self.values.copy()
         self.outputs = self.values[:n_out]
         self.output_slices = [slice(int(plan.output_offsets[i]), int(plan.output_offsets[i + 1]))

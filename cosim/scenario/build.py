@@ -160,8 +160,8 @@ def build_master(spec: ScenarioSpec) -> Master:
         The master with fresh components, its recorded signals checked.
     """
     components = [build_component(c) for c in spec.components]
-    connections = [Connection(c.src, c.src_port, c.dst, c.dst_port, c.effects, c.key)
-                   for c in spec.connections]
+    connections = [Connection(c.src, c.src_port, c.dst, c.dst_port, c.effects, c.key,
+                              break_loop=c.break_loop) for c in spec.connections]
     input_start = {f"{c.name}.{p}": x for c in spec.components for p, x in c.start.items()}
     delays = {c.name: c.computation_delay for c in spec.components if c.computation_delay}
     jitter = {c.name: (c.jitter_steps, c.jitter_seed) for c in spec.components

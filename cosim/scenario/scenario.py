@@ -185,6 +185,9 @@ class Scenario:
         """Stable hash (SHA-256 hex) of the resolved configuration."""
         spec = asdict(self.spec)
         spec.pop("label")  # presentation only: keys stay those of scenarios without one
+        for conn in spec["connections"]:  # keys stay those of scenarios before break_loop
+            if not conn["break_loop"]:
+                del conn["break_loop"]
         payload = json.dumps(_jsonable(spec), sort_keys=True, default=str)
         return hashlib.sha256(payload.encode()).hexdigest()
 

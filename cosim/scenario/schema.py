@@ -34,7 +34,7 @@ FMU_KEYS = ("fmu", "fmi_version", "parameters", "input_extrapolation", "logging"
 INTERFACES = ("auto", "co-simulation", "model-exchange")
 CLASS_KEYS = ("class", "parameters")
 CONNECTION_KEYS = ("from", "to", "delay", "delay_steps", "delay_samples", "noise_std",
-                   "noise_seed", "quantization", "saturation")
+                   "noise_seed", "quantization", "saturation", "break_loop")
 RECORDING_KEYS = ("signals", "every")
 PLOT_KEYS = ("file", "signals", "panels", "title")
 
@@ -78,6 +78,7 @@ class ConnectionSpec:
     dst_port: str
     effects: EffectConfig
     key: str
+    break_loop: bool = False
 
 
 @dataclass(frozen=True)
@@ -386,7 +387,8 @@ def _connections(v: _V, doc: Mapping, comps: dict[str, ComponentSpec],
                 raise v.err(f"unknown component {c!r}; components: {', '.join(comps)}", key,
                             item, ConnectionError_)
         eff = _effects(v, table, key, step, comps[dst].sample_period)
-        out.append(ConnectionSpec(src, sp, dst, dp, eff, key))
+        brk = v.boolean(table.get("break_loop", False), f"{key}.break_loop")
+        out.append(ConnectionSpec(src, sp, dst, dp, eff, key, brk))
     return tuple(out)
 
 
