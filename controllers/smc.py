@@ -33,10 +33,12 @@ from typing import Any
 
 import numpy as np
 
+from cosim.signals import SignalInfo
+
 from .base import Parameter, SampledController, non_negative, positive
 from .model import CONTACT_MODELS, ModelParameters, contact_force
 
-__all__ = ["SlidingModeController", "MODEL_PARAMETERS", "SMC_PARAMETERS"]
+__all__ = ["SlidingModeController", "MODEL_PARAMETERS", "SMC_PARAMETERS", "SIGNAL_INFO"]
 
 _P = ModelParameters()
 
@@ -75,6 +77,27 @@ SMC_PARAMETERS: dict[str, Parameter] = {
                      positive, "> 0"),
     "integration": Parameter("trapezoidal", str, "discrete update of q1, q5",
                              choices=("trapezoidal", "rectangle")),
+}
+
+#: Quantity, symbol and unit of the ports (axis labels and legends of figures).  The
+#: sliding variable s = q2 + q3 + q5 + q6 - zeta adds m, m/s and m s (the paper's
+#: convention, eq. 14, with unit weights): it is labelled in m, like zeta and s0.
+SIGNAL_INFO: dict[str, SignalInfo] = {
+    "x1": SignalInfo("measured position of mass 1", "x1", "m"),
+    "v1": SignalInfo("measured velocity of mass 1", "v1", "m/s"),
+    "Fd1": SignalInfo("measured Dahl friction force on mass 1", "Fd1", "N"),
+    "x2": SignalInfo("measured position of mass 2", "x2", "m"),
+    "v2": SignalInfo("measured velocity of mass 2", "v2", "m/s"),
+    "Fd2": SignalInfo("measured Dahl friction force on mass 2", "Fd2", "N"),
+    "u": SignalInfo("control force on mass 1", "u", "N"),
+    "s": SignalInfo("sliding variable (eq. 14)", "s", "m"),
+    "u_inf": SignalInfo("H-infinity attenuator output (eq. 38)", "u_inf", "m/s"),
+    "zeta": SignalInfo("surface integral state, d(zeta)/dt = u_inf", "zeta", "m"),
+    "q1": SignalInfo("integral of the position error of mass 1", "q1", "m s"),
+    "q2": SignalInfo("position error of mass 1, x1 - xd1", "q2", "m"),
+    "q5": SignalInfo("integral of the position error of mass 2", "q5", "m s"),
+    "q6": SignalInfo("position error of mass 2, x2 - xd2", "q6", "m"),
+    "q7": SignalInfo("velocity of mass 2", "q7", "m/s"),
 }
 
 
@@ -126,6 +149,7 @@ class SlidingModeController(SampledController):
 
     PARAMETERS = {**MODEL_PARAMETERS, **SMC_PARAMETERS}
     INPUTS = ("x1", "v1", "Fd1", "x2", "v2", "Fd2")
+    signal_info = SIGNAL_INFO
     OUTPUTS = ("u", "s", "u_inf", "zeta", "q1", "q2", "q5", "q6", "q7")
 
     def _configure(self) -> None:

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import ConfigError
+from cosim.signals import SignalInfo
 
 from .base import Parameter, non_negative, positive
 from .hinf_design import DesignInfeasible, HinfDesign, design, design_model
@@ -115,6 +116,13 @@ class SMCHinfController(SlidingModeController):
     PARAMETERS = {**SlidingModeController.PARAMETERS, **HINF_PARAMETERS}
     path_parameters = ("design",)  # resolved against the scenario file's folder
     INPUTS = SlidingModeController.INPUTS + ("w5", "w6")
+    signal_info = {
+        **SlidingModeController.signal_info,
+        "w5": SignalInfo("measurement error of x1", "w5", "m"),
+        "w6": SignalInfo("measurement error of x2", "w6", "m"),
+        **{f"xi{i}": SignalInfo(f"H-infinity filter estimate of q{i} (eq. 37)", f"xi{i}", u)
+           for i, u in zip(range(1, 9), ("m s", "m", "m/s", "N", "m s", "m", "m/s", "N"))},
+    }
 
     def __init__(self, name: str, *, sample_period: float | None = None,
                  **parameters: Any) -> None:

@@ -78,6 +78,11 @@ class Component(abc.ABC):
         Class attribute: the constructor parameters that are file paths.  A scenario
         resolves a relative path given for one of them (a non-empty string) against
         the scenario file's folder, as it does ``fmu`` paths.
+    signal_info : dict of str to SignalInfo or dict
+        Optional: the quantity, symbol and unit of ports (``{"u": SignalInfo("control
+        force", "u", "N")}``, or dicts with those keys), used for axis labels and
+        legends (:mod:`cosim.signals`).  Undeclared ports are labelled by their name,
+        without a unit.  FMU components take them from the model description.
     """
 
     name: str
@@ -87,6 +92,7 @@ class Component(abc.ABC):
     direct_feedthrough: Mapping[str, frozenset[str]] = {}
     sample_period: float | None = None
     path_parameters: tuple[str, ...] = ()
+    signal_info: Mapping[str, object] = {}
 
     @abc.abstractmethod
     def setup(self, start_time: float) -> None:

@@ -6,7 +6,8 @@ communication time ``t_n = t0 + n*H`` through :meth:`Source.set_time` before it 
 evaluated, so source values on the grid are exact (no accumulated time).
 
 Constructors follow the Python component convention
-``Cls(name, *, sample_period=None, **parameters)``.
+``Cls(name, *, sample_period=None, **parameters)``.  Every source accepts
+``unit = "N"`` and ``quantity = "disturbance force"``: the outputs' labels in figures.
 
 >>> s = Step("s", time=0.5, initial=-1.0, final=3.0)
 >>> s.setup(0.0)
@@ -51,14 +52,26 @@ class Source(Component):
     input_start: dict = {}
 
     def __init__(self, name: str, *, sample_period: float | None = None,
-                 output: str = "y") -> None:
+                 output: str = "y", unit: str = "", quantity: str = "") -> None:
         self.name = name
+        for key, text in (("unit", unit), ("quantity", quantity)):
+            if not isinstance(text, str):
+                raise ConfigError(f"{key} must be a string", key=f"{name}.{key}", value=text)
+        #: unit and quantity of every output (figures' axis labels), see cosim.signals
+        self.unit, self.quantity = unit, quantity
         self.sample_period = sample_period
         if not isinstance(output, str) or not output.isidentifier():
             raise ConfigError("output must be a port name (an identifier)",
                               key=f"{name}.output", value=output)
         self.output_names = (output,)
         self._t = 0.0
+
+    @property
+    def signal_info(self) -> dict:
+        """Each output's quantity, symbol (the port name) and unit (options ``unit``,
+        ``quantity``)."""
+        return {n: {"quantity": self.quantity, "symbol": n, "unit": self.unit}
+                for n in self.output_names}
 
     def value(self, t: float) -> np.ndarray:  # pragma: no cover - abstract
         """Return the output vector at time ``t``."""
@@ -91,8 +104,9 @@ class Constant(Source):
     """``y = value``."""
 
     def __init__(self, name: str, *, sample_period: float | None = None, value: float = 0.0,
-                 output: str = "y") -> None:
-        super().__init__(name, sample_period=sample_period, output=output)
+                 output: str = "y", unit: str = "", quantity: str = "") -> None:
+        super().__init__(name, sample_period=sample_period, output=output, unit=unit,
+                         quantity=quantity)
         self._y = np.array([_real(name, "value", value)])
 
     def value(self, t: float) -> np.ndarray:
@@ -103,8 +117,9 @@ class Step(Source):
     """``y = initial`` for ``t < time``, ``y = final`` for ``t >= time``."""
 
     def __init__(self, name: str, *, sample_period: float | None = None, time: float = 0.0,
-                 initial: float = 0.0, final: float = 1.0, output: str = "y") -> None:
-        super().__init__(name, sample_period=sample_period, output=output)
+                 initial: float = 0.0, final: float = 1.0, output: str = "y", unit: str = "", quantity: str = "") -> None:
+        super().__init__(name, sample_period=sample_period, output=output, unit=unit,
+                         quantity=quantity)
         self.time = _real(name, "time", time)
         self.initial = _real(name, "initial", initial)
         self.final = _real(name, "final", final)
@@ -118,8 +133,9 @@ class Ramp(Source):
 
     def __init__(self, name: str, *, sample_period: float | None = None, slope: float = 1.0,
                  start_time: float = 0.0, stop_time: float = math.inf, offset: float = 0.0,
-                 output: str = "y") -> None:
-        super().__init__(name, sample_period=sample_period, output=output)
+                 output: str = "y", unit: str = "", quantity: str = "") -> None:
+        super().__init__(name, sample_period=sample_period, output=output, unit=unit,
+                         quantity=quantity)
         self.slope = _real(name, "slope", slope)
         self.start_time = _real(name, "start_time", start_time)
         self.stop_time = _real(name, "stop_time", stop_time)
@@ -138,8 +154,9 @@ class Sine(Source):
 
     def __init__(self, name: str, *, sample_period: float | None = None, amplitude: float = 1.0,
                  frequency: float = 1.0, phase: float = 0.0, offset: float = 0.0,
-                 output: str = "y") -> None:
-        super().__init__(name, sample_period=sample_period, output=output)
+                 output: str = "y", unit: str = "", quantity: str = "") -> None:
+        super().__init__(name, sample_period=sample_period, output=output, unit=unit,
+                         quantity=quantity)
         self.amplitude = _real(name, "amplitude", amplitude)
         self.frequency = _real(name, "frequency", frequency)
         self.phase = _real(name, "phase", phase)
@@ -154,8 +171,9 @@ class Expression(Source):
     """``y = f(t)`` for a safe arithmetic expression (see :mod:`cosim.expression`)."""
 
     def __init__(self, name: str, *, sample_period: float | None = None, expression: str = "0",
-                 output: str = "y") -> None:
-        super().__init__(name, sample_period=sample_period, output=output)
+                 output: str = "y", unit: str = "", quantity: str = "") -> None:
+        super().__init__(name, sample_period=sample_period, output=output, unit=unit,
+                         quantity=quantity)
         self.expression = expression
         self._f = compile_expression(expression, key=f"{name}.expression")
 
@@ -196,8 +214,9 @@ class Table(Source):
     def __init__(self, name: str, *, sample_period: float | None = None,
                  file: str | None = None, time: Sequence[float] | None = None,
                  values: Sequence[float] | None = None, interpolation: str = "linear",
-                 output: str = "y") -> None:
-        super().__init__(name, sample_period=sample_period, output=output)
+                 output: str = "y", unit: str = "", quantity: str = "") -> None:
+        super().__init__(name, sample_period=sample_period, output=output, unit=unit,
+                         quantity=quantity)
         if interpolation not in ("hold", "linear"):
             raise ConfigError('interpolation must be "hold" or "linear"',
                               key=f"{name}.interpolation", value=interpolation)

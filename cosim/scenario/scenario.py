@@ -204,8 +204,13 @@ class Scenario:
         return build_master(self.spec)
 
     def run(self, out_dir: str | pathlib.Path | None = None, variant: str | None = None,
-            *, plots: bool = True) -> RunResult:
-        """Run the scenario (or one variant).
+            *, plots: bool = True, progress: bool | None = False) -> RunResult:
+        """Run the scenario once: the base scenario, or one variant.
+
+        A scenario with variants run this way is *one* run, not the comparison: its
+        figures are written with the run's name in the file name (``fig_base.png``,
+        ``fig_<variant>.png``) and its label in the title, so that they never replace
+        the overlaid figures of :meth:`run_all` (what ``cosim run`` does).
 
         Parameters
         ----------
@@ -216,6 +221,9 @@ class Scenario:
             Run this variant instead of the base scenario.
         plots : bool
             Draw the scenario's plots into ``out_dir``.
+        progress : bool or None
+            Show a progress bar on stderr (``None``: when stderr is a terminal and
+            ``CI`` is not set; it appears after one second).
 
         Returns
         -------
@@ -228,48 +236,65 @@ class Scenario:
             written to ``out_dir`` before raising).
         """
         if variant is not None:
-            return self.with_variant(variant).run(out_dir, plots=plots)
+            return self.with_variant(variant).run(out_dir, plots=plots, progress=progress)
+        from ..run_progress import run_master
+
         master = self.build_master()
         try:
-            result = master.run()
+            result = run_master(master, progress, desc=self.label)
         except CosimError as exc:
             result = getattr(exc, "result", None)
             if result is not None:
-                self._finish(result, out_dir, plots)
+                self._finish(result, master, out_dir, plots)
             raise
-        return self._finish(result, out_dir, plots)
+        return self._finish(result, master, out_dir, plots)
 
     def run_all(self, out_dir: str | pathlib.Path | None = None, *,
-                plots: bool = True) -> dict[str, RunResult]:
-        """Run the base scenario and every variant, in order.
+                plots: bool = True, progress: bool | None = False) -> dict[str, RunResult]:
+        """Run the base scenario and every variant, in order (what ``cosim run`` does).
 
         Returns ``{"base": result, variant: result, ...}``; with ``out_dir``, writes
         ``result.csv`` and ``result_<variant>.csv`` and plots overlaying all runs, each
         labelled by its :attr:`label` in the legends.
-        A failing run raises (after writing what it has).
+        A failing run raises (after writing what it has); the exception's ``results``
+        attribute holds the runs completed before it.
         """
-        results = {"base": self.run(out_dir, plots=False)}
-        labels = {"base": self.label}
-        for name in self.variants:
-            variant = self.with_variant(name)
-            results[name] = variant.run(out_dir, plots=False)
-            labels[name] = variant.label
+        results: dict[str, RunResult] = {}
+        labels = {}
+        try:
+            for name in ("base",) + self.variants:
+                scenario = self if name == "base" else self.with_variant(name)
+                labels[name] = scenario.label
+                results[name] = scenario.run(out_dir, plots=False, progress=progress)
+        except CosimError as exc:
+            exc.results = dict(results)
+            raise
         if out_dir is not None and plots and self.spec.plots:
             from ..plotting import plot_scenario
 
-            legend: dict[str, RunResult] = {}
-            for name, r in results.items():
-                label = labels[name]
-                legend[label if label not in legend else f"{label} ({name})"] = r
-            plot_scenario(self.spec.plots, legend, out_dir, title=self.title)
+            plot_scenario(self.spec.plots, self.legend(results), out_dir, title=self.title)
         return results
 
-    def _finish(self, result: RunResult, out_dir, plots: bool) -> RunResult:
+    def legend(self, results: Mapping[str, RunResult]) -> dict[str, RunResult]:
+        """``results`` (keyed by run name) keyed by legend label (the name added when
+        two runs share a label)."""
+        legend: dict[str, RunResult] = {}
+        for name, r in results.items():
+            label = self.label if name == "base" else self.with_variant(name).label
+            legend[label if label not in legend else f"{label} ({name})"] = r
+        return legend
+
+    def _finish(self, result: RunResult, master, out_dir, plots: bool) -> RunResult:
+        from ..signals import signal_info_of
+
         result.metadata.update({
             "scenario": self.file, "title": self.title, "variant": self.variant,
+            "label": self.label,
             "key": self.key(), "overrides": _jsonable(self._overrides),
             "parameters": {c.name: _jsonable(dict(c.parameters)) for c in self.spec.components},
             "config": _jsonable(asdict(self.spec)), "versions": versions(),
+            "signals": {col: i.to_dict()
+                        for col, i in signal_info_of(master.components, result.names).items()},
         })
         if out_dir is not None:
             stem = "result" if self.variant is None else f"result_{self.variant}"
@@ -277,8 +302,10 @@ class Scenario:
             if plots and self.spec.plots and len(result.data):
                 from ..plotting import plot_scenario
 
+                single = self.variant is not None or bool(self.spec.variants)
                 plot_scenario(self.spec.plots, {self.label: result}, out_dir, title=self.title,
-                              suffix="" if self.variant is None else f"_{self.variant}")
+                              suffix=f"_{self.variant or 'base'}" if single else "",
+                              title_suffix=f" [{self.label} only]" if single else "")
         return result
 
 

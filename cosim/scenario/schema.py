@@ -36,7 +36,11 @@ CLASS_KEYS = ("class", "parameters")
 CONNECTION_KEYS = ("from", "to", "delay", "delay_steps", "delay_samples", "noise_std",
                    "noise_seed", "quantization", "saturation")
 RECORDING_KEYS = ("signals", "every")
-PLOT_KEYS = ("file", "signals", "panels", "title")
+PLOT_KEYS = ("file", "signals", "panels", "title", "signal_info")
+SIGNAL_INFO_KEYS = ("quantity", "symbol", "unit")
+#: Top-level keys that only sweep files have.
+SWEEP_KEYS = ("base", "axis", "runner", "metric", "critical", "plot", "derived", "combine",
+              "variant", "set", "save_runs")
 
 _CONN_RE = re.compile(r"^\s*[\"']?([A-Za-z_][\w-]*)\.([^\s\"']+)[\"']?\s*->\s*"
                       r"[\"']?([A-Za-z_][\w-]*)\.([^\s\"']+)[\"']?\s*$")
@@ -87,6 +91,8 @@ class PlotSpec:
     file: str
     panels: tuple[tuple[str, ...], ...]
     title: str = ""
+    #: column -> {"quantity", "symbol", "unit"} replacing the declared labels
+    signal_info: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -208,6 +214,7 @@ def _simulation(v: _V, doc: Mapping) -> dict[str, Any]:
     if not out["stop"] > out["start"]:
         raise v.err(f"stop must be greater than start ({out['start']!r})", "simulation.stop",
                     sim["stop"])
+    _whole_steps(v, sim, out)
     ls = sim.get("loop_solver", {})
     if isinstance(ls, bool):
         ls = {"enabled": ls}
@@ -427,8 +434,40 @@ def _plots(v: _V, doc: Mapping) -> tuple[PlotSpec, ...]:
                         f"{key}.{'signals' if 'signals' in p else 'panels'}",
                         p.get("signals", p.get("panels")))
         out.append(PlotSpec(file, tuple(tuple(pl) for pl in panels),
-                            v.string(p.get("title", ""), f"{key}.title")))
+                            v.string(p.get("title", ""), f"{key}.title"),
+                            _signal_info(v, p.get("signal_info", {}), f"{key}.signal_info")))
     return tuple(out)
+
+
+def _signal_info(v: _V, raw: Any, key: str) -> dict[str, dict[str, str]]:
+    table = v.table(raw, key)
+    out = {}
+    for col, given in table.items():
+        given = v.table(given, f"{key}.{col}")
+        v.keys(given, SIGNAL_INFO_KEYS, f"{key}.{col}")
+        out[col] = {k: v.string(x, f"{key}.{col}.{k}") for k, x in given.items()}
+    return out
+
+
+def _whole_steps(v: _V, sim: Mapping, out: Mapping) -> None:
+    """``stop - start`` must be a whole number of steps (to a relative 1e-9)."""
+    span, h = out["stop"] - out["start"], out["step"]
+    n = span / h
+    if span < h * (1 - 1e-9) or abs(n - round(n)) <= 1e-9 * max(1.0, n):
+        return
+    lo = out["start"] + math.floor(n) * h
+    hi = out["start"] + math.ceil(n) * h
+    raise v.err(f"stop - start = {span:.12g} s is not a whole number of steps of "
+                f"{h:.12g} s ({n:.6g} steps); the run would end at {lo:.12g}: "
+                f"use stop = {lo:.12g} or {hi:.12g}", "simulation.stop", sim["stop"])
+
+
+def _not_a_sweep(v: _V, doc: Mapping) -> None:
+    sweep_keys = [k for k in doc if k in SWEEP_KEYS]
+    if sweep_keys and "simulation" not in doc:
+        name = v.file or "SWEEP.toml"
+        raise v.err(f"this is a sweep file (it has {', '.join(map(repr, sweep_keys[:3]))}), "
+                    f"not a scenario: run it with 'cosim sweep {name}'", sweep_keys[0])
 
 
 def _variants(v: _V, doc: Mapping) -> dict[str, dict[str, Any]]:
@@ -472,6 +511,7 @@ def validate(doc: Mapping, *, file: str | None = None, base_dir: str | pathlib.P
     """
     v = _V(file)
     base = pathlib.Path(base_dir)
+    _not_a_sweep(v, doc)
     v.keys(doc, TOP_KEYS, "")
     sim = _simulation(v, doc)
     comps_raw = v.table(doc.get("components", {}), "components")

@@ -21,9 +21,29 @@ def progress_enabled() -> bool:
 
 
 def make_progress(total: int, desc: str, enabled: bool | None = None,
-                  leave: bool = True) -> tqdm:
-    """A tqdm bar over ``total`` runs (``enabled=None``: :func:`progress_enabled`)."""
+                  leave: bool = True, unit: str = "run", delay: float = 0.0) -> tqdm:
+    """A tqdm bar over ``total`` runs (``enabled=None``: :func:`progress_enabled`).
+
+    Parameters
+    ----------
+    total : int
+        Number of items.
+    desc : str
+        Text before the bar.
+    enabled : bool, optional
+        Show it (default: :func:`progress_enabled`).
+    leave : bool
+        Keep the finished bar on the terminal.
+    unit : str
+        Name of an item (``"run"``, ``"step"``).
+    delay : float
+        Seconds before the bar appears (short tasks show none).
+
+    Returns
+    -------
+    tqdm.tqdm
+    """
     on = progress_enabled() if enabled is None else enabled
-    return tqdm(total=total, desc=desc, unit="run", disable=not on, leave=leave,
+    return tqdm(total=total, desc=desc, unit=unit, disable=not on, leave=leave, delay=delay,
                 bar_format="{desc}: {n_fmt}/{total_fmt} |{bar}| "
                            "[{elapsed}<{remaining}, {rate_fmt}]")

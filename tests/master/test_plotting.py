@@ -33,7 +33,13 @@ def test_overlay_lines_and_labels(tmp_path, monkeypatch):
                  tmp_path / "p.png")
     axes = saved["fig"].axes
     assert [len(ax.lines) for ax in axes] == [2, 4]           # two runs in each panel
-    assert [ln.get_label() for ln in axes[0].lines] == ["a.y (base)", "a.y (fast)"]
+    assert [ln.get_label() for ln in axes[0].lines] == ["base", "fast"]   # the runs
+    assert [ln.get_label() for ln in axes[1].lines] == ["y, base", "y, fast", "y, base",
+                                                         "y, fast"]
+    styles = [(ln.get_color(), ln.get_linestyle()) for ln in axes[1].lines]
+    assert len(set(styles)) == 4                                # every line distinct
+    assert len({ls for _, ls in styles}) == 2                   # style per run too (grey)
+    assert axes[0].get_ylabel() == "y" and axes[1].get_xlabel() == "time t [s]"
     np.testing.assert_array_equal(axes[0].lines[1].get_ydata(), 2.0 * np.linspace(0, 1, 11))
 
 
@@ -63,7 +69,7 @@ def test_scenario_labels_name_the_runs_in_legends(tmp_path, monkeypatch):
     results = sc.run_all(tmp_path)
     assert list(results) == ["base", "two", "three"]     # results stay keyed by name
     assert [ln.get_label() for ln in figs[-1].axes[0].lines] == [
-        "s.y (SMC)", "s.y (SMC + H-infinity)", "s.y (three)"]
+        "SMC", "SMC + H-infinity", "three"]
     unlabelled = cosim.Scenario.from_dict({k: v for k, v in doc.items() if k != "label"})
     assert unlabelled.label == "base"
     with pytest.raises(ConfigError, match="label: expected a string"):

@@ -18,7 +18,7 @@ title = "api test"
 connections = ["src.y -> plant.u", {{from = "plant.x", to = "ctrl.u", quantization = 0.01}}]
 
 [simulation]
-stop = 0.5
+stop = 0.4995               # 135 steps
 step = 0.0037
 
 [components.src]
@@ -60,7 +60,7 @@ def test_load_run_and_results(scenario_path, tmp_path):
     assert s.variants == ("fast_decay", "slow_ctrl")
     r = s.run(tmp_path / "out")
     assert r.status == "ok" and r.ok
-    n = np.arange(0, round(0.5 / 0.0037) + 1, 2)
+    n = np.arange(0, 135 + 1, 2)
     np.testing.assert_array_equal(r["time"], n * 0.0037)
     np.testing.assert_allclose(r["src.y"], 2.0 * np.sin(2 * np.pi * 1.5 * r["time"]),
                                rtol=0, atol=1e-15)
@@ -75,7 +75,9 @@ def test_load_run_and_results(scenario_path, tmp_path):
     assert set(meta["versions"]) >= {"cosim", "fmpy", "numpy", "python"}
     assert meta["components"]["plant"]["model_name"] == "LinearODE"
     assert meta["wall_time_s"] > 0
-    assert (tmp_path / "out" / "signals.png").stat().st_size > 1000
+    # one run of a scenario with variants: its own figure, named and titled for it
+    assert (tmp_path / "out" / "signals_base.png").stat().st_size > 1000
+    assert not (tmp_path / "out" / "signals.png").exists()
 
 
 def test_overrides_key_and_immutability(scenario_path):
