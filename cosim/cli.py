@@ -15,10 +15,42 @@ import sys
 
 from .errors import UserError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "configure_logging", "PROJECT_LOGGERS"]
 
 #: Modules providing sub-commands, in the order they appear in ``cosim --help``.
 COMMAND_MODULES = ("cosim.cli_run", "fmus.cli", "cosim.study.cli")
+
+#: The loggers ``-v`` / ``-vv`` show (third-party libraries keep their defaults).
+PROJECT_LOGGERS = ("cosim", "fmus", "controllers")
+
+_handler: logging.Handler | None = None
+
+
+def configure_logging(verbosity: int) -> None:
+    """Send the project's log records to stderr at the level ``-v`` asks for.
+
+    0: warnings of cosim itself; the FMUs' log messages (logger ``cosim.fmu.*``) are
+    not printed: a failing FMU call's error already carries them.  1 (``-v``): INFO,
+    and the FMUs' warnings and errors.  2 (``-vv``): DEBUG and every FMU message.
+    Only :data:`PROJECT_LOGGERS` are configured: matplotlib, fmpy or dask stay quiet.
+
+    Parameters
+    ----------
+    verbosity : int
+        The number of ``-v`` flags.
+    """
+    global _handler
+    level = {0: logging.WARNING, 1: logging.INFO}.get(verbosity, logging.DEBUG)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    for name in PROJECT_LOGGERS:
+        logger = logging.getLogger(name)
+        if _handler is not None:
+            logger.removeHandler(_handler)
+        logger.addHandler(handler)
+        logger.setLevel(level)
+    logging.getLogger("cosim.fmu").setLevel(logging.CRITICAL + 1 if verbosity == 0 else level)
+    _handler = handler
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="FMI co-simulation for sampled-data robustness studies.",
     )
     parser.add_argument("-v", "--verbose", action="count", default=0,
-                        help="more log output (-v: info, -vv: debug, including FMU logs)")
+                        help="more log output: -v cosim's info and the FMUs' warnings and "
+                        "errors, -vv debug and every FMU log message")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for module_name in COMMAND_MODULES:
@@ -40,8 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = {0: logging.WARNING, 1: logging.INFO}.get(args.verbose, logging.DEBUG)
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(args.verbose)
     try:
         return int(args.func(args) or 0)
     except UserError as exc:

@@ -1,10 +1,12 @@
 """``cosim run`` and ``cosim info``.
 
 ``cosim run SCENARIO.toml [--out DIR] [--set key=value ...] [--variant NAME | --all]``
-runs a scenario, writes ``DIR/result.csv``, ``DIR/result.json`` (metadata) and the
-scenario's plots, and prints a one-line summary.  When the scenario has variants,
-``--all`` (the default then) runs the base scenario and every variant, writing
-``DIR/result_<variant>.csv`` too and overlaying the runs in the plots.
+runs a scenario, writes ``DIR/result.csv``, ``DIR/result.json`` (metadata), the
+scenario's plots and ``DIR/report.html`` (one self-contained page: status, figures,
+signals, configuration, versions), and prints one summary line per run.  When the
+scenario has variants, the base scenario and every variant run (unless ``--base`` or
+``--variant``), writing ``DIR/result_<variant>.csv`` too and overlaying the runs in
+the plots.  A run of more than a second shows a progress bar on a terminal.
 
 Exit codes: 0 ok, 1 the run failed or diverged (partial results written), 2 user
 mistake (bad scenario, bad option; one-line message).
@@ -45,6 +47,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     group.add_argument("--base", action="store_true",
                        help="run only the base scenario (ignore variants)")
     p.add_argument("--no-plots", action="store_true", help="do not draw the plots")
+    p.add_argument("--no-report", action="store_true", help="do not write report.html")
+    p.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
     p.set_defaults(func=cmd_run)
 
     q = subparsers.add_parser("info", help="describe an FMU's variables",
@@ -75,20 +79,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, overrides)
     out = pathlib.Path(args.out) if args.out else pathlib.Path("out") / pathlib.Path(
         args.scenario).stem
-    plots = not args.no_plots
+    opts = dict(plots=not args.no_plots, progress=False if args.no_progress else None)
+    single = args.variant if args.variant is not None else (
+        "base" if args.base or not scenario.variants else None)
+    results, error = {}, None
     try:
-        if args.variant is not None:
-            results = {args.variant: scenario.run(out, variant=args.variant, plots=plots)}
-        elif args.base or not scenario.variants:
-            results = {"base": scenario.run(out, plots=plots)}
+        if single is None:
+            results = scenario.run_all(out, **opts)
         else:
-            results = scenario.run_all(out, plots=plots)
+            results = {single: scenario.run(out, variant=args.variant, **opts)}
     except UserError:
         raise
     except CosimError as exc:
+        error = exc
+        results = dict(getattr(exc, "results", {}))
         partial = getattr(exc, "result", None)
-        n = len(partial.data) if partial is not None else 0
-        print(f"cosim: run failed: {exc}", file=sys.stderr)
+        if partial is not None:
+            results[single or _failed_run(scenario, results)] = partial
+    if not args.no_report:
+        from .report import write_run_report
+
+        write_run_report(scenario, results, out, _figures(scenario, out, single),
+                         error=str(error or ""))
+    if error is not None:
+        n = sum(len(r.data) for r in results.values())
+        print(f"cosim: run failed: {error}", file=sys.stderr)
         print(f"failed: {n} points written to {out}", file=sys.stdout)
         return 1
     worst = 0
@@ -98,6 +113,21 @@ def cmd_run(args: argparse.Namespace) -> int:
         if r.status != "ok":
             worst = 1
     return worst
+
+
+def _failed_run(scenario, done) -> str:
+    """The run that failed in ``run_all``: the first one without a result."""
+    return next(n for n in ("base",) + scenario.variants if n not in done)
+
+
+def _figures(scenario, out: pathlib.Path, single: str | None) -> list[pathlib.Path]:
+    """The figure files of the runs: overlaid (``single=None``) or of one run."""
+    files = []
+    for spec in scenario.spec.plots:
+        p = pathlib.PurePath(spec.file)
+        one = single is not None and (single != "base" or bool(scenario.variants))
+        files.append(out / (p.stem + (f"_{single}" if one else "") + p.suffix))
+    return files
 
 
 def cmd_info(args: argparse.Namespace) -> int:

@@ -99,9 +99,14 @@ class RunResult:
     def summary(self) -> str:
         """One line: status, points, time span, wall time."""
         n = len(self.data)
-        span = f"t = {self.time[0]:g} .. {self.time[-1]:g}" if n else "no points"
+        if n:
+            text = f"{self.status}: {n} points, t = {self.time[0]:g} .. {self.time[-1]:g}"
+        elif self.failure_time is not None:
+            text = (f"{self.status} at t = {self.failure_time:g}, the first point: "
+                    f"nothing recorded")
+        else:
+            text = f"{self.status}: nothing recorded"
         wall = self.metadata.get("wall_time_s")
-        text = f"{self.status}: {n} points, {span}"
         if wall is not None:
             text += f", {wall:.3g} s wall"
         if self.message:

@@ -119,12 +119,14 @@ def apply_overrides(doc: Mapping, overrides: Mapping[str, object] | None,
                                           and parts[0] == "components"):
                     node[part] = {}
                 else:
-                    raise ConfigError(f"override {key!r}: there is no table "
-                                      f"{'.'.join(path)!r} in the scenario",
+                    tables = sorted(k for k, x in node.items() if isinstance(x, dict))
+                    where = "the scenario" if depth == 0 else repr(".".join(parts[:depth]))
+                    raise ConfigError(f"there is no table {'.'.join(path)!r} in {where}; "
+                                      f"its tables: {', '.join(tables) or '(none)'}",
                                       file=file, key=key, value=value)
             node = node[part]
             if not isinstance(node, dict):
-                raise ConfigError(f"override {key!r}: {'.'.join(parts[: depth + 1])!r} "
-                                  f"is not a table", file=file, key=key, value=value)
+                raise ConfigError(f"{'.'.join(parts[: depth + 1])!r} is not a table",
+                                  file=file, key=key, value=value)
         node[parts[-1]] = copy.deepcopy(value)
     return out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import pathlib
 import platform
@@ -20,6 +21,8 @@ from .overrides import apply_overrides
 from .schema import ScenarioSpec, validate
 
 __all__ = ["Scenario", "load_scenario", "versions"]
+
+log = logging.getLogger("cosim.scenario")
 
 
 def versions() -> dict[str, str]:
@@ -240,6 +243,7 @@ class Scenario:
         from ..run_progress import run_master
 
         master = self.build_master()
+        self._log_start(master)
         try:
             result = run_master(master, progress, desc=self.label)
         except CosimError as exc:
@@ -284,6 +288,15 @@ class Scenario:
             legend[label if label not in legend else f"{label} ({name})"] = r
         return legend
 
+    def _log_start(self, master) -> None:
+        o = self.spec.options
+        log.info("%s: %d steps of %g s, t = %g .. %g; components: %s", self.label, o.n_steps,
+                 o.step, o.start, o.start + o.n_steps * o.step,
+                 "; ".join(f"{c.name} ({c.kind} {pathlib.Path(c.target).name}"
+                           + (f", period {c.sample_period:g} s" if c.sample_period else "")
+                           + ")" for c in self.spec.components))
+        log.debug("%s: evaluation order %s", self.label, master.evaluation_order)
+
     def _finish(self, result: RunResult, master, out_dir, plots: bool) -> RunResult:
         from ..signals import signal_info_of
 
@@ -298,7 +311,9 @@ class Scenario:
         })
         if out_dir is not None:
             stem = "result" if self.variant is None else f"result_{self.variant}"
-            result.write(out_dir, stem)
+            csv_path = result.write(out_dir, stem)
+            log.info("%s: %s; wrote %s and %s.json", self.label, result.summary(), csv_path,
+                     stem)
             if plots and self.spec.plots and len(result.data):
                 from ..plotting import plot_scenario
 

@@ -2,8 +2,9 @@
 
 ``cosim sweep SWEEP.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--save-runs]``
 runs a sample-rate sweep (see ``docs/study.md``): it writes the summary table, the
-critical sample periods and the plots to ``DIR`` (default: ``out/<sweep file
-stem>`` in the current directory) and prints a one-line summary.  Rerunning the same
+critical sample periods, the plots and ``report.html`` (one self-contained page) to
+``DIR`` (default: ``out/<sweep file stem>`` in the current directory) and prints a
+one-line summary.  Rerunning the same
 command after an interruption computes only the grid points that are missing from
 ``DIR/points``.
 """
@@ -51,6 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--save-runs", action="store_true",
                    help="also write each run's full result (DIR/runs/<key>/result.csv)")
     p.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
+    p.add_argument("--no-report", action="store_true", help="do not write report.html")
     p.set_defaults(func=_run)
 
 
@@ -71,6 +73,10 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if client is not None:
             client.close()
+    if not args.no_report:
+        from ..report import write_sweep_report
+
+        write_sweep_report(result)
     print(result.summary_line())
     return 0
 
