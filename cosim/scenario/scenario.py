@@ -188,6 +188,8 @@ class Scenario:
         """Stable hash (SHA-256 hex) of the resolved configuration."""
         spec = asdict(self.spec)
         spec.pop("label")  # presentation only: keys stay those of scenarios without one
+        for plot in spec["plots"]:
+            plot.pop("signal_info")  # presentation only, as the label
         payload = json.dumps(_jsonable(spec), sort_keys=True, default=str)
         return hashlib.sha256(payload.encode()).hexdigest()
 

@@ -71,7 +71,8 @@ REFERENCE_RE = re.compile(r"^\$\{([A-Za-z0-9_.\-]+)\}$")
 
 _TOP_KEYS = {"name", "base", "runner", "combine", "save_runs", "set", "axis", "derived", "variant",
              "metric", "critical", "plot", "description"}
-_METRIC_COMMON = {"name", "kind", "signal", "reference", "window", "last"}
+_METRIC_COMMON = {"name", "kind", "signal", "reference", "window", "last", "label",
+                  "unit"}
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,10 @@ class MetricSpec:
     window: tuple[float | None, float | None] | None = None
     last: float | None = None
     options: tuple[tuple[str, Any], ...] = ()
+    #: axis label of plots (default: from the kind and the signal, ``"IAE of q6"``)
+    label: str = ""
+    #: unit (default: from the kind and the signal's unit, ``"m s"`` for the IAE of m)
+    unit: str | None = None
 
 
 @dataclass(frozen=True)
@@ -545,7 +550,10 @@ def _parse_metrics(c: _Checker, raw) -> tuple[MetricSpec, ...]:
                 c.boolean(v, f"{where}.{k}")
             else:
                 c.number(v, f"{where}.{k}", positive=(k in ("band", "bound")))
-        out.append(MetricSpec(name, kind, signal, reference, window, last, options))
+        label = c.string(item.get("label", ""), f"{where}.label") if "label" in item else ""
+        unit = c.string(item["unit"], f"{where}.unit") if "unit" in item else None
+        out.append(MetricSpec(name, kind, signal, reference, window, last, options, label,
+                              unit))
     return tuple(out)
 
 

@@ -46,6 +46,8 @@ __all__ = [
     "final_value",
     "divergence_time",
     "METRICS",
+    "METRIC_NAMES",
+    "metric_unit",
 ]
 
 Window = Sequence[float | None] | None
@@ -357,3 +359,47 @@ METRICS = {
     "final_value": (final_value, ()),
     "divergence_time": (divergence_time, ("bound",)),
 }
+
+#: Short name of each metric kind (figure labels: ``"IAE of q6"``).
+METRIC_NAMES = {
+    "iae": "IAE", "ise": "ISE", "itae": "ITAE", "rms": "RMS", "max_abs": "max |.|",
+    "settling_time": "settling time", "total_variation": "total variation",
+    "total_variation_rate": "total variation rate", "final_value": "final value",
+    "divergence_time": "divergence time",
+}
+
+#: Unit of each metric kind, from the unit ``{u}`` of its signal.
+_UNITS = {
+    "iae": "{u} s", "ise": "{u}^2 s", "itae": "{u} s^2", "rms": "{u}", "max_abs": "{u}",
+    "settling_time": "s", "total_variation": "{u}", "total_variation_rate": "{u}/s",
+    "final_value": "{u}", "divergence_time": "s",
+}
+
+
+def metric_unit(kind: str, signal_unit: str) -> str:
+    """The unit of a metric of a signal in ``signal_unit``.
+
+    Parameters
+    ----------
+    kind : str
+        A key of :data:`METRICS`.
+    signal_unit : str
+        The signal's unit (``""`` when unknown).
+
+    Returns
+    -------
+    str
+        ``""`` when the metric's unit depends on an unknown signal unit.
+
+    Examples
+    --------
+    >>> metric_unit("iae", "m"), metric_unit("total_variation_rate", "N")
+    ('m s', 'N/s')
+    >>> metric_unit("settling_time", ""), metric_unit("rms", "")
+    ('s', '')
+    """
+    pattern = _UNITS[kind]
+    if "{u}" in pattern and not signal_unit:
+        return ""
+    unit = signal_unit if " " not in signal_unit else f"({signal_unit})"
+    return pattern.format(u=unit)
