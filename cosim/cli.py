@@ -23,6 +23,20 @@ COMMAND_MODULES = ("cosim.cli_run", "cosim.cli_plot", "fmus.cli", "cosim.study.c
 #: The loggers ``-v`` / ``-vv`` show (third-party libraries keep their defaults).
 PROJECT_LOGGERS = ("cosim", "fmus", "controllers")
 
+
+
+class _StderrHandler(logging.StreamHandler):
+    """Writes to the current ``sys.stderr`` (replaced by test harnesses and pipes)."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
 _handler: logging.Handler | None = None
 
 
@@ -41,7 +55,7 @@ def configure_logging(verbosity: int) -> None:
     """
     global _handler
     level = {0: logging.WARNING, 1: logging.INFO}.get(verbosity, logging.DEBUG)
-    handler = logging.StreamHandler(sys.stderr)
+    handler = _StderrHandler()
     handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
     for name in PROJECT_LOGGERS:
         logger = logging.getLogger(name)
