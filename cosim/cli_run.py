@@ -85,7 +85,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     results, error = {}, None
     try:
         if single is None:
-            results = scenario.run_all(out, **opts)
+            results = scenario.run_all(out, report=not args.no_report, **opts)
         else:
             results = {single: scenario.run(out, variant=args.variant, **opts)}
     except UserError:
@@ -93,16 +93,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     except CosimError as exc:
         error = exc
         results = dict(getattr(exc, "results", {}))
-        partial = getattr(exc, "result", None)
-        if partial is not None:
-            results[single or _failed_run(scenario, results)] = partial
-    if not args.no_report:
-        from .report import write_run_report
-
-        write_run_report(scenario, results, out, _figures(scenario, out, single),
-                         error=str(error or ""))
+        if getattr(exc, "result", None) is not None and single is not None:
+            results[single] = exc.result
+    if single is not None and not args.no_report:
+        scenario.write_report(results, out, run=single, error=str(error or ""))
     if error is not None:
-        n = sum(len(r.data) for r in results.values())
+        n = sum(len(r.data) for r in results.values()) + (
+            len(error.result.data) if single is None and getattr(error, "result", None)
+            is not None else 0)
         print(f"cosim: run failed: {error}", file=sys.stderr)
         print(f"failed: {n} points written to {out}", file=sys.stdout)
         return 1
@@ -113,21 +111,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         if r.status != "ok":
             worst = 1
     return worst
-
-
-def _failed_run(scenario, done) -> str:
-    """The run that failed in ``run_all``: the first one without a result."""
-    return next(n for n in ("base",) + scenario.variants if n not in done)
-
-
-def _figures(scenario, out: pathlib.Path, single: str | None) -> list[pathlib.Path]:
-    """The figure files of the runs: overlaid (``single=None``) or of one run."""
-    files = []
-    for spec in scenario.spec.plots:
-        p = pathlib.PurePath(spec.file)
-        one = single is not None and (single != "base" or bool(scenario.variants))
-        files.append(out / (p.stem + (f"_{single}" if one else "") + p.suffix))
-    return files
 
 
 def cmd_info(args: argparse.Namespace) -> int:

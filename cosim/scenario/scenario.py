@@ -256,30 +256,70 @@ class Scenario:
         return self._finish(result, master, out_dir, plots)
 
     def run_all(self, out_dir: str | pathlib.Path | None = None, *,
-                plots: bool = True, progress: bool | None = False) -> dict[str, RunResult]:
-        """Run the base scenario and every variant, in order (what ``cosim run`` does).
+                plots: bool = True, progress: bool | None = False,
+                report: bool = True) -> dict[str, RunResult]:
+        """Run the base scenario and every variant, in order: what ``cosim run`` does.
 
         Returns ``{"base": result, variant: result, ...}``; with ``out_dir``, writes
-        ``result.csv`` and ``result_<variant>.csv`` and plots overlaying all runs, each
-        labelled by its :attr:`label` in the legends.
-        A failing run raises (after writing what it has); the exception's ``results``
-        attribute holds the runs completed before it.
+        ``result.csv`` and ``result_<variant>.csv`` (and ``.json``), the plots
+        overlaying all runs, each labelled by its :attr:`label` in the legends, and
+        ``report.html`` (:mod:`cosim.report`).
+        A failing run raises (after writing what it has, the report included); the
+        exception's ``results`` attribute holds the runs completed before it.
         """
         results: dict[str, RunResult] = {}
-        labels = {}
         try:
             for name in ("base",) + self.variants:
                 scenario = self if name == "base" else self.with_variant(name)
-                labels[name] = scenario.label
                 results[name] = scenario.run(out_dir, plots=False, progress=progress)
         except CosimError as exc:
             exc.results = dict(results)
+            partial = getattr(exc, "result", None)
+            if out_dir is not None and report and not isinstance(exc, UserError):
+                done = dict(results)
+                if partial is not None:
+                    done[next(n for n in ("base",) + self.variants if n not in results)] = partial
+                self.write_report(done, out_dir, error=str(exc))
             raise
         if out_dir is not None and plots and self.spec.plots:
             from ..plotting import plot_scenario
 
             plot_scenario(self.spec.plots, self.legend(results), out_dir, title=self.title)
+        if out_dir is not None and report:
+            self.write_report(results, out_dir)
         return results
+
+    def figure_files(self, run: str | None = None) -> list[str]:
+        """File names of the scenario's figures: overlaid (``run=None``, as written by
+        :meth:`run_all`) or of the single run ``run`` (as written by :meth:`run`)."""
+        single = run is not None and (run != "base" or bool(self.spec.variants))
+        return [pathlib.PurePath(p.file).stem + (f"_{run}" if single else "")
+                + pathlib.PurePath(p.file).suffix for p in self.spec.plots]
+
+    def write_report(self, results: Mapping[str, RunResult], out_dir: str | pathlib.Path,
+                     run: str | None = None, error: str = "") -> pathlib.Path:
+        """Write ``out_dir/report.html`` for ``results`` (see :mod:`cosim.report`).
+
+        Parameters
+        ----------
+        results : mapping of str to RunResult
+            The runs by name, as :meth:`run_all` returns them.
+        out_dir : path
+            The output folder.
+        run : str, optional
+            The single run shown (its figures are embedded), else the overlaid figures.
+        error : str
+            The error that stopped the runs.
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        from ..report import write_run_report
+
+        out = pathlib.Path(out_dir)
+        return write_run_report(self, results, out, [out / f for f in self.figure_files(run)],
+                                error=error)
 
     def legend(self, results: Mapping[str, RunResult]) -> dict[str, RunResult]:
         """``results`` (keyed by run name) keyed by legend label (the name added when
