@@ -6,7 +6,7 @@ The design model is the sliding dynamics (21) linearised at the origin::
 
 with ``B1 = g1`` (eq. 33), ``B2 = g2`` (eq. 34), ``C1 = rho [0; e6^T]``,
 ``D12 = [1; 0]``, ``C2 = [e2^T; e6^T]`` (eq. 35) and ``D21 = [0 | I2]`` (eq. 36).
-Two options change ``A`` (``spec/rascon2012.md``):
+Two options change ``A`` (``docs/rascon2012.md``):
 
 * ``kappa``: the local contact stiffness in the ``q7`` row.  ``"jacobian"`` is the
   Jacobian of the smooth model, ``k (1 + eta'(0)) = 0``; ``"regularised"`` uses

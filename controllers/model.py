@@ -3,7 +3,7 @@
 The controllers carry their own copy of the plant parameters (the *model*
 parameters, which may differ from the plant FMU's to study mismatch) and the smooth
 contact-force model of eqs. 6-8 they are designed with.  Values and units follow
-``spec/rascon2012.md`` (Section VII of the paper, cm converted to m).
+``docs/rascon2012.md`` (Section VII of the paper, cm converted to m).
 
 Error coordinates (eq. 9, with the paper's garbled ``q3 = x1``, ``q7 = x2`` read as
 velocities)::

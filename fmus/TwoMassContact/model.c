@@ -1,6 +1,6 @@
 /*
  * TwoMassContact: two masses with Dahl friction and a contact spring with a gap.
- * Equations: readme.md (from ../../../shared/spec/rascon2012.md).  This file implements
+ * Equations: readme.md (the paper's model: docs/rascon2012.md).  This file implements
  * the neutral model API of ../common/model_api.h and knows nothing of FMI.
  */
 #include <math.h>

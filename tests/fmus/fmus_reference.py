@@ -1,5 +1,5 @@
 """An independent scipy implementation of the TwoMassContact plant, written from
-``/work/shared/spec/rascon2012.md`` (not from the C source), for the accuracy tests.
+``docs/rascon2012.md`` (the paper's equations) (not from the C source), for the accuracy tests.
 
 The FMU holds its inputs constant over a communication step, so the reference
 integrates piece by piece on the same grid with the inputs sampled at the start of
