@@ -11,7 +11,8 @@ MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosi
            "cosim.recording", "cosim.results", "cosim.plotting", "cosim.fmu_description",
            "cosim.fmu_component", "cosim.fmu_me", "cosim.scenario", "cosim.scenario.schema",
            "cosim.scenario.overrides", "cosim.scenario.build", "cosim.scenario.scenario",
-           "cosim.cli_run"]
+           "cosim.cli_run", "cosim.cli_plot", "cosim.signals", "cosim.report",
+           "cosim.run_progress", "cosim.gallery", "cosim.study.labels", "cosim.study.plots"]
 
 
 @pytest.mark.parametrize("name", MODULES)
