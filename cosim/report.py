@@ -23,7 +23,6 @@ import base64
 import csv
 import html
 import json
-import math
 import pathlib
 from collections.abc import Iterable, Mapping, Sequence
 
@@ -191,7 +190,8 @@ def write_run_report(scenario, results: Mapping[str, object], out_dir: str | pat
     status = "failed" if error else ("ok" if all(r.status == "ok" for r in results.values())
                                      else "not ok")
     description = scenario.document.get("description", "")
-    head = (f"<p>{_esc(description)}</p>" if description else "") + (f"<p>Status: <b class=\"{_esc(status)}\">{_esc(status)}</b>"
+    head = (f"<p>{_esc(description)}</p>" if description else "") + (
+            f"<p>Status: <b class=\"{_esc(status)}\">{_esc(status)}</b>"
             f"{'; ' + _esc(error) if error else ''}</p>"
             f"<p>Scenario {_esc(scenario.file or '(dict)')}, key {_esc(scenario.key())}; "
             f"results in this folder: "

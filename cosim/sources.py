@@ -117,7 +117,8 @@ class Step(Source):
     """``y = initial`` for ``t < time``, ``y = final`` for ``t >= time``."""
 
     def __init__(self, name: str, *, sample_period: float | None = None, time: float = 0.0,
-                 initial: float = 0.0, final: float = 1.0, output: str = "y", unit: str = "", quantity: str = "") -> None:
+                 initial: float = 0.0, final: float = 1.0, output: str = "y", unit: str = "",
+                 quantity: str = "") -> None:
         super().__init__(name, sample_period=sample_period, output=output, unit=unit,
                          quantity=quantity)
         self.time = _real(name, "time", time)
