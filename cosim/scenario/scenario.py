@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import pathlib
 import platform
@@ -20,6 +21,8 @@ from .overrides import apply_overrides
 from .schema import ScenarioSpec, validate
 
 __all__ = ["Scenario", "load_scenario", "versions"]
+
+log = logging.getLogger("cosim.scenario")
 
 
 def versions() -> dict[str, str]:
@@ -188,6 +191,8 @@ class Scenario:
         for conn in spec["connections"]:  # keys stay those of scenarios before break_loop
             if not conn["break_loop"]:
                 del conn["break_loop"]
+        for plot in spec["plots"]:
+            plot.pop("signal_info")  # presentation only, as the label
         payload = json.dumps(_jsonable(spec), sort_keys=True, default=str)
         return hashlib.sha256(payload.encode()).hexdigest()
 
@@ -207,8 +212,13 @@ class Scenario:
         return build_master(self.spec)
 
     def run(self, out_dir: str | pathlib.Path | None = None, variant: str | None = None,
-            *, plots: bool = True) -> RunResult:
-        """Run the scenario (or one variant).
+            *, plots: bool = True, progress: bool | None = False) -> RunResult:
+        """Run the scenario once: the base scenario, or one variant.
+
+        A scenario with variants run this way is *one* run, not the comparison: its
+        figures are written with the run's name in the file name (``fig_base.png``,
+        ``fig_<variant>.png``) and its label in the title, so that they never replace
+        the overlaid figures of :meth:`run_all` (what ``cosim run`` does).
 
         Parameters
         ----------
@@ -219,6 +229,9 @@ class Scenario:
             Run this variant instead of the base scenario.
         plots : bool
             Draw the scenario's plots into ``out_dir``.
+        progress : bool or None
+            Show a progress bar on stderr (``None``: when stderr is a terminal and
+            ``CI`` is not set; it appears after one second).
 
         Returns
         -------
@@ -231,57 +244,128 @@ class Scenario:
             written to ``out_dir`` before raising).
         """
         if variant is not None:
-            return self.with_variant(variant).run(out_dir, plots=plots)
+            return self.with_variant(variant).run(out_dir, plots=plots, progress=progress)
+        from ..run_progress import run_master
+
         master = self.build_master()
+        self._log_start(master)
         try:
-            result = master.run()
+            result = run_master(master, progress, desc=self.label)
         except CosimError as exc:
             result = getattr(exc, "result", None)
             if result is not None:
-                self._finish(result, out_dir, plots)
+                self._finish(result, master, out_dir, plots)
             raise
-        return self._finish(result, out_dir, plots)
+        return self._finish(result, master, out_dir, plots)
 
     def run_all(self, out_dir: str | pathlib.Path | None = None, *,
-                plots: bool = True) -> dict[str, RunResult]:
-        """Run the base scenario and every variant, in order.
+                plots: bool = True, progress: bool | None = False,
+                report: bool = True) -> dict[str, RunResult]:
+        """Run the base scenario and every variant, in order: what ``cosim run`` does.
 
         Returns ``{"base": result, variant: result, ...}``; with ``out_dir``, writes
-        ``result.csv`` and ``result_<variant>.csv`` and plots overlaying all runs, each
-        labelled by its :attr:`label` in the legends.
-        A failing run raises (after writing what it has).
+        ``result.csv`` and ``result_<variant>.csv`` (and ``.json``), the plots
+        overlaying all runs, each labelled by its :attr:`label` in the legends, and
+        ``report.html`` (:mod:`cosim.report`).
+        A failing run raises (after writing what it has, the report included); the
+        exception's ``results`` attribute holds the runs completed before it.
         """
-        results = {"base": self.run(out_dir, plots=False)}
-        labels = {"base": self.label}
-        for name in self.variants:
-            variant = self.with_variant(name)
-            results[name] = variant.run(out_dir, plots=False)
-            labels[name] = variant.label
+        results: dict[str, RunResult] = {}
+        try:
+            for name in ("base",) + self.variants:
+                scenario = self if name == "base" else self.with_variant(name)
+                results[name] = scenario.run(out_dir, plots=False, progress=progress)
+        except CosimError as exc:
+            exc.results = dict(results)
+            partial = getattr(exc, "result", None)
+            if out_dir is not None and report and not isinstance(exc, UserError):
+                done = dict(results)
+                if partial is not None:
+                    done[next(n for n in ("base",) + self.variants if n not in results)] = partial
+                self.write_report(done, out_dir, error=str(exc))
+            raise
         if out_dir is not None and plots and self.spec.plots:
             from ..plotting import plot_scenario
 
-            legend: dict[str, RunResult] = {}
-            for name, r in results.items():
-                label = labels[name]
-                legend[label if label not in legend else f"{label} ({name})"] = r
-            plot_scenario(self.spec.plots, legend, out_dir, title=self.title)
+            plot_scenario(self.spec.plots, self.legend(results), out_dir, title=self.title)
+        if out_dir is not None and report:
+            self.write_report(results, out_dir)
         return results
 
-    def _finish(self, result: RunResult, out_dir, plots: bool) -> RunResult:
+    def figure_files(self, run: str | None = None) -> list[str]:
+        """File names of the scenario's figures: overlaid (``run=None``, as written by
+        :meth:`run_all`) or of the single run ``run`` (as written by :meth:`run`)."""
+        single = run is not None and (run != "base" or bool(self.spec.variants))
+        return [pathlib.PurePath(p.file).stem + (f"_{run}" if single else "")
+                + pathlib.PurePath(p.file).suffix for p in self.spec.plots]
+
+    def write_report(self, results: Mapping[str, RunResult], out_dir: str | pathlib.Path,
+                     run: str | None = None, error: str = "") -> pathlib.Path:
+        """Write ``out_dir/report.html`` for ``results`` (see :mod:`cosim.report`).
+
+        Parameters
+        ----------
+        results : mapping of str to RunResult
+            The runs by name, as :meth:`run_all` returns them.
+        out_dir : path
+            The output folder.
+        run : str, optional
+            The single run shown (its figures are embedded), else the overlaid figures.
+        error : str
+            The error that stopped the runs.
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        from ..report import write_run_report
+
+        out = pathlib.Path(out_dir)
+        return write_run_report(self, results, out, [out / f for f in self.figure_files(run)],
+                                error=error)
+
+    def legend(self, results: Mapping[str, RunResult]) -> dict[str, RunResult]:
+        """``results`` (keyed by run name) keyed by legend label (the name added when
+        two runs share a label)."""
+        legend: dict[str, RunResult] = {}
+        for name, r in results.items():
+            label = self.label if name == "base" else self.with_variant(name).label
+            legend[label if label not in legend else f"{label} ({name})"] = r
+        return legend
+
+    def _log_start(self, master) -> None:
+        o = self.spec.options
+        log.info("%s: %d steps of %g s, t = %g .. %g; components: %s", self.label, o.n_steps,
+                 o.step, o.start, o.start + o.n_steps * o.step,
+                 "; ".join(f"{c.name} ({c.kind} {pathlib.Path(c.target).name}"
+                           + (f", period {c.sample_period:g} s" if c.sample_period else "")
+                           + ")" for c in self.spec.components))
+        log.debug("%s: evaluation order %s", self.label, master.evaluation_order)
+
+    def _finish(self, result: RunResult, master, out_dir, plots: bool) -> RunResult:
+        from ..signals import signal_info_of
+
         result.metadata.update({
             "scenario": self.file, "title": self.title, "variant": self.variant,
+            "label": self.label,
             "key": self.key(), "overrides": _jsonable(self._overrides),
             "parameters": {c.name: _jsonable(dict(c.parameters)) for c in self.spec.components},
             "config": _jsonable(asdict(self.spec)), "versions": versions(),
+            "signals": {col: i.to_dict()
+                        for col, i in signal_info_of(master.components, result.names).items()},
         })
         if out_dir is not None:
             stem = "result" if self.variant is None else f"result_{self.variant}"
-            result.write(out_dir, stem)
+            csv_path = result.write(out_dir, stem)
+            log.info("%s: %s; wrote %s and %s.json", self.label, result.summary(), csv_path,
+                     stem)
             if plots and self.spec.plots and len(result.data):
                 from ..plotting import plot_scenario
 
+                single = self.variant is not None or bool(self.spec.variants)
                 plot_scenario(self.spec.plots, {self.label: result}, out_dir, title=self.title,
-                              suffix="" if self.variant is None else f"_{self.variant}")
+                              suffix=f"_{self.variant or 'base'}" if single else "",
+                              title_suffix=f" [{self.label} only]" if single else "")
         return result
 
 
