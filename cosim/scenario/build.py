@@ -2,45 +2,42 @@
 
 from __future__ import annotations
 
-import importlib
 import pathlib
 
 from ..component import Component
 from ..errors import ConfigError, FMULoadError
 from ..fmu_description import load_fmu_info
 from ..master import Connection, Master
+from ..references import resolve
 from ..sources import SOURCE_TYPES
 from .schema import ComponentSpec, ScenarioSpec
 
 __all__ = ["build_component", "build_master", "resolve_fmu", "import_class"]
 
 
-def import_class(path: str, key: str) -> type:
-    """Import ``package.module:ClassName``; ConfigError naming the key if impossible.
+def import_class(path: str, key: str, base_dir: str | pathlib.Path | None = None) -> type:
+    """Import the Component class ``module:ClassName``; ConfigError naming the key if impossible.
+
+    The module is looked up as a file path (``"./mypd.py:PD"``), beside the scenario
+    (``"mypd:PD"`` with ``base_dir/mypd.py``) and then among the installed packages
+    (see :mod:`cosim.references`).  The class is checked to be a Component subclass
+    before anything is instantiated.
 
     Parameters
     ----------
     path : str
-        ``package.module:ClassName``.
+        ``package.module:ClassName`` or ``file.py:ClassName``.
     key : str
         Scenario key of the class, named in the error.
+    base_dir : str or pathlib.Path, optional
+        The scenario file's folder, searched first.
 
     Returns
     -------
     type
         The class, a subclass of :class:`cosim.component.Component`.
     """
-    module_name, _, cls_name = path.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ConfigError(f"cannot import module {module_name!r} ({exc})", key=key,
-                          value=path) from None
-    cls = getattr(module, cls_name, None)
-    if not isinstance(cls, type) or not issubclass(cls, Component):
-        raise ConfigError(f"{cls_name!r} in {module_name!r} is not a cosim Component class",
-                          key=key, value=path)
-    return cls
+    return resolve(path, base_dir, key, base=Component).obj
 
 
 _located: dict[tuple[str, int], pathlib.Path] = {}
@@ -122,7 +119,7 @@ def build_component(spec: ComponentSpec) -> Component:
                                   key=f"{key}.integrator", value=dict(spec.integrator))
             return FMUComponent(spec.name, path, **common)
         if spec.kind == "class":
-            cls = import_class(spec.target, f"{key}.class")
+            cls = import_class(spec.target, f"{key}.class", spec.base_dir or None)
         else:
             cls = SOURCE_TYPES[spec.target]
         comp = cls(spec.name, sample_period=spec.sample_period, **dict(spec.parameters))

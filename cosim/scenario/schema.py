@@ -48,7 +48,11 @@ class ComponentSpec:
     """One validated ``[components.NAME]`` table.
 
     ``kind`` is ``"fmu"``, ``"class"`` or ``"source"``; ``target`` is the FMU path
-    (absolute) or model name, the ``module:Class`` path, or the source type.
+    (absolute) or model name, the ``module:Class`` reference as written, or the source
+    type.  A class loaded from a Python file beside the scenario (or a file path) has
+    ``base_dir``, the folder the reference is resolved against, and ``source_digest``,
+    a hash of its source file(s) (so that editing the file changes
+    :meth:`cosim.Scenario.key`); both are empty for an installed module.
     """
 
     name: str
@@ -66,6 +70,8 @@ class ComponentSpec:
     feedthrough: Mapping[str, tuple[str, ...]] | None = None
     interface: str = "auto"
     integrator: Mapping[str, Any] | None = None
+    base_dir: str = ""
+    source_digest: str = ""
 
 
 @dataclass(frozen=True)
@@ -295,14 +301,17 @@ def _component(v: _V, name: str, raw: Any, base_dir: pathlib.Path, step: float) 
     if kind == "class":
         v.keys(t, CLASS_KEYS + COMMON_KEYS, where)
         target = v.string(t["class"], f"{where}.class")
-        if not re.match(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$", target):
-            raise v.err("expected 'package.module:ClassName'", f"{where}.class", target)
-        from .build import import_class
+        from ..component import Component
+        from ..references import resolve
 
-        cls = import_class(target, f"{where}.class")
+        try:
+            ref = resolve(target, base_dir, f"{where}.class", base=Component)
+        except ConfigError as exc:
+            raise v.err(exc.reason, exc.key or f"{where}.class", exc.value) from None
         return ComponentSpec(name, "class", target,
-                             parameters=_resolve_path_parameters(cls, params, base_dir),
-                             **common)
+                             parameters=_resolve_path_parameters(ref.obj, params, base_dir),
+                             base_dir=str(base_dir) if ref.file else "",
+                             source_digest=ref.digest, **common)
     target = v.string(t["source"], f"{where}.source", tuple(SOURCE_TYPES))
     extra = {k: x for k, x in t.items() if k not in ("source", "parameters") + COMMON_KEYS}
     params = _resolve_path_parameters(SOURCE_TYPES[target], {**params, **extra}, base_dir)

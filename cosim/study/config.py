@@ -59,6 +59,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..references import is_reference
 from .metrics import METRICS
 
 __all__ = [
@@ -317,8 +318,9 @@ def parse_sweep_config(raw: dict, path: Path) -> SweepConfig:
             raise c.fail(f"base scenario not found at {base}", "base", raw["base"])
     else:
         runner = c.string(raw["runner"], "runner")
-        if not re.match(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$", runner):
-            raise c.fail('expected "package.module:function"', "runner", runner)
+        if not is_reference(runner):
+            raise c.fail('expected "package.module:function" or "file.py:function"', "runner",
+                         runner)
     combine = raw.get("combine", "product")
     if combine not in ("product", "zip"):
         raise c.fail('expected "product" or "zip"', "combine", combine)

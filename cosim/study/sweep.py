@@ -24,7 +24,6 @@ Run steps:
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import itertools
 import math
 import os
@@ -225,15 +224,21 @@ def load_sweep(path: str | Path) -> Sweep:
 
 
 def _import_function(config: SweepConfig):
-    module_name, _, attr = config.runner.partition(":")
+    """The point function of ``runner``: beside the sweep file first, then installed.
+
+    A function from a local file is returned as a picklable
+    :class:`~cosim.references.LocalFunction`, resolved again in each worker.
+    """
+    from ..references import LocalFunction, resolve
+
+    base_dir = Path(config.file).resolve().parent
     try:
-        fn = getattr(importlib.import_module(module_name), attr)
-    except (ImportError, AttributeError) as exc:
-        raise ConfigError(f"cannot import the point function ({exc})", file=str(config.file),
-                          key="runner", value=config.runner) from None
-    if not callable(fn):
-        raise ConfigError("not callable", file=str(config.file), key="runner", value=config.runner)
-    return fn
+        ref = resolve(config.runner, base_dir, "runner")
+    except ConfigError as exc:
+        raise ConfigError(f"cannot import the point function: {exc.reason}",
+                          file=str(config.file), key="runner",
+                          value=config.runner) from None
+    return LocalFunction(config.runner, str(base_dir)) if ref.file else ref.obj
 
 
 def _columns(config: SweepConfig) -> list[str]:
