@@ -18,7 +18,7 @@ from .errors import UserError
 __all__ = ["main", "build_parser"]
 
 #: Modules providing sub-commands, in the order they appear in ``cosim --help``.
-COMMAND_MODULES = ("cosim.cli_run", "fmus.cli", "cosim.study.cli")
+COMMAND_MODULES = ("cosim.cli_run", "cosim.cli_scenario", "fmus.cli", "cosim.study.cli")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -180,6 +180,12 @@ def describe_fmu(path: str | os.PathLike) -> str:
              f"canInterpolateInputs={getattr(cs, 'canInterpolateInputs', False)}"]
     if md.description:
         lines.append(f"  {md.description}")
+    ex = md.defaultExperiment
+    if ex is not None:
+        parts = [f"{k} {getattr(ex, a)}" for k, a in (("start", "startTime"), ("stop", "stopTime"),
+                                                        ("step", "stepSize"))
+                 if getattr(ex, a, None) is not None]
+        lines.append(f"  default experiment: {', '.join(parts) or 'none'}")
     rows = [("name", "causality", "type", "unit", "start", "description")]
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None

@@ -7,6 +7,8 @@ comma separated, 17 significant digits so values round-trip exactly).
 
 from __future__ import annotations
 
+import functools
+import io
 import json
 import pathlib
 from dataclasses import dataclass, field
@@ -35,6 +37,21 @@ def write_csv(path: str | pathlib.Path, data: np.ndarray) -> None:
     with open(path, "w", newline="\n") as fh:
         fh.write(",".join(f'"{n}"' for n in names) + "\n")
         np.savetxt(fh, cols, delimiter=",", fmt="%.17g")
+
+
+@functools.lru_cache(maxsize=1)
+def _inline_figure_class() -> type:
+    """A matplotlib Figure that Jupyter shows inline as PNG whatever the pyplot backend
+    (made on first use: matplotlib is slow to import)."""
+    from matplotlib.figure import Figure
+
+    class InlineFigure(Figure):
+        def _repr_png_(self) -> bytes:
+            buf = io.BytesIO()
+            self.savefig(buf, format="png")
+            return buf.getvalue()
+
+    return InlineFigure
 
 
 @dataclass
@@ -82,6 +99,63 @@ class RunResult:
         if name not in self.data.dtype.names:
             raise KeyError(f"no column {name!r}; columns: {', '.join(self.data.dtype.names)}")
         return self.data[name]
+
+    def to_numpy(self, *names: str) -> np.ndarray:
+        """The columns as a 2-D float array, one column per name (default: all columns).
+
+        Parameters
+        ----------
+        *names : str
+            Column names (``"time"``, ``"plant.x"``); none: every column, ``time`` first.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(points, columns)``.
+        """
+        names = names or self.names
+        return np.column_stack([self[n].astype(float) for n in names]) if len(self.data) \
+            else np.empty((0, len(names)))
+
+    def to_dict(self) -> dict[str, np.ndarray]:
+        """Column name -> 1-D array (a copy), e.g. for ``pandas.DataFrame(result.to_dict())``.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+        """
+        return {n: np.array(self.data[n]) for n in self.names}
+
+    def plot(self, *signals: str, title: str = ""):
+        """A figure of ``signals`` against time, one panel each (default: every column).
+
+        In a Jupyter notebook the returned figure displays inline; elsewhere save it
+        with ``fig.savefig("x.png")``.  No window is opened (no pyplot).
+
+        Parameters
+        ----------
+        *signals : str
+            Column names; none: every column but ``time``.
+        title : str
+            Figure title.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        signals = signals or tuple(n for n in self.names if n != "time")
+        for s in signals:
+            self[s]  # KeyError naming the columns
+        fig = _inline_figure_class()(figsize=(8, 1.2 + 1.8 * len(signals)), layout="constrained")
+        axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
+        for ax, s in zip(axes, signals):
+            ax.plot(self.time, self[s], label=s)
+            ax.set_ylabel(s)
+            ax.grid(True, alpha=0.3)
+        axes[-1].set_xlabel("time [s]")
+        if title:
+            fig.suptitle(title)
+        return fig
 
     def write(self, out_dir: str | pathlib.Path, stem: str = "result") -> pathlib.Path:
         """Write ``out_dir/<stem>.csv`` and ``out_dir/<stem>.json`` (metadata).
