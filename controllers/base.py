@@ -27,7 +27,7 @@ from __future__ import annotations
 import abc
 import copy
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -196,15 +196,37 @@ class SampledController(Component, abc.ABC):
 
     def set_inputs(self, values: np.ndarray) -> None:
         """Set the inputs (float vector ordered as ``input_names``)."""
-        values = np.asarray(values, dtype=float)
+        values = np.array(values, dtype=float)  # a copy: the master reuses its vector
         if values.shape != (len(self.input_names),):
             raise ValueError(f"{self.name}: expected {len(self.input_names)} inputs "
                              f"{self.input_names}, got shape {values.shape}")
-        self._inputs = values.copy()
+        self._inputs = values
 
     def evaluate(self) -> np.ndarray:
         """Outputs at the current sample instant (ordered as ``output_names``)."""
         return self._outputs(self._inputs)
+
+    def evaluate_into(self, out: np.ndarray) -> None:
+        """Write the outputs (what :meth:`evaluate` returns) into the float vector ``out``."""
+        if self._values_first:
+            out[:] = self._output_values(self._inputs)
+        else:
+            out[:] = self._outputs(self._inputs)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        # _output_values stands for _outputs only where no subclass overrode _outputs
+        # after it (a subclass written against _outputs alone keeps its own outputs)
+        owner = {name: next(k for k in cls.__mro__ if name in vars(k))
+                 for name in ("_outputs", "_output_values")}
+        # (an MRO look-up: ABCMeta's issubclass is not ready inside __init_subclass__)
+        cls._values_first = owner["_outputs"] in owner["_output_values"].__mro__
+
+    def _output_values(self, inputs: np.ndarray) -> Sequence[float]:
+        """The outputs as a sequence of floats (default: :meth:`_outputs`); a subclass
+        may return a list here and build its array in :meth:`_outputs` from it, which
+        spares :meth:`evaluate_into` an array per sample."""
+        return self._outputs(inputs)
 
     def step(self, time: float, step_size: float) -> None:
         """Advance the internal state over ``[time, time + step_size]``, inputs held."""

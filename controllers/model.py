@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
-__all__ = ["ModelParameters", "CONTACT_MODELS", "eta", "eta_slope_at_zero", "contact_force"]
+__all__ = ["ModelParameters", "CONTACT_MODELS", "eta", "eta_slope_at_zero", "contact_force",
+           "eta_coefficients", "eta_function", "contact_force_function"]
 
 #: Names of the controller-side contact models: ``"smooth"`` is eqs. 6-8 read
 #: literally (``eta = -c tanh(Delta/c)``, asymptotes ``k(Delta -/+ c)``);
@@ -118,3 +120,76 @@ def eta_slope_at_zero(model: str = "smooth") -> float:
 def contact_force(delta: float, k: float, c: float, model: str = "smooth") -> float:
     """Smooth contact force ``f = k (Delta + eta(Delta))`` of eqs. 6-8 [N]."""
     return k * (delta + eta(delta, c, model))
+
+
+def eta_coefficients(c: float, model: str = "smooth") -> tuple[float, float]:
+    """Return ``(a, b)`` with ``eta(Delta) = a tanh(b Delta / c)``, bit for bit.
+
+    Parameters
+    ----------
+    c : float
+        Dead-band width [m].
+    model : {"smooth", "corrected"}
+        The contact model (see :func:`eta`).
+
+    Returns
+    -------
+    tuple of float
+        ``(-c, 1)`` for ``"smooth"``, ``(-c/2, 2)`` for ``"corrected"``: ``a * tanh(b *
+        Delta / c)`` rounds exactly as :func:`eta` does (``1 * Delta`` is ``Delta``, and
+        ``-0.5 * c`` is one rounding either way), so compiled code can take the model as
+        two numbers.
+    """
+    if model == "smooth":
+        return -c, 1.0
+    if model == "corrected":
+        return -0.5 * c, 2.0
+    raise ValueError(f"unknown contact model {model!r}; expected one of {CONTACT_MODELS}")
+
+
+def eta_function(c: float, model: str = "smooth") -> Callable[[float], float]:
+    """Return ``eta(Delta) = eta(Delta, c, model)`` with the model resolved once.
+
+    Parameters
+    ----------
+    c : float
+        Dead-band width [m].
+    model : {"smooth", "corrected"}
+        The contact model (see :func:`eta`).
+
+    Returns
+    -------
+    callable
+        ``eta(delta) -> float``, bit-identical to :func:`eta` (the same operations in
+        the same order), for the controllers' per-sample path.
+    """
+    a, b = eta_coefficients(c, model)
+    tanh = math.tanh
+    if b == 1.0:
+        return lambda delta: a * tanh(delta / c)
+    return lambda delta: a * tanh(b * delta / c)
+
+
+def contact_force_function(k: float, c: float, model: str = "smooth") -> Callable[[float], float]:
+    """Return ``f(Delta) = contact_force(Delta, k, c, model)`` with the model resolved once.
+
+    Parameters
+    ----------
+    k : float
+        Contact stiffness [N/m].
+    c : float
+        Dead-band width [m].
+    model : {"smooth", "corrected"}
+        The contact model (see :func:`eta`).
+
+    Returns
+    -------
+    callable
+        ``f(delta) -> float``, bit-identical to :func:`contact_force` (the same
+        operations in the same order), for the controllers' per-sample path.
+    """
+    a, b = eta_coefficients(c, model)
+    tanh = math.tanh
+    if b == 1.0:
+        return lambda delta: k * (delta + a * tanh(delta / c))
+    return lambda delta: k * (delta + a * tanh(b * delta / c))

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from .base import Parameter, SampledController, non_negative, positive
-from .model import CONTACT_MODELS, ModelParameters, contact_force
+from .model import CONTACT_MODELS, ModelParameters, contact_force_function
 
 __all__ = ["SlidingModeController", "MODEL_PARAMETERS", "SMC_PARAMETERS"]
 
@@ -138,8 +138,12 @@ class SlidingModeController(SampledController):
         self._beta = p["beta"]
         self._inv_phi = 1.0 / p["phi"] if p["switching"] == "sat" else None
         self._trapezoidal = p["integration"] == "trapezoidal"
+        self._m1, self._sigma01, self._s0 = p["m1"], p["sigma01"], p["s0"]
+        self._contact_force = contact_force_function(p["k"], p["c"], p["contact_model"])
+        self._memo: tuple | None = None  # (inputs, _control(inputs)) until state changes
         self.input_names = self.INPUTS
         self.output_names = self.OUTPUTS + self._extra_outputs()
+        self._has_extra_outputs = len(self.output_names) > len(self.OUTPUTS)
         # start values = the paper's initial state (q2(0) = -0.015 m, q6(0) = -0.005 m):
         # what the first sample sees under Jacobi ordering or with unconnected inputs
         self.input_start = {n: 0.0 for n in self.input_names}
@@ -180,12 +184,14 @@ class SlidingModeController(SampledController):
                 "q6": frozenset({"x2"}), "q7": frozenset({"v2"})}
 
     def _reset(self, start_time: float) -> None:
+        self._memo = None
         self._state.update(I1=0.0, I5=0.0, q2_prev=0.0, q6_prev=0.0, h_prev=0.0,
                            started=False, zeta=0.0)
 
-    def _coordinates(self, inputs: np.ndarray) -> tuple[float, ...]:
-        """Return ``(q1, ..., q8, zeta)`` at the current instant (no side effect)."""
-        x1, v1, fd1, x2, v2, fd2 = inputs.tolist()[:6]
+    def _coordinates(self, values: list[float]) -> tuple[float, ...]:
+        """Return ``(q1, ..., q8, zeta)`` for the inputs ``values`` (floats, in the order
+        of ``input_names``) and the committed state (no side effect)."""
+        x1, v1, fd1, x2, v2, fd2 = values[:6]
         st = self._state
         q2 = x1 - self.xd1
         q6 = x2 - self.xd2
@@ -194,33 +200,49 @@ class SlidingModeController(SampledController):
             hh = 0.5 * st["h_prev"]
             q1 += hh * (st["q2_prev"] + q2)
             q5 += hh * (st["q6_prev"] + q6)
-        zeta = st["zeta"] if st["started"] else q2 + v1 + q5 + q6 - self.params["s0"]
+        zeta = st["zeta"] if st["started"] else q2 + v1 + q5 + q6 - self._s0
         return q1, q2, v1, fd1, q5, q6, v2, fd2, zeta
 
     def _control(self, inputs: np.ndarray) -> tuple[tuple[float, ...], float, float, float]:
-        """Return ``(q, s, u_inf, u)`` for the current inputs and state."""
-        q = self._coordinates(inputs)
+        """Return ``(q, s, u_inf, u)`` for the current inputs and state.
+
+        Computed once per sample: the result is kept for the ``inputs`` object it was
+        computed from (``set_inputs`` stores a new array, ``setup``/``set_state`` too)
+        until :meth:`_advance` changes the state, so ``evaluate`` (any number of times)
+        and ``step`` at one instant share one evaluation of the law.
+        """
+        memo = self._memo
+        if memo is not None and memo[0] is inputs:
+            return memo[1]
+        values = inputs.tolist()
+        q = self._coordinates(values)
         q1, q2, q3, q4, q5, q6, q7, q8, zeta = q
-        p = self.params
         s = q2 + q3 + q5 + q6 - zeta
         if self._inv_phi is None:
             sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
         else:
             sw = min(1.0, max(-1.0, s * self._inv_phi))
         u_inf = self._u_inf(q)
-        delta = inputs[0] - inputs[3] + self._delta_offset
-        f_c = contact_force(delta, p["k"], p["c"], p["contact_model"])
-        u = (p["sigma01"] * q3 + q4 + f_c
-             + p["m1"] * (-q3 - q6 - q7 + u_inf - self._lam * s - self._beta * sw))
-        return q, s, u_inf, u
+        f_c = self._contact_force(values[0] - values[3] + self._delta_offset)
+        u = (self._sigma01 * q3 + q4 + f_c
+             + self._m1 * (-q3 - q6 - q7 + u_inf - self._lam * s - self._beta * sw))
+        result = q, s, u_inf, u
+        self._memo = inputs, result
+        return result
+
+    def _output_values(self, inputs: np.ndarray) -> list[float]:
+        q, s, u_inf, u = self._control(inputs)
+        values = [u, s, u_inf, q[8], q[0], q[1], q[4], q[5], q[6]]
+        if self._has_extra_outputs:
+            values += self._extra_values(q)
+        return values
 
     def _outputs(self, inputs: np.ndarray) -> np.ndarray:
-        q, s, u_inf, u = self._control(inputs)
-        return np.array([u, s, u_inf, q[8], q[0], q[1], q[4], q[5], q[6]]
-                        + self._extra_values(q))
+        return np.array(self._output_values(inputs))
 
     def _advance(self, inputs: np.ndarray, time: float, step_size: float) -> None:
         q, s, u_inf, u = self._control(inputs)
+        self._memo = None  # the state changes below
         st = self._state
         h = step_size
         self._advance_extra(inputs, q, h)
