@@ -11,6 +11,9 @@ smc
 smc_hinf
     :class:`~controllers.smc_hinf.SMCHinfController`, SMC with the H-infinity
     attenuator (eqs. 37-38), output or state feedback.
+filter_kernel
+    The output-feedback filter over one sample as one loop, compiled by numba when
+    installed (``pip install ".[fast]"``); the numpy path otherwise.
 riccati
     Stabilising solutions of indefinite Riccati equations (Hamiltonian + ordered Schur).
 hinf_design

@@ -25,7 +25,10 @@ measurement held at ``y(t_k)``: ``filter_integration = "rk4"`` (classical Runge-
 ``(h/n) * rho(M) <= 0.5`` where ``rho(M)`` is the spectral radius of the filter's linear
 part with full contact stiffness) or ``"euler"`` (forward Euler, one step over the
 sample unless ``filter_substeps`` says otherwise).  ``u_inf`` at ``t_k`` uses
-``xi(t_k)``, so it has no direct feedthrough in the output-feedback variant.
+``xi(t_k)``, so it has no direct feedthrough in the output-feedback variant.  With numba
+installed the sample is integrated by the compiled loop of
+:mod:`controllers.filter_kernel`, else by numpy (:meth:`SMCHinfController.integrate_filter`);
+the two agree to rounding, and ``describe()["filter_kernel"]`` says which ran.
 
 ``P``, ``Z`` come from :func:`controllers.hinf_design.design` with the controller's
 model parameters and ``gamma, rho, eps, kappa, leak``, or from a saved design
@@ -45,7 +48,8 @@ from cosim.errors import ConfigError
 
 from .base import Parameter, non_negative, positive
 from .hinf_design import DesignInfeasible, HinfDesign, design, design_model
-from .model import ModelParameters, eta
+from .filter_kernel import WORK_SIZE, compiled_kernel, pack_constants
+from .model import ModelParameters, eta_coefficients, eta_function
 from .smc import SlidingModeController
 
 __all__ = ["SMCHinfController", "HINF_PARAMETERS"]
@@ -146,6 +150,13 @@ class SMCHinfController(SlidingModeController):
         self._k_m2 = m.k / m.m2
         self._s11 = m.sigma11 / m.fc1
         self._s12 = m.sigma12 / m.fc2
+        self._euler = p["filter_integration"] == "euler"
+        self._eta = eta_function(m.c, p["contact_model"])
+        self._eta_ab = eta_coefficients(m.c, p["contact_model"])
+        self._last_substeps = (math.nan, 0)
+        self._kernel = compiled_kernel() if self._output_feedback else None
+        self._kernel_h = math.nan  # the sample length self._constants are packed for
+        self._work = np.empty(WORK_SIZE)
 
     def _load_design(self) -> HinfDesign:
         p = self.params
@@ -199,10 +210,17 @@ class SMCHinfController(SlidingModeController):
 
     def substeps(self, step_size: float) -> int:
         """Number of filter sub-steps used for a sample of length ``step_size``."""
+        last_h, n = self._last_substeps  # one value per run, unless there is jitter
+        if step_size != last_h:
+            n = self._count_substeps(step_size)
+            self._last_substeps = step_size, n
+        return n
+
+    def _count_substeps(self, step_size: float) -> int:
         n = self.params["filter_substeps"]
         if n > 0:
             return n
-        if self.params["filter_integration"] == "euler":
+        if self._euler:
             return 1
         return max(1, math.ceil(step_size * self._filter_radius / 0.5))
 
@@ -227,12 +245,24 @@ class SMCHinfController(SlidingModeController):
     def _advance_extra(self, inputs: np.ndarray, q: tuple[float, ...], h: float) -> None:
         if not self._output_feedback:
             return
-        y1 = inputs[0] + inputs[6] - self.xd1
-        y2 = inputs[3] + inputs[7] - self.xd2
-        b = self._L @ np.array([y1, y2])
-        self._state["xi"] = self.integrate_filter(self._state["xi"], b, h)
+        x = inputs.tolist()
+        y1 = x[0] + x[6] - self.xd1
+        y2 = x[3] + x[7] - self.xd2
+        xi = self._state["xi"]
+        if self._kernel is None:
+            self._state["xi"] = self.integrate_filter(xi, self._L @ np.array([y1, y2]), h)
+            return
+        if h != self._kernel_h:
+            self._kernel_h = h
+            n = self.substeps(h)
+            self._constants = pack_constants(
+                self._M, self._L, n, h / n, self._euler, self._nonlinear, self._s11,
+                self._k_m2, self._s12, *self._eta_ab, self.model.c)
+        xi = xi.copy()  # a new array each sample, as on the numpy path
+        self._kernel(self._constants, xi, self._work, y1, y2)
+        self._state["xi"] = xi
 
-    # -- the filter ODE -----------------------------------------------------------------
+    # -- the filter ODE (numpy path) ----------------------------------------------------
 
     def filter_rhs(self, xi: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Right-hand side of eq. 37 for the filter state ``xi``.
@@ -243,32 +273,54 @@ class SMCHinfController(SlidingModeController):
             Filter state.
         b : ndarray, shape (8,)
             ``Z C2^T [y1 - xd1, y2 - xd2]`` for the held measurement.
+
+        Returns
+        -------
+        ndarray, shape (8,)
+            ``d xi / dt``.
         """
         r = self._M @ xi + b
         if self._nonlinear:
-            x2, x3, x4, x6, x7, x8 = xi[1], xi[2], xi[3], xi[5], xi[6], xi[7]
-            r[3] -= self._s11 * abs(x3) * x4
-            r[6] += self._k_m2 * eta(x2 - x6, self.model.c, self.params["contact_model"])
-            r[7] -= self._s12 * abs(x7) * x8
+            x = xi.tolist()
+            r[3] -= self._s11 * abs(x[2]) * x[3]
+            r[6] += self._k_m2 * self._eta(x[1] - x[5])
+            r[7] -= self._s12 * abs(x[6]) * x[7]
         return r
 
     def integrate_filter(self, xi: np.ndarray, b: np.ndarray, h: float) -> np.ndarray:
-        """Integrate the filter over ``h`` with ``b`` held; returns the new state."""
+        """Integrate the filter over ``h`` with ``b`` held; returns the new state.
+
+        Parameters
+        ----------
+        xi : ndarray, shape (8,)
+            Filter state at the start of the sample.
+        b : ndarray, shape (8,)
+            ``Z C2^T [y1 - xd1, y2 - xd2]`` for the held measurement.
+        h : float
+            Length of the sample [s].
+
+        Returns
+        -------
+        ndarray, shape (8,)
+            The filter state after ``h`` (numpy path; the compiled path of
+            :mod:`controllers.filter_kernel` agrees to rounding).
+        """
         n = self.substeps(h)
         dt = h / n
         f = self.filter_rhs
         x = xi
-        if self.params["filter_integration"] == "euler":
+        if self._euler:
             for _ in range(n):
                 x = x + dt * f(x, b)
             return x
         half = 0.5 * dt
+        sixth = dt / 6.0
         for _ in range(n):
             k1 = f(x, b)
             k2 = f(x + half * k1, b)
             k3 = f(x + half * k2, b)
             k4 = f(x + dt * k3, b)
-            x = x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+            x = x + sixth * (k1 + 2.0 * (k2 + k3) + k4)
         return x
 
     def describe(self) -> dict[str, Any]:
@@ -277,4 +329,6 @@ class SMCHinfController(SlidingModeController):
                 "design_source": self.design.source}
         if self._output_feedback and self.sample_period is not None:
             info["filter_substeps_used"] = self.substeps(self.sample_period)
+        if self._output_feedback:
+            info["filter_kernel"] = "numpy" if self._kernel is None else "numba"
         return info
