@@ -197,9 +197,10 @@ def test_one_call_of_each_kind_per_point():
             setattr(c, meth, wrap)
     m.run()
     count = {k: calls.count(k) for k in sorted(set(calls))}
-    assert count == {"ctrl.evaluate": 11, "ctrl.set_inputs": 11, "ctrl.step": 10,
+    # (the controller, a SampledController, writes its outputs through evaluate_into too)
+    assert count == {"ctrl.evaluate_into": 11, "ctrl.set_inputs": 11, "ctrl.step": 10,
                      "plant.evaluate_into": 11, "plant.set_inputs": 11, "plant.step": 10}
-    assert calls[:6] == ["plant.evaluate_into", "ctrl.set_inputs", "ctrl.evaluate",
+    assert calls[:6] == ["plant.evaluate_into", "ctrl.set_inputs", "ctrl.evaluate_into",
                          "plant.set_inputs", "plant.step", "ctrl.step"]
 
 
