@@ -1,30 +1,41 @@
 """Benchmark: cost of one sample (set_inputs + evaluate + step) of each controller.
 
-Run ``python bench/bench_controllers.py [--samples N] [--period H] [--scenarios]``.
-Prints the time per sample and the extrapolated controller cost of a 25 s run at the
-given period (default 1e-4 s: 250,000 samples); with ``--scenarios``, also the wall time
-of the Fig. 4 and Fig. 5 scenarios (plant FMU + master + controller) at that period.
+Run ``python bench/bench_controllers.py [--samples N] [--period H] [--repeat R]
+[--against REV] [--scenarios]``.
+Prints the time per sample (median of ``--repeat`` runs) and the extrapolated controller
+cost of a 25 s run at the given period (default 1e-4 s: 250,000 samples); with
+``--against REV`` (e.g. a commit before a change), the same for the controllers of that
+git revision, imported side by side in the same process (``bench/old_code.py``), the
+runs alternating, and the ratio old / new; with ``--scenarios``, also the wall time of the
+Fig. 4 and Fig. 5 scenarios (plant FMU + master + controller) at that period.
 Not a test: numbers depend on the machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import pathlib
+import statistics
+import sys
+import tempfile
 import time
 
 import numpy as np
 
-from controllers.smc import SlidingModeController
-from controllers.smc_hinf import SMCHinfController
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
+from old_code import export_revision, import_package_as  # noqa: E402
+
+#: (label, class name, module, parameters)
 VARIANTS = [
-    ("SMC (sign)", SlidingModeController, {}),
-    ("SMC (sat)", SlidingModeController, {"switching": "sat"}),
-    ("SMC+Hinf state feedback", SMCHinfController, {"feedback": "state"}),
-    ("SMC+Hinf output, rk4 auto", SMCHinfController, {}),
-    ("SMC+Hinf output, rk4 x4", SMCHinfController, {"filter_substeps": 4}),
-    ("SMC+Hinf output, euler", SMCHinfController, {"filter_integration": "euler"}),
+    ("SMC (sign)", "SlidingModeController", "smc", {}),
+    ("SMC (sat)", "SlidingModeController", "smc", {"switching": "sat"}),
+    ("SMC+Hinf state feedback", "SMCHinfController", "smc_hinf", {"feedback": "state"}),
+    ("SMC+Hinf output, rk4 auto", "SMCHinfController", "smc_hinf", {}),
+    ("SMC+Hinf output, rk4 x4", "SMCHinfController", "smc_hinf", {"filter_substeps": 4}),
+    ("SMC+Hinf output, euler", "SMCHinfController", "smc_hinf",
+     {"filter_integration": "euler"}),
 ]
 
 
@@ -60,19 +71,47 @@ def time_scenarios(period: float) -> None:
               f"{len(result.data)} points recorded)")
 
 
+def controller_classes(package: str) -> list[tuple[str, type, dict]]:
+    """``(label, class, parameters)`` of :data:`VARIANTS` from ``package``."""
+    return [(label, getattr(importlib.import_module(f"{package}.{module}"), cls), kw)
+            for label, cls, module, kw in VARIANTS]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=50_000)
     parser.add_argument("--period", type=float, default=1e-4)
+    parser.add_argument("--repeat", type=int, default=3, help="median of this many runs")
+    parser.add_argument("--against", metavar="REV", default=None,
+                        help="also time the controllers of this git revision, side by side")
     parser.add_argument("--scenarios", action="store_true",
                         help="also time the Fig. 4/5 scenarios with the plant FMU")
     args = parser.parse_args()
     total = round(25.0 / args.period)
-    print(f"{'controller':32s} {'us/sample':>10s} {'25 s run [s]':>13s}  ({total} samples)")
-    for label, cls, kw in VARIANTS:
-        ctrl = cls("ctrl", sample_period=args.period, **kw)
-        dt = time_per_sample(ctrl, args.samples, args.period)
-        print(f"{label:32s} {dt * 1e6:10.1f} {dt * total:13.2f}")
+    sets = {"new": controller_classes("controllers")}
+    if args.against:
+        tmp = pathlib.Path(tempfile.mkdtemp(prefix="bench-ctrl-"))
+        export_revision(args.against, tmp, ("controllers",))
+        import_package_as(tmp, "controllers", "controllers_old")
+        sets["old"] = controller_classes("controllers_old")
+    times: dict[tuple[str, str], list[float]] = {}
+    for _ in range(args.repeat):
+        for version, variants in sets.items():
+            for label, cls, kw in variants:
+                ctrl = cls("ctrl", sample_period=args.period, **kw)
+                dt = time_per_sample(ctrl, args.samples, args.period)
+                times.setdefault((version, label), []).append(dt)
+    head = f"{'controller':32s} {'us/sample':>10s} {'25 s run [s]':>13s}"
+    if args.against:
+        head += f" {'old us':>8s} {'old/new':>8s}   (old = {args.against})"
+    print(head + f"  ({total} samples, median of {args.repeat})")
+    for label, *_ in VARIANTS:
+        dt = statistics.median(times["new", label])
+        line = f"{label:32s} {dt * 1e6:10.1f} {dt * total:13.2f}"
+        if args.against:
+            old = statistics.median(times["old", label])
+            line += f" {old * 1e6:8.1f} {old / dt:8.2f}"
+        print(line)
     if args.scenarios:
         time_scenarios(args.period)
 

@@ -1,0 +1,93 @@
+"""Old code from git, for side-by-side benchmarks of two revisions.
+
+``export_revision(rev, dest)`` writes the tree of ``rev`` with ``git archive`` (nothing in
+the repository changes: no worktree, no checkout); ``import_package_as`` imports one of
+its packages under another name, so that the old and the new ``controllers`` live in one
+process.  The revision's other imports (``cosim``) resolve to the current code.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import io
+import pathlib
+import subprocess
+import sys
+import tarfile
+from types import ModuleType
+
+__all__ = ["ROOT", "resolve_revision", "export_revision", "import_package_as"]
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def resolve_revision(rev: str) -> str:
+    """The full commit hash of ``rev`` (a branch, tag, ``HEAD~3``, a hash).
+
+    Parameters
+    ----------
+    rev : str
+        Any revision git understands.
+
+    Returns
+    -------
+    str
+        The 40-digit commit hash.
+    """
+    out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", f"{rev}^{{commit}}"],
+                         capture_output=True, text=True)
+    if out.returncode != 0:
+        raise SystemExit(f"unknown revision {rev!r}: {out.stderr.strip()}")
+    return out.stdout.strip()
+
+
+def export_revision(rev: str, dest: pathlib.Path, paths: tuple[str, ...] = ()) -> pathlib.Path:
+    """Write the files of ``rev`` (only ``paths`` if given) under ``dest``.
+
+    Parameters
+    ----------
+    rev : str
+        The revision.
+    dest : pathlib.Path
+        Target directory (created).
+    paths : tuple of str
+        Sub-trees to export (default: everything).
+
+    Returns
+    -------
+    pathlib.Path
+        ``dest``.
+    """
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar",
+                              resolve_revision(rev), *paths], capture_output=True, check=True)
+    dest.mkdir(parents=True, exist_ok=True)
+    with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
+        tar.extractall(dest, filter="data")
+    return dest
+
+
+def import_package_as(root: pathlib.Path, package: str, alias: str) -> ModuleType:
+    """Import ``root/package`` as the top-level package ``alias``.
+
+    Parameters
+    ----------
+    root : pathlib.Path
+        Directory holding the package.
+    package : str
+        The package's directory name (``"controllers"``).
+    alias : str
+        Name to register it under (``"controllers_old"``); its relative imports follow.
+
+    Returns
+    -------
+    module
+        The package; import its modules with ``importlib.import_module(alias + ".smc")``.
+    """
+    init = root / package / "__init__.py"
+    spec = importlib.util.spec_from_file_location(alias, init,
+                                                  submodule_search_locations=[str(init.parent)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[alias] = module
+    spec.loader.exec_module(module)
+    return module
