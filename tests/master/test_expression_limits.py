@@ -40,7 +40,9 @@ def _cosim_run(tmp_path, expression="t", *extra):
     ("-" * 1000 + "t", "nested more than 100 levels deep"),
     ("+".join(["t"] * 200_000), "399999 characters, at most 10000 are accepted"),
     ("exp(1000)*t", "its constant part 'exp(1000)' cannot be evaluated (math range error)"),
-])
+], ids=["power-tower-9", "power-tower-10", "deep-nesting", "long-sum", "exp-overflow"])
+# explicit ids: pytest puts the test id in the environment (PYTEST_CURRENT_TEST), and a
+# 400 kB id makes every subprocess fail with E2BIG ("Argument list too long")
 def test_hostile_expression_is_a_one_line_error_at_load(tmp_path, expression, words):
     proc, path = _cosim_run(tmp_path, expression)
     assert proc.returncode == 2, proc.stderr[-500:]
