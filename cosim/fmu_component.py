@@ -255,6 +255,7 @@ class FMUComponent(Component):
         except OSError as exc:
             raise FMULoadError(f"{info.path}: cannot load the FMU's binary ({exc})") from None
         self._prepare_fast_calls()
+        self._t = start_time   # failures before the first step name the start time
 
     def _setup2(self, unzip: str, md, start_time: float, logging_on: bool) -> None:
         from fmpy.fmi2 import FMU2Slave

@@ -59,6 +59,8 @@ def _encode_error(exc: BaseException, time: float, call: str, name: str):
 def _serve(conn, parent_end, component: Component) -> None:
     """The child's loop: run each request on ``component``, answer on ``conn``."""
     parent_end.close()   # so that the parent's death is an EOF here
+    import faulthandler
+    faulthandler.disable()   # a crash of the FMU is reported by the parent, in one line
     if sys.platform.startswith("linux"):   # end with the parent, even after kill -9
         try:
             import ctypes

@@ -145,3 +145,24 @@ def test_input_sharing_a_value_reference_is_refused(tmp_path, two_mass_fmu, vers
     msg = str(exc.value)
     assert f"input 'u' and {kind} '{other}' share the value reference 1 (Real)" in msg, msg
     assert vr != 1
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_failure_before_the_first_step_reports_the_start_time(build_test_fmu, version):
+    """An FMU call failing at the first point names the start time (it said t = 0
+    whatever the start): y = g u overflows, the FMU returns Discard for y = inf."""
+    import numpy as np
+
+    from cosim.errors import StepFailed
+
+    plant = FMUComponent("plant", build_test_fmu("Feedthrough", version),
+                         parameters={"g": 1e308})
+    plant.setup(5.0)
+    try:
+        plant.set_inputs(np.array([10.0]))
+        with pytest.raises(StepFailed) as exc:
+            plant.evaluate()
+        assert exc.value.time == 5.0 and exc.value.status == "Discard"
+        assert "at t = 5;" in str(exc.value) and "is not finite at t = 5" in str(exc.value)
+    finally:
+        plant.terminate()
