@@ -625,8 +625,7 @@ Status core_do_step(Instance *inst, double tc, double H)
             after_rejection = 1;
             continue;
         }
-        fac = en > 0 ? 0.9 * pow(en, -0.2) : 5.0;
-        fac = fmin(5.0, fmax(0.2, fac));
+        fac = dp5_step_factor(en, after_rejection);
         if (en > 1.0) {
             s->h = h * fac;
             s->n_rejected++;
@@ -634,8 +633,6 @@ Status core_do_step(Instance *inst, double tc, double H)
             after_rejection = 1;
             continue;
         }
-        /* no growth right after a rejection (Hairer, Norsett & Wanner I, II.4) */
-        if (after_rejection) fac = fmin(fac, 1.0);
         after_rejection = 0;
         s->n_steps++;
         if (landing && s->h > 0) s->h = fac >= 1.0 ? fmax(s->h, h * fac) : fmin(s->h, h * fac);

@@ -84,3 +84,11 @@ double dp5_error_norm(int n, const double x[], const double xnew[], const double
     }
     return sqrt(sum / n);
 }
+
+double dp5_step_factor(double err_norm, int after_rejection)
+{
+    double fac = err_norm > 0 ? 0.9 * pow(err_norm, -0.2) : 5.0;
+    fac = fmin(5.0, fmax(0.2, fac));
+    if (after_rejection && err_norm <= 1.0) fac = fmin(fac, 1.0);
+    return fac;
+}

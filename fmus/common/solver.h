@@ -27,6 +27,11 @@ void dp5_step(RhsFn f, void *ctx, int n, double t, double h, const double x[],
 void dp5_dense(int n, double h, const double x[], const Dp5Stages *st, double theta,
                double out[]);
 
+/* Step-size factor after a step with error norm err_norm (<= 1: accepted):
+ * 0.9 err_norm^(-1/5), within [0.2, 5]; at most 1 right after a rejected step (no growth
+ * on the step that follows a rejection: Hairer, Norsett & Wanner I, II.4). */
+double dp5_step_factor(double err_norm, int after_rejection);
+
 /* Weighted RMS norm of err with atol + rtol*max(|x|, |xnew|). */
 double dp5_error_norm(int n, const double x[], const double xnew[], const double err[],
                       double rtol, double atol);
