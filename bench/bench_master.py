@@ -4,6 +4,13 @@ fmpy.simulate_fmu, hand-written fmpy loops, libcosim and ecos (Python driving ea
 Run ``python bench/bench_master.py [--stop 2.0] [--step 1e-3] [--repeat 3]
 [--fmi-version 2|3] [--profile]``.  Not a test: the numbers depend on the machine.
 
+``python bench/bench_master.py --fig6-profile [--against GITREF]`` instead profiles
+the stepping of the Fig. 6 scenario's base run (``scenarios/rascon2012_fig6.toml``:
+plant FMU, three disturbance sources, classical SMC): µs per step unprofiled (best of
+``--repeat``), then cProfile's top functions by own time in µs per step; with
+``--against`` the same runs alternate with those of an older version of the code
+(``git archive GITREF``, imported first), and the ratio is printed.
+
 Cases
 -----
 (a) the TwoMassContact plant FMU alone, ``u_k = 3 sin(2 t_k) + 2`` set every step;
@@ -519,6 +526,108 @@ def profile_master(s: Setup, n: int, top: int = 15) -> str:
     return out.getvalue()
 
 
+# ------------------------------------------------------------------ Fig. 6 profile
+FIG6 = BENCH_DIR.parent / "scenarios" / "rascon2012_fig6.toml"
+
+
+def _advance_fig6(scenario, profile: cProfile.Profile | None = None) -> float:
+    """CPU seconds of one ``advance()`` over the whole run (set-up not timed)."""
+    master = scenario.build_master()
+    master.initialize()
+    t0 = time.process_time()
+    if profile is not None:
+        profile.enable()
+    master.advance()
+    if profile is not None:
+        profile.disable()
+    dt = time.process_time() - t0
+    master.terminate()
+    return dt
+
+
+def fig6_profile(repeat: int = 3, top: int = 14) -> tuple[float, str]:
+    """The Fig. 6 base run's stepping (``Master.advance`` after ``initialize``).
+
+    Parameters
+    ----------
+    repeat : int
+        Unprofiled runs (the best is reported).
+    top : int
+        Functions listed.
+
+    Returns
+    -------
+    tuple
+        CPU µs per step unprofiled, and the profile's text (µs per step).
+    """
+    import cosim
+
+    scenario = cosim.load_scenario(FIG6)
+    n = scenario.build_master().options.n_steps
+    best = min(_advance_fig6(scenario) for _ in range(repeat))
+    prof = cProfile.Profile()
+    _advance_fig6(scenario, prof)
+    stats = pstats.Stats(prof)
+    rows = sorted(stats.stats.items(), key=lambda kv: -kv[1][2])[:top]
+    total = sum(v[2] for v in stats.stats.values())
+    lines = [f"cosim from {pathlib.Path(cosim.__file__).parent}",
+             f"unprofiled: {best / n * 1e6:.2f} us/step (CPU, best of {repeat}); "
+             f"profiled: {total / n * 1e6:.1f} us/step",
+             "  own us/step  share  cum us/step  calls/step  function"]
+    for (file, line, name), (_, calls, own, cum, _) in rows:
+        where = file.split("site-packages/")[-1]
+        for root in (str(BENCH_DIR.parent) + "/", "/cosim-old/"):
+            where = where.split(root)[-1]
+        lines.append(f"  {own / n * 1e6:11.2f}  {own / total:5.0%}  {cum / n * 1e6:11.2f}  "
+                     f"{calls / n:10.2f}  {where}:{line}({name})")
+    groups: dict[str, float] = {}
+    for (file, _, _), (_, _, own, _, _) in stats.stats.items():
+        group = next((g for key, g in _FIG6_GROUPS if key in file), "other")
+        groups[group] = groups.get(group, 0.0) + own
+    lines.append("  by part (own time): " + ", ".join(
+        f"{g} {t / total:.0%}" for g, t in sorted(groups.items(), key=lambda kv: -kv[1])))
+    return best / n * 1e6, "\n".join(lines)
+
+
+_FIG6_GROUPS = (("cosim/master", "master loop"), ("cosim/sources", "sources"),
+                ("cosim/expression", "sources"), ("cosim/recording", "recorder"),
+                ("cosim/fmu_component", "FMU component"), ("controllers/", "controller"),
+                ("~", "numpy and builtins"))
+
+
+def _fig6_against(ref: str, repeat: int, rounds: int = 3) -> None:
+    """Alternate the Fig. 6 profile of this checkout and of ``git archive ref``."""
+    import subprocess
+    import sys
+
+    root = BENCH_DIR.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        old = pathlib.Path(tmp) / "cosim-old"
+        old.mkdir()
+        archive = subprocess.run(["git", "-C", str(root), "archive", ref], check=True,
+                                 capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        code = ("import sys, runpy; sys.path.insert(0, sys.argv[1]); "
+                "f = runpy.run_path(sys.argv[2])['fig6_profile']; "
+                "us, text = f(int(sys.argv[3])); print(text); print('US', us)")
+        best = {ref: math.inf, "this checkout": math.inf}
+        last = {}
+        for _ in range(rounds):
+            for label, path in ((ref, old), ("this checkout", root)):
+                out = subprocess.run([sys.executable, "-c", code, str(path), __file__,
+                                      str(repeat)], check=True, capture_output=True,
+                                     text=True, cwd=str(root)).stdout
+                text, us = out.rsplit("US ", 1)
+                best[label] = min(best[label], float(us))
+                last[label] = text
+        for label in best:
+            print(f"--- {label}\n{last[label]}")
+        print(f"Fig. 6 stepping, CPU us/step, best of {rounds} x {repeat} alternating runs: "
+              f"{ref} {best[ref]:.2f}, this checkout {best['this checkout']:.2f}, ratio "
+              f"{best['this checkout'] / best[ref]:.2f}; load average "
+              f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stop", type=float, default=2.0, help="simulated time [s]")
@@ -527,7 +636,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--fmi-version", type=int, choices=(2, 3), default=2)
     parser.add_argument("--profile", action="store_true",
                         help="also print a cProfile of the master on case (b)")
+    parser.add_argument("--fig6-profile", action="store_true",
+                        help="only profile the Fig. 6 scenario's base run (per step)")
+    parser.add_argument("--against", metavar="GITREF",
+                        help="with --fig6-profile: alternate with this older version")
     args = parser.parse_args(argv)
+    if args.fig6_profile:
+        if args.against:
+            _fig6_against(args.against, args.repeat)
+        else:
+            print(fig6_profile(args.repeat)[1])
+        return
     n = round(args.stop / args.step)
     s = Setup(args.step, args.fmi_version)
     try:

@@ -38,6 +38,13 @@ Optional: ``evaluate_into(out)`` writes the outputs into the float vector ``out`
 it when a class overrides it (FMU components do: the C call writes straight into
 ``out``).  It must give exactly what ``evaluate`` returns.
 
+Optional, for a component without inputs whose outputs depend on time alone (every
+:class:`~cosim.sources.Source`): ``outputs_on_grid(times)`` returns its outputs at all
+communication times at once (shape ``(len(times), n_outputs)``, exactly what
+``set_time(t); evaluate()`` gives at each), or ``None``.  The master calls it when a
+run starts and then copies row ``n`` at each due point instead of calling
+``set_time``, ``evaluate`` and ``step`` (see :mod:`cosim.master.tables`).
+
 Optional: ``get_state``/``set_state`` save and restore the full state (rollback);
 components that cannot do it raise :class:`~cosim.errors.RollbackNotSupported`.
 ``free_state(state)`` releases a saved state's resources (FMU states; idempotent);

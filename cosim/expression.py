@@ -9,17 +9,31 @@ Allowed: numbers, the variable ``t``, the constants ``pi``, ``e``, ``inf``, the 
 operators ``+ - * / // % **``, unary ``+ -``, comparisons (giving 0.0 or 1.0, usable as
 switches: ``(t >= 1)*2``) and the functions ``sin cos tan asin acos atan atan2 sinh
 cosh tanh exp log log10 sqrt abs min max sign floor ceil hypot``.
+
+:func:`evaluate_on_grid` evaluates an expression at many times at once (a source on the
+whole communication grid), bit-identical to evaluating it at each time: ``+ - * /``
+on float vectors are numpy's (the same IEEE operations as Python's floats), the
+functions are ``math``'s applied to each element (numpy's own ``exp``, ``tan``,
+``sinh`` ... may differ from the C library in the last bit), and anything whose
+Python semantics numpy does not share (``** // %``, comparisons, integers, an error
+at some time) is evaluated element by element with Python's own operators.
 """
 
 from __future__ import annotations
 
 import ast
 import math
+import operator
 from collections.abc import Callable
+from itertools import repeat
+from typing import Union
+
+import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["compile_expression", "ALLOWED_FUNCTIONS", "ALLOWED_CONSTANTS"]
+__all__ = ["compile_expression", "evaluate_on_grid", "ALLOWED_FUNCTIONS",
+           "ALLOWED_CONSTANTS"]
 
 
 def _sign(x: float) -> float:
@@ -119,3 +133,118 @@ def compile_expression(expression: str, *, key: str | None = None,
 
     f.expression = expression  # type: ignore[attr-defined]
     return f
+
+
+# ------------------------------------------------------------------ on a grid
+_NUMPY_OPS = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply,
+              ast.Div: np.divide}
+_PYTHON_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+               ast.Div: operator.truediv, ast.FloorDiv: operator.floordiv,
+               ast.Mod: operator.mod, ast.Pow: operator.pow}
+_COMPARE_OPS = {ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt,
+                ast.GtE: operator.ge, ast.Eq: operator.eq, ast.NotEq: operator.ne}
+
+# A value on the grid is one of: a Python number (the same at every time), a float64
+# vector (every element a Python float in the per-time evaluation), or a list of
+# Python objects (ints, bools, floats: the per-time values themselves).
+_Value = Union[float, int, bool, np.ndarray, list]
+
+
+def evaluate_on_grid(expression: str, times: np.ndarray) -> np.ndarray | None:
+    """Evaluate an expression of ``t`` at every element of ``times`` at once.
+
+    Parameters
+    ----------
+    expression : str
+        A valid expression (see :func:`compile_expression`).
+    times : numpy.ndarray
+        The times (float64).
+
+    Returns
+    -------
+    numpy.ndarray or None
+        ``[f(t) for t in times]`` as a float64 vector, bit for bit what
+        ``compile_expression(expression)`` returns at each time; ``None`` when the
+        expression raises at some time (division by zero, a math domain error, an
+        overflow, a complex power): evaluate it time by time then, to fail where it
+        fails.
+
+    Raises
+    ------
+    ConfigError
+        The expression is not valid.
+    """
+    compile_expression(expression)  # validates
+    tree = ast.parse(expression.strip(), mode="eval")
+    t = np.ascontiguousarray(times, dtype=float)
+    try:
+        with np.errstate(all="ignore"):  # IEEE results, as Python's floats give them
+            value = _on_grid(tree.body, t)
+        if isinstance(value, np.ndarray):
+            return value
+        if isinstance(value, list):
+            return np.array([float(v) for v in value])
+        return np.full(len(t), float(value))
+    except (ArithmeticError, ValueError, TypeError):
+        return None
+
+
+def _uses_t(node: ast.AST) -> bool:
+    return any(isinstance(n, ast.Name) and n.id == "t" for n in ast.walk(node))
+
+
+def _on_grid(node: ast.AST, t: np.ndarray) -> _Value:
+    if not _uses_t(node):  # the same at every time: Python evaluates it, once
+        code = compile(ast.Expression(node), "<constant>", "eval")
+        return eval(code, {"__builtins__": {}, **ALLOWED_FUNCTIONS,  # noqa: S307 - checked
+                           **ALLOWED_CONSTANTS})
+    if isinstance(node, ast.Name):  # t
+        return t
+    if isinstance(node, ast.UnaryOp):
+        x = _on_grid(node.operand, t)
+        if isinstance(node.op, ast.UAdd):
+            return x
+        return -x if isinstance(x, np.ndarray) else _elementwise(operator.neg, x)
+    if isinstance(node, ast.BinOp):
+        a, b = _on_grid(node.left, t), _on_grid(node.right, t)
+        op = type(node.op)
+        if op in _NUMPY_OPS and _is_float(a) and _is_float(b):
+            a, b = _as_float(a), _as_float(b)
+            if op is ast.Div and np.any(np.asarray(b) == 0.0):
+                raise ZeroDivisionError("float division by zero")
+            return _NUMPY_OPS[op](a, b)
+        return _elementwise(_PYTHON_OPS[op], a, b)
+    if isinstance(node, ast.Compare):
+        left = _on_grid(node.left, t)
+        result: _Value = True
+        for op, right_node in zip(node.ops, node.comparators):
+            right = _on_grid(right_node, t)
+            result = _elementwise(lambda r, x, y, f=_COMPARE_OPS[type(op)]: r and f(x, y),
+                                  result, left, right)
+            left = right
+        return result
+    if isinstance(node, ast.Call):
+        args = [_on_grid(a, t) for a in node.args]
+        return _elementwise(ALLOWED_FUNCTIONS[node.func.id], *args)
+    raise TypeError(f"unexpected node {type(node).__name__}")  # pragma: no cover - checked
+
+
+def _is_float(x: _Value) -> bool:
+    """A float vector, or a number Python turns into a float in ``+ - * /`` with one."""
+    return isinstance(x, (np.ndarray, int, float))
+
+
+def _as_float(x: _Value) -> np.ndarray | float:
+    return x if isinstance(x, np.ndarray) else float(x)
+
+
+def _elementwise(f: Callable, *args: _Value) -> _Value:
+    """``f`` applied at each time with Python's semantics; a float vector when every
+    result is a float."""
+    n = next(len(a) for a in args if isinstance(a, (np.ndarray, list)))
+    columns = [a.tolist() if isinstance(a, np.ndarray) else a if isinstance(a, list)
+               else repeat(a, n) for a in args]
+    values = list(map(f, *columns))
+    if all(type(v) is float for v in values):
+        return np.array(values, dtype=float)
+    return values

@@ -5,6 +5,11 @@ feedthrough.  A source is a function of time only: the master tells it the exact
 communication time ``t_n = t0 + n*H`` through :meth:`Source.set_time` before it is
 evaluated, so source values on the grid are exact (no accumulated time).
 
+Being functions of time alone, sources also give their values on the whole
+communication grid at once (:meth:`Source.outputs_on_grid`, vectorised with numpy
+where that is bit-identical to the evaluation at each time): the master tabulates
+them when a run starts and copies a row per point instead of evaluating them.
+
 Constructors follow the Python component convention
 ``Cls(name, *, sample_period=None, **parameters)``.
 
@@ -27,7 +32,7 @@ import numpy as np
 
 from .component import Component
 from .errors import ConfigError
-from .expression import compile_expression
+from .expression import compile_expression, evaluate_on_grid
 
 __all__ = [
     "Source", "Constant", "Step", "Ramp", "Sine", "Table", "Expression", "SOURCE_TYPES",
@@ -64,6 +69,32 @@ class Source(Component):
         """Return the output vector at time ``t``."""
         raise NotImplementedError
 
+    def outputs_on_grid(self, times: np.ndarray) -> np.ndarray | None:
+        """The outputs at each of ``times``, bit-identical to ``set_time(t); evaluate()``.
+
+        The master calls it once per run with the communication times; it then copies
+        row ``n`` at each due point instead of calling ``set_time`` / ``evaluate`` /
+        ``step`` (a source depends on time alone).  The default evaluates
+        :meth:`value` at each time; subclasses vectorise it where that gives the same
+        bits.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            The times ``t_n`` (float64).
+
+        Returns
+        -------
+        numpy.ndarray or None
+            Shape ``(len(times), len(output_names))``; ``None`` when the source raises
+            at some time (it is then evaluated point by point, failing where it fails).
+        """
+        try:
+            rows = [self.value(t) for t in np.asarray(times, dtype=float).tolist()]
+        except Exception:  # noqa: BLE001 - evaluated point by point instead
+            return None
+        return np.array(rows, dtype=float).reshape(len(rows), len(self.output_names))
+
     def setup(self, start_time: float) -> None:
         self._t = float(start_time)
 
@@ -98,6 +129,9 @@ class Constant(Source):
     def value(self, t: float) -> np.ndarray:
         return self._y.copy()
 
+    def outputs_on_grid(self, times: np.ndarray) -> np.ndarray | None:
+        return np.full((len(times), 1), self._y[0])
+
 
 class Step(Source):
     """``y = initial`` for ``t < time``, ``y = final`` for ``t >= time``."""
@@ -111,6 +145,10 @@ class Step(Source):
 
     def value(self, t: float) -> np.ndarray:
         return np.array([self.final if t >= self.time else self.initial])
+
+    def outputs_on_grid(self, times: np.ndarray) -> np.ndarray | None:
+        t = np.asarray(times, dtype=float)
+        return np.where(t >= self.time, self.final, self.initial).reshape(-1, 1)
 
 
 class Ramp(Source):
@@ -149,6 +187,13 @@ class Sine(Source):
         return np.array([self.offset + self.amplitude
                          * math.sin(2.0 * math.pi * self.frequency * t + self.phase)])
 
+    def outputs_on_grid(self, times: np.ndarray) -> np.ndarray | None:
+        # the same operations in the same order as value(); math.sin per element
+        # (numpy's sin may differ from the C library's in the last bit)
+        arg = 2.0 * math.pi * self.frequency * np.asarray(times, dtype=float) + self.phase
+        s = np.array(list(map(math.sin, arg.tolist())), dtype=float)
+        return (self.offset + self.amplitude * s).reshape(-1, 1)
+
 
 class Expression(Source):
     """``y = f(t)`` for a safe arithmetic expression (see :mod:`cosim.expression`)."""
@@ -170,6 +215,10 @@ class Expression(Source):
 
     def value(self, t: float) -> np.ndarray:
         return np.array([self._f(t)])
+
+    def outputs_on_grid(self, times: np.ndarray) -> np.ndarray | None:
+        y = evaluate_on_grid(self.expression, np.asarray(times, dtype=float))
+        return None if y is None else y.reshape(-1, 1)
 
 
 class Table(Source):

@@ -68,6 +68,8 @@ Modules
     value-vector layout, the effects, the evaluation program and the late-delivery rule.
 :mod:`~cosim.master.snapshot`
     The run's mutable state, its saved copies, :class:`MasterSnapshot`.
+:mod:`~cosim.master.tables`
+    The sources tabulated on the communication grid when a run starts.
 :mod:`~cosim.master.loop`
     :class:`~cosim.master.loop.Stepper`: the exchange at each point, one helper per
     action, in the order above.

@@ -4,8 +4,10 @@
 the exchange described in :mod:`cosim.master`, one helper each, in this order:
 
 1. :meth:`~Stepper.due_at`: the components due at ``n`` (multi-rate, jitter);
-2. :meth:`~Stepper.start_point`: time-driven components get ``t_n`` (``set_time``);
-   computation-delayed components publish what they computed ``N`` samples ago;
+2. :meth:`~Stepper.start_point`: tabulated time-only components (sources, see
+   :mod:`cosim.master.tables`) get their row of point ``n`` copied into the values;
+   other time-driven components get ``t_n`` (``set_time``); computation-delayed
+   components publish what they computed ``N`` samples ago;
    :meth:`~Stepper.hold_break_loop_values`: the sources of ``break_loop`` connections
    are evaluated with their inputs as held over the previous step, and the values
    these connections deliver at this point are kept;
@@ -45,8 +47,9 @@ from ..component import Component
 from ..errors import CosimError, LoopNotConverged, SignalNotFinite, StepFailed
 from ..loops import solve_loop
 from .options import MasterOptions
-from .plan import Plan, SolveLoop
+from .plan import Evaluate, Plan, SolveLoop
 from .snapshot import RunState
+from .tables import SourceTables
 
 __all__ = ["RunFailure", "Diverged", "Stepper", "component_failure"]
 
@@ -128,8 +131,17 @@ class Stepper:
         self.multirate = any(m != 1 for m in plan.decimation) or bool(plan.jitter)
         self.all_components = list(range(len(components)))
         self.has_inputs = [len(c.input_names) > 0 for c in components]
+        self.tables = SourceTables(components, plan, options)
+        tabulated = self.tables.tabulated
         self.time_driven = [(i, c.set_time) for i, c in enumerate(components)
-                            if callable(getattr(c, "set_time", None))]
+                            if callable(getattr(c, "set_time", None)) and i not in tabulated]
+        # what is evaluated and stepped: the tabulated components are copied instead
+        self.program = [s for s in plan.program
+                        if not (type(s) is Evaluate and s.component in tabulated)]
+        self.evaluated_in_exchange = [i not in tabulated and i not in plan.computation_delay
+                                      for i in self.all_components]
+        self.held_sources = [i for i in plan.held_sources if i not in tabulated]
+        self.stepped = [i for i in self.all_components if i not in tabulated]
         self.set_inputs = [c.set_inputs for c in components]
         self.evaluate = [c.evaluate for c in components]
         # evaluate_into(out) where a component provides it (FMUs: the C call writes into
@@ -138,6 +150,7 @@ class Stepper:
                               is not Component.evaluate_into else None for c in components]
         self.step = [c.step for c in components]
         self.check_limit = math.isfinite(options.divergence_limit)
+        self.H, self.N = options.step, options.n_steps
 
     # ------------------------------------------------------------------ the loop
     def run(self, first: int, last: int) -> None:
@@ -150,14 +163,14 @@ class Stepper:
             The points; ``state.n`` is ``last + 1`` on return, the failing point when
             a :class:`RunFailure` (or any other exception) is raised.
         """
-        state, opts = self.state, self.options
-        t0, H, N = opts.start, opts.step, opts.n_steps
+        state = self.state
+        t0, H, N = self.options.start, self.H, self.N
         every, sample = state.recorder.every, state.recorder.sample
         for n in range(first, last + 1):
             state.n = n
             t = t0 + n * H
             due = self.due_at(n)
-            self.start_point(due, t)
+            self.start_point(due, n, t)
             if self.plan.held:
                 self.hold_break_loop_values(n, t)
             if self.jacobi:
@@ -167,8 +180,10 @@ class Stepper:
             self.check_outputs(t)
             if not self.jacobi:
                 self.deliver_late(n, t)
-            self.compute_delayed(n, t)
-            self.commit_effects(n)
+            if self.plan.computation_delay:
+                self.compute_delayed(n, t)
+            if state.all_effects:
+                self.commit_effects(n)
             if n % every == 0:
                 sample(n, t, state.outputs, state.inputs)
             if self.jacobi:
@@ -198,18 +213,22 @@ class Stepper:
             due[i] = next_instant[i] == n
         return [i for i in self.all_components if due[i]]
 
-    def start_point(self, due: list[int], t: float) -> None:
-        """``set_time(t)`` of the due time-driven components; the due
+    def start_point(self, due: list[int], n: int, t: float) -> None:
+        """The due tabulated components' rows of point ``n`` into the values;
+        ``set_time(t)`` of the other due time-driven components; the due
         computation-delayed components publish their delayed outputs.
 
         Parameters
         ----------
         due : list of int
             The due components.
+        n : int
+            The point.
         t : float
             ``t_n``.
         """
         state = self.state
+        self.tables.write(state.outputs, state.due, n)
         for i, set_time in self.time_driven:
             if state.due[i]:
                 try:
@@ -237,7 +256,7 @@ class Stepper:
             ``t_n``.
         """
         state = self.state
-        for i in self.plan.held_sources:
+        for i in self.held_sources:
             if state.due[i]:
                 if n == 0 and self.has_inputs[i]:
                     u = state.inputs[i]
@@ -263,7 +282,11 @@ class Stepper:
         t : float
             ``t_n``.
         """
-        self.set_component_inputs(i, self.gather_inputs(i, values, n), t)
+        u = self.gather_inputs(i, values, n)
+        try:
+            self.set_inputs[i](u)
+        except Exception as exc:
+            raise component_failure(exc, self.components[i], "set_inputs", t) from exc
 
     def gather_inputs(self, i: int, values: np.ndarray | None, n: int) -> np.ndarray:
         """Component ``i``'s input vector read from ``values`` (``None``: its inputs'
@@ -346,7 +369,7 @@ class Stepper:
             ``t_n``.
         """
         values, is_due = self.state.values, self.state.due
-        for stage in self.plan.program:
+        for stage in self.program:
             if type(stage) is SolveLoop:
                 self.solve_loop(stage.stage, due, n, t)
             elif is_due[stage.component]:
@@ -372,7 +395,7 @@ class Stepper:
         for i in due:
             if self.has_inputs[i]:
                 self.deliver(i, previous, n, t)
-            if i not in self.plan.computation_delay:
+            if self.evaluated_in_exchange[i]:
                 self.evaluate_component(i, t)
 
     def check_outputs(self, t: float) -> None:
@@ -447,7 +470,7 @@ class Stepper:
 
     def step_due(self, due: list[int], n: int, t: float) -> None:
         """The due components advance from ``t_n`` to their next instant (never past
-        the stop time).
+        the stop time); a tabulated component only counts its instant.
 
         Parameters
         ----------
@@ -458,19 +481,36 @@ class Stepper:
         t : float
             ``t_n``.
         """
-        H, N = self.options.step, self.options.n_steps
+        H, N = self.H, self.N
+        if not self.multirate:
+            step = self.step
+            for i in self.stepped:
+                try:
+                    step[i](t, H)
+                except Exception as exc:
+                    raise component_failure(exc, self.components[i], "step", t) from exc
+            return
         for i in due:
-            if self.multirate:
-                n_next = self.next_instant(i)
-                if n_next > N:  # never step past the stop time
-                    continue
-                h = (n_next - n) * H
-            else:
-                h = H
-            try:
-                self.step[i](t, h)
-            except Exception as exc:
-                raise component_failure(exc, self.components[i], "step", t) from exc
+            n_next = self.next_instant(i)
+            if n_next <= N and i not in self.tables.tabulated:  # never past the stop time
+                self.step_component(i, t, (n_next - n) * H)
+
+    def step_component(self, i: int, t: float, h: float) -> None:
+        """Component call ``step(t, h)``.
+
+        Parameters
+        ----------
+        i : int
+            The component.
+        t : float
+            ``t_n``.
+        h : float
+            The step size.
+        """
+        try:
+            self.step[i](t, h)
+        except Exception as exc:
+            raise component_failure(exc, self.components[i], "step", t) from exc
 
     def next_instant(self, i: int) -> int:
         """Count a sample of component ``i`` and return its next instant

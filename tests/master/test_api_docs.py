@@ -9,7 +9,7 @@ import pytest
 MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosim.sources",
            "cosim.mock", "cosim.effects", "cosim.graph", "cosim.loops", "cosim.master",
            "cosim.master.options", "cosim.master.plan", "cosim.master.snapshot",
-           "cosim.master.loop", "cosim.master.master",
+           "cosim.master.loop", "cosim.master.master", "cosim.master.tables",
            "cosim.recording", "cosim.results", "cosim.plotting", "cosim.fmu_description",
            "cosim.fmu_component", "cosim.fmu_me", "cosim.scenario", "cosim.scenario.schema",
            "cosim.scenario.overrides", "cosim.scenario.build", "cosim.scenario.scenario",
