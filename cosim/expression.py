@@ -10,6 +10,11 @@ operators ``+ - * / // % **``, unary ``+ -``, comparisons (giving 0.0 or 1.0, us
 switches: ``(t >= 1)*2``) and the functions ``sin cos tan asin acos atan atan2 sinh
 cosh tanh exp log log10 sqrt abs min max sign floor ceil hypot``.
 
+Bounded (:mod:`cosim.expression_limits`): at most 10,000 characters, 2,000 terms and
+operators, 100 levels of nesting; evaluated in floating point (``9**9**9`` is ``inf``);
+a constant part that overflows (``10.0**400``) or cannot be evaluated (``1/0``) is
+refused when the expression is compiled.
+
 :func:`evaluate_on_grid` evaluates an expression at many times at once (a source on the
 whole communication grid), bit-identical to evaluating it at each time: ``+ - * /``
 on float vectors are numpy's (the same IEEE operations as Python's floats), the
@@ -30,6 +35,7 @@ from typing import Union
 
 import numpy as np
 
+from . import expression_limits as limits
 from .errors import ConfigError
 
 __all__ = ["compile_expression", "evaluate_on_grid", "ALLOWED_FUNCTIONS",
@@ -119,19 +125,23 @@ def compile_expression(expression: str, *, key: str | None = None,
     """
     if not isinstance(expression, str):
         raise ConfigError("expected an expression string", file=file, key=key, value=expression)
+    limits.check_source(expression, key=key, file=file)
     try:
-        tree = ast.parse(expression.strip(), mode="eval")
+        tree = limits.parse_bounded(expression, key=key, file=file)
     except SyntaxError as exc:
         raise ConfigError(f"expression {expression!r} is not valid: {exc.msg}",
                           file=file, key=key) from None
     _check(tree, expression, key, file)
-    code = compile(tree, f"<expression {expression!r}>", "eval")
     namespace = {"__builtins__": {}, **ALLOWED_FUNCTIONS, **ALLOWED_CONSTANTS}
+    # evaluated in floating point, constant parts checked (cosim/expression_limits.py)
+    tree = limits.to_float_tree(tree, namespace, expression=expression, key=key, file=file)
+    code = compile(tree, f"<expression {expression!r}>", "eval")
 
     def f(t: float) -> float:
         return float(eval(code, namespace, {"t": t}))  # noqa: S307 - whitelisted AST only
 
     f.expression = expression  # type: ignore[attr-defined]
+    f.tree, f.namespace = tree, namespace  # type: ignore[attr-defined] - evaluate_on_grid
     return f
 
 
@@ -174,12 +184,11 @@ def evaluate_on_grid(expression: str, times: np.ndarray) -> np.ndarray | None:
     ConfigError
         The expression is not valid.
     """
-    compile_expression(expression)  # validates
-    tree = ast.parse(expression.strip(), mode="eval")
+    f = compile_expression(expression)  # the tree and namespace the per-time path runs
     t = np.ascontiguousarray(times, dtype=float)
     try:
         with np.errstate(all="ignore"):  # IEEE results, as Python's floats give them
-            value = _on_grid(tree.body, t)
+            value = _on_grid(f.tree.body, t, f.namespace)
         if isinstance(value, np.ndarray):
             return value
         if isinstance(value, list):
@@ -193,20 +202,19 @@ def _uses_t(node: ast.AST) -> bool:
     return any(isinstance(n, ast.Name) and n.id == "t" for n in ast.walk(node))
 
 
-def _on_grid(node: ast.AST, t: np.ndarray) -> _Value:
+def _on_grid(node: ast.AST, t: np.ndarray, namespace: dict) -> _Value:
     if not _uses_t(node):  # the same at every time: Python evaluates it, once
-        code = compile(ast.Expression(node), "<constant>", "eval")
-        return eval(code, {"__builtins__": {}, **ALLOWED_FUNCTIONS,  # noqa: S307 - checked
-                           **ALLOWED_CONSTANTS})
+        code = compile(ast.fix_missing_locations(ast.Expression(node)), "<constant>", "eval")
+        return eval(code, namespace)  # noqa: S307 - the checked tree
     if isinstance(node, ast.Name):  # t
         return t
     if isinstance(node, ast.UnaryOp):
-        x = _on_grid(node.operand, t)
+        x = _on_grid(node.operand, t, namespace)
         if isinstance(node.op, ast.UAdd):
             return x
         return -x if isinstance(x, np.ndarray) else _elementwise(operator.neg, x)
     if isinstance(node, ast.BinOp):
-        a, b = _on_grid(node.left, t), _on_grid(node.right, t)
+        a, b = _on_grid(node.left, t, namespace), _on_grid(node.right, t, namespace)
         op = type(node.op)
         if op in _NUMPY_OPS and _is_float(a) and _is_float(b):
             a, b = _as_float(a), _as_float(b)
@@ -215,17 +223,17 @@ def _on_grid(node: ast.AST, t: np.ndarray) -> _Value:
             return _NUMPY_OPS[op](a, b)
         return _elementwise(_PYTHON_OPS[op], a, b)
     if isinstance(node, ast.Compare):
-        left = _on_grid(node.left, t)
+        left = _on_grid(node.left, t, namespace)
         result: _Value = True
         for op, right_node in zip(node.ops, node.comparators):
-            right = _on_grid(right_node, t)
+            right = _on_grid(right_node, t, namespace)
             result = _elementwise(lambda r, x, y, f=_COMPARE_OPS[type(op)]: r and f(x, y),
                                   result, left, right)
             left = right
         return result
     if isinstance(node, ast.Call):
-        args = [_on_grid(a, t) for a in node.args]
-        return _elementwise(ALLOWED_FUNCTIONS[node.func.id], *args)
+        args = [_on_grid(a, t, namespace) for a in node.args]
+        return _elementwise(namespace[node.func.id], *args)  # math's, or float_pow
     raise TypeError(f"unexpected node {type(node).__name__}")  # pragma: no cover - checked
 
 

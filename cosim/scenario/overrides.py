@@ -14,6 +14,7 @@ import tomllib
 from collections.abc import Mapping
 
 from ..errors import ConfigError
+from ..toml_errors import integer_too_long
 
 __all__ = ["apply_overrides", "parse_assignment", "flatten"]
 
@@ -74,6 +75,8 @@ def parse_assignment(text: str) -> tuple[str, object]:
         parsed = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
         parsed = value
+    except ValueError as exc:    # an integer literal too long to convert
+        raise ConfigError(f"{key}: {integer_too_long(exc)}", key="--set") from None
     return key, parsed
 
 
@@ -119,12 +122,14 @@ def apply_overrides(doc: Mapping, overrides: Mapping[str, object] | None,
                                           and parts[0] == "components"):
                     node[part] = {}
                 else:
-                    raise ConfigError(f"override {key!r}: there is no table "
-                                      f"{'.'.join(path)!r} in the scenario",
+                    tables = sorted(k for k, x in node.items() if isinstance(x, dict))
+                    where = "the scenario" if depth == 0 else repr(".".join(parts[:depth]))
+                    raise ConfigError(f"there is no table {'.'.join(path)!r} in {where}; "
+                                      f"its tables: {', '.join(tables) or '(none)'}",
                                       file=file, key=key, value=value)
             node = node[part]
             if not isinstance(node, dict):
-                raise ConfigError(f"override {key!r}: {'.'.join(parts[: depth + 1])!r} "
-                                  f"is not a table", file=file, key=key, value=value)
+                raise ConfigError(f"{'.'.join(parts[: depth + 1])!r} is not a table",
+                                  file=file, key=key, value=value)
         node[parts[-1]] = copy.deepcopy(value)
     return out

@@ -56,7 +56,7 @@ def test_numpy_transcendentals_are_not_used_where_they_differ():
 
 
 @pytest.mark.parametrize("text", ["1/(t - 0.5)", "log(1 - t)", "sqrt(2 - t)",
-                                  "(t - 3)**0.5", "exp(1000*t)**2", "t % (t > 10)"])
+                                  "acos(t)", "exp(1000*t)**2", "t % (t > 10)"])
 def test_expression_raising_somewhere_is_evaluated_point_by_point(text):
     times = np.arange(4001) * 1e-3                  # up to 4: every one fails somewhere
     f = compile_expression(text)
