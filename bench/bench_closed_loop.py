@@ -32,11 +32,8 @@ reference's own error).  CPU times are printed too (the machine may be shared).
 from __future__ import annotations
 
 import argparse
-import cProfile
-import io
 import os
 import pathlib
-import pstats
 import statistics
 import sys
 
@@ -203,15 +200,32 @@ class Case:
         return "\n".join(lines)
 
 
-def profile(case: Case, top: int) -> str:
-    """cProfile of one master run (build + run) of ``case``: top entries by own time."""
-    prof = cProfile.Profile()
-    prof.enable()
-    case.scenario.build_master().run()
-    prof.disable()
-    out = io.StringIO()
-    pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(top)
-    return out.getvalue()
+PROFILE_DRIVER = r"""
+import cProfile, io, pstats, sys, time
+import cosim
+scenario = cosim.load_scenario(sys.argv[1])
+scenario.build_master().run()  # warm: FMU unpacked, numba compiled or loaded
+prof = cProfile.Profile(time.process_time)  # CPU time: less disturbed by other processes
+prof.enable()
+scenario.build_master().run()
+prof.disable()
+out = io.StringIO()
+pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(int(sys.argv[2]))
+print(out.getvalue())
+"""
+
+
+def profile(case: Case, top: int, tree: pathlib.Path = ROOT) -> str:
+    """cProfile (CPU time) of one master run (build + run) of ``case`` with the code of
+    ``tree`` (a separate process, ``PYTHONPATH=tree``): the ``top`` entries by own time."""
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    proc = subprocess.run([sys.executable, "-c", PROFILE_DRIVER, str(case.scenario.file),
+                           str(top)], cwd=tree, env=env, capture_output=True, text=True)
+    if proc.returncode != 0:
+        return f"profile failed:\n{proc.stderr[-2000:]}"
+    return proc.stdout
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -222,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
                              "(comma-separated: one reference each)")
     parser.add_argument("--figures", default="6,4", help="comma-separated: 6, 4")
     parser.add_argument("--profile", action="store_true",
-                        help="also print a cProfile of one master run of each figure")
+                        help="also print a cProfile of one master run of each figure "
+                             "(with --against: of that revision's code too)")
     parser.add_argument("--top", type=int, default=15, help="profile entries")
     parser.add_argument("--against", metavar="REV", default=None,
                         help="also run the master with the controllers of this git revision "
@@ -254,9 +269,14 @@ def main(argv: list[str] | None = None) -> int:
         print(case.report())
     print(f"load average {os.getloadavg()[0]:.2f}")
     if args.profile:
+        trees = {"this tree": ROOT}
+        if args.against:
+            export_revision(args.against, tmp / "tree")
+            trees = {args.against: tmp / "tree", **trees}
         for case in cases:
-            print(f"--- profile of the master, {case.title}")
-            print(profile(case, args.top))
+            for name, tree in trees.items():
+                print(f"--- profile of one master run, {case.title}, code of {name}")
+                print(profile(case, args.top, tree))
     return 0
 
 
