@@ -203,14 +203,37 @@ class Case:
 PROFILE_DRIVER = r"""
 import cProfile, io, pstats, sys, time
 import cosim
+GROUPS = (("/controllers/", "controllers"), ("/cosim/master.py", "master (its own code)"),
+          ("/cosim/sources.py", "sources"), ("/cosim/expression.py", "sources"),
+          ("<expression", "sources"), ("/cosim/fmu_component.py", "FMU component + FMU"),
+          ("/cosim/recording.py", "recording"))
+def group(file):
+    return next((g for pattern, g in GROUPS if pattern in file), "other")
 scenario = cosim.load_scenario(sys.argv[1])
 scenario.build_master().run()  # warm: FMU unpacked, numba compiled or loaded
 prof = cProfile.Profile(time.process_time)  # CPU time: less disturbed by other processes
 prof.enable()
-scenario.build_master().run()
+master = scenario.build_master()
+master.run()
 prof.disable()
+steps = round((scenario.spec.options.stop - scenario.spec.options.start)
+              / scenario.spec.options.step)
+stats = pstats.Stats(prof)
+by_group = {}
+for (file, line, name), (cc, nc, tt, ct, callers) in stats.stats.items():
+    if file == "~" and callers:  # a builtin: its time goes to the groups of its callers
+        for (cfile, _, _), (_, _, ctt, _) in callers.items():
+            by_group[group(cfile)] = by_group.get(group(cfile), 0.0) + ctt
+    else:
+        by_group[group(file)] = by_group.get(group(file), 0.0) + tt
+total = sum(by_group.values())
+print(f"{steps} steps, {total:.3f} s CPU under the profiler = {total / steps * 1e6:.2f} us/step;"
+      " own time by part (builtins and numpy calls counted to their callers):")
+for g, t in sorted(by_group.items(), key=lambda kv: -kv[1]):
+    print(f"  {g:28s} {t / steps * 1e6:7.2f} us/step  {100 * t / total:5.1f} %")
 out = io.StringIO()
-pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(int(sys.argv[2]))
+stats.stream = out
+stats.sort_stats("tottime").print_stats(int(sys.argv[2]))
 print(out.getvalue())
 """
 

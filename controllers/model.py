@@ -23,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 __all__ = ["ModelParameters", "CONTACT_MODELS", "eta", "eta_slope_at_zero", "contact_force",
-           "eta_coefficients", "eta_function", "contact_force_function"]
+           "eta_coefficients", "eta_function"]
 
 #: Names of the controller-side contact models: ``"smooth"`` is eqs. 6-8 read
 #: literally (``eta = -c tanh(Delta/c)``, asymptotes ``k(Delta -/+ c)``);
@@ -137,8 +137,8 @@ def eta_coefficients(c: float, model: str = "smooth") -> tuple[float, float]:
     tuple of float
         ``(-c, 1)`` for ``"smooth"``, ``(-c/2, 2)`` for ``"corrected"``: ``a * tanh(b *
         Delta / c)`` rounds exactly as :func:`eta` does (``1 * Delta`` is ``Delta``, and
-        ``-0.5 * c`` is one rounding either way), so compiled code can take the model as
-        two numbers.
+        ``-0.5 * c`` is one rounding either way), so per-sample and compiled code can take
+        the model as two numbers.
     """
     if model == "smooth":
         return -c, 1.0
@@ -169,27 +169,3 @@ def eta_function(c: float, model: str = "smooth") -> Callable[[float], float]:
         return lambda delta: a * tanh(delta / c)
     return lambda delta: a * tanh(b * delta / c)
 
-
-def contact_force_function(k: float, c: float, model: str = "smooth") -> Callable[[float], float]:
-    """Return ``f(Delta) = contact_force(Delta, k, c, model)`` with the model resolved once.
-
-    Parameters
-    ----------
-    k : float
-        Contact stiffness [N/m].
-    c : float
-        Dead-band width [m].
-    model : {"smooth", "corrected"}
-        The contact model (see :func:`eta`).
-
-    Returns
-    -------
-    callable
-        ``f(delta) -> float``, bit-identical to :func:`contact_force` (the same
-        operations in the same order), for the controllers' per-sample path.
-    """
-    a, b = eta_coefficients(c, model)
-    tanh = math.tanh
-    if b == 1.0:
-        return lambda delta: k * (delta + a * tanh(delta / c))
-    return lambda delta: k * (delta + a * tanh(b * delta / c))

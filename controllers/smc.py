@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from .base import Parameter, SampledController, non_negative, positive
-from .model import CONTACT_MODELS, ModelParameters, contact_force_function
+from .model import CONTACT_MODELS, ModelParameters, eta_coefficients
 
 __all__ = ["SlidingModeController", "MODEL_PARAMETERS", "SMC_PARAMETERS"]
 
@@ -139,11 +139,17 @@ class SlidingModeController(SampledController):
         self._inv_phi = 1.0 / p["phi"] if p["switching"] == "sat" else None
         self._trapezoidal = p["integration"] == "trapezoidal"
         self._m1, self._sigma01, self._s0 = p["m1"], p["sigma01"], p["s0"]
-        self._contact_force = contact_force_function(p["k"], p["c"], p["contact_model"])
+        # f_c(Delta) = k (Delta + a tanh(b Delta / c)), rounding as contact_force does
+        self._k, self._c = p["k"], p["c"]
+        self._eta_a, self._eta_b = eta_coefficients(p["c"], p["contact_model"])
         self._memo: tuple | None = None  # (inputs, _control(inputs)) until state changes
         self.input_names = self.INPUTS
         self.output_names = self.OUTPUTS + self._extra_outputs()
         self._has_extra_outputs = len(self.output_names) > len(self.OUTPUTS)
+        # the attenuator's hooks, called only where a subclass provides them
+        cls = type(self)
+        self._has_attenuator = (cls._u_inf is not SlidingModeController._u_inf
+                                or cls._advance_extra is not SlidingModeController._advance_extra)
         # start values = the paper's initial state (q2(0) = -0.015 m, q6(0) = -0.005 m):
         # what the first sample sees under Jacobi ordering or with unconnected inputs
         self.input_start = {n: 0.0 for n in self.input_names}
@@ -222,8 +228,9 @@ class SlidingModeController(SampledController):
             sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
         else:
             sw = min(1.0, max(-1.0, s * self._inv_phi))
-        u_inf = self._u_inf(q)
-        f_c = self._contact_force(values[0] - values[3] + self._delta_offset)
+        u_inf = self._u_inf(q) if self._has_attenuator else 0.0
+        delta = values[0] - values[3] + self._delta_offset
+        f_c = self._k * (delta + self._eta_a * math.tanh(self._eta_b * delta / self._c))
         u = (self._sigma01 * q3 + q4 + f_c
              + self._m1 * (-q3 - q6 - q7 + u_inf - self._lam * s - self._beta * sw))
         result = q, s, u_inf, u
@@ -241,11 +248,14 @@ class SlidingModeController(SampledController):
         return np.array(self._output_values(inputs))
 
     def _advance(self, inputs: np.ndarray, time: float, step_size: float) -> None:
-        q, s, u_inf, u = self._control(inputs)
+        memo = self._memo  # (the check of _control, inline: one call less per sample)
+        q, s, u_inf, u = memo[1] if memo is not None and memo[0] is inputs \
+            else self._control(inputs)
         self._memo = None  # the state changes below
         st = self._state
         h = step_size
-        self._advance_extra(inputs, q, h)
+        if self._has_attenuator:
+            self._advance_extra(inputs, q, h)
         if self._trapezoidal:
             st["I1"], st["I5"] = q[0], q[4]
             st["q2_prev"], st["q6_prev"], st["h_prev"] = q[1], q[5], h

@@ -9,6 +9,8 @@ states must be equal bit for bit; and ``evaluate_into`` writes what ``evaluate``
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -160,3 +162,17 @@ def test_evaluate_after_step_with_the_same_inputs_sees_the_new_state(cls, kw):
     after = a.evaluate()
     np.testing.assert_array_equal(after, b.evaluate())
     assert not np.array_equal(after, before)    # the integrals and zeta moved
+
+
+@pytest.mark.parametrize("model", ["smooth", "corrected"])
+def test_contact_model_as_two_numbers_rounds_as_contact_force(model):
+    # the per-sample law and the compiled filter take eta as a tanh(b Delta / c)
+    from controllers.model import contact_force, eta, eta_coefficients, eta_function
+
+    c, k = 0.0126, 375.42
+    a, b = eta_coefficients(c, model)
+    f = eta_function(c, model)
+    deltas = np.random.default_rng(2).normal(0, 0.02, 2000).tolist() + [0.0, -0.0, c, -c]
+    for d in deltas:
+        assert f(d) == eta(d, c, model) == a * math.tanh(b * d / c)
+        assert k * (d + a * math.tanh(b * d / c)) == contact_force(d, k, c, model)
