@@ -34,9 +34,13 @@ FMU_KEYS = ("fmu", "fmi_version", "parameters", "input_extrapolation", "logging"
 INTERFACES = ("auto", "co-simulation", "model-exchange")
 CLASS_KEYS = ("class", "parameters")
 CONNECTION_KEYS = ("from", "to", "delay", "delay_steps", "delay_samples", "noise_std",
-                   "noise_seed", "quantization", "saturation")
+                   "noise_seed", "quantization", "saturation", "break_loop")
 RECORDING_KEYS = ("signals", "every")
-PLOT_KEYS = ("file", "signals", "panels", "title")
+PLOT_KEYS = ("file", "signals", "panels", "title", "signal_info")
+SIGNAL_INFO_KEYS = ("quantity", "symbol", "unit")
+#: Top-level keys that only sweep files have.
+SWEEP_KEYS = ("base", "axis", "runner", "metric", "critical", "plot", "derived", "combine",
+              "variant", "set", "save_runs")
 
 _CONN_RE = re.compile(r"^\s*[\"']?([A-Za-z_][\w-]*)\.([^\s\"']+)[\"']?\s*->\s*"
                       r"[\"']?([A-Za-z_][\w-]*)\.([^\s\"']+)[\"']?\s*$")
@@ -48,7 +52,11 @@ class ComponentSpec:
     """One validated ``[components.NAME]`` table.
 
     ``kind`` is ``"fmu"``, ``"class"`` or ``"source"``; ``target`` is the FMU path
-    (absolute) or model name, the ``module:Class`` path, or the source type.
+    (absolute) or model name, the ``module:Class`` reference as written, or the source
+    type.  A class loaded from a Python file beside the scenario (or a file path) has
+    ``base_dir``, the folder the reference is resolved against, and ``source_digest``,
+    a hash of its source file(s) (so that editing the file changes
+    :meth:`cosim.Scenario.key`); both are empty for an installed module.
     """
 
     name: str
@@ -66,6 +74,8 @@ class ComponentSpec:
     feedthrough: Mapping[str, tuple[str, ...]] | None = None
     interface: str = "auto"
     integrator: Mapping[str, Any] | None = None
+    base_dir: str = ""
+    source_digest: str = ""
 
 
 @dataclass(frozen=True)
@@ -78,6 +88,7 @@ class ConnectionSpec:
     dst_port: str
     effects: EffectConfig
     key: str
+    break_loop: bool = False
 
 
 @dataclass(frozen=True)
@@ -87,6 +98,8 @@ class PlotSpec:
     file: str
     panels: tuple[tuple[str, ...], ...]
     title: str = ""
+    #: column -> {"quantity", "symbol", "unit"} replacing the declared labels
+    signal_info: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -208,6 +221,7 @@ def _simulation(v: _V, doc: Mapping) -> dict[str, Any]:
     if not out["stop"] > out["start"]:
         raise v.err(f"stop must be greater than start ({out['start']!r})", "simulation.stop",
                     sim["stop"])
+    _whole_steps(v, sim, out)
     ls = sim.get("loop_solver", {})
     if isinstance(ls, bool):
         ls = {"enabled": ls}
@@ -295,14 +309,17 @@ def _component(v: _V, name: str, raw: Any, base_dir: pathlib.Path, step: float) 
     if kind == "class":
         v.keys(t, CLASS_KEYS + COMMON_KEYS, where)
         target = v.string(t["class"], f"{where}.class")
-        if not re.match(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$", target):
-            raise v.err("expected 'package.module:ClassName'", f"{where}.class", target)
-        from .build import import_class
+        from ..component import Component
+        from ..references import resolve
 
-        cls = import_class(target, f"{where}.class")
+        try:
+            ref = resolve(target, base_dir, f"{where}.class", base=Component)
+        except ConfigError as exc:
+            raise v.err(exc.reason, exc.key or f"{where}.class", exc.value) from None
         return ComponentSpec(name, "class", target,
-                             parameters=_resolve_path_parameters(cls, params, base_dir),
-                             **common)
+                             parameters=_resolve_path_parameters(ref.obj, params, base_dir),
+                             base_dir=str(base_dir) if ref.file else "",
+                             source_digest=ref.digest, **common)
     target = v.string(t["source"], f"{where}.source", tuple(SOURCE_TYPES))
     extra = {k: x for k, x in t.items() if k not in ("source", "parameters") + COMMON_KEYS}
     params = _resolve_path_parameters(SOURCE_TYPES[target], {**params, **extra}, base_dir)
@@ -386,7 +403,8 @@ def _connections(v: _V, doc: Mapping, comps: dict[str, ComponentSpec],
                 raise v.err(f"unknown component {c!r}; components: {', '.join(comps)}", key,
                             item, ConnectionError_)
         eff = _effects(v, table, key, step, comps[dst].sample_period)
-        out.append(ConnectionSpec(src, sp, dst, dp, eff, key))
+        brk = v.boolean(table.get("break_loop", False), f"{key}.break_loop")
+        out.append(ConnectionSpec(src, sp, dst, dp, eff, key, brk))
     return tuple(out)
 
 
@@ -427,8 +445,40 @@ def _plots(v: _V, doc: Mapping) -> tuple[PlotSpec, ...]:
                         f"{key}.{'signals' if 'signals' in p else 'panels'}",
                         p.get("signals", p.get("panels")))
         out.append(PlotSpec(file, tuple(tuple(pl) for pl in panels),
-                            v.string(p.get("title", ""), f"{key}.title")))
+                            v.string(p.get("title", ""), f"{key}.title"),
+                            _signal_info(v, p.get("signal_info", {}), f"{key}.signal_info")))
     return tuple(out)
+
+
+def _signal_info(v: _V, raw: Any, key: str) -> dict[str, dict[str, str]]:
+    table = v.table(raw, key)
+    out = {}
+    for col, given in table.items():
+        given = v.table(given, f"{key}.{col}")
+        v.keys(given, SIGNAL_INFO_KEYS, f"{key}.{col}")
+        out[col] = {k: v.string(x, f"{key}.{col}.{k}") for k, x in given.items()}
+    return out
+
+
+def _whole_steps(v: _V, sim: Mapping, out: Mapping) -> None:
+    """``stop - start`` must be a whole number of steps (to a relative 1e-9)."""
+    span, h = out["stop"] - out["start"], out["step"]
+    n = span / h
+    if span < h * (1 - 1e-9) or abs(n - round(n)) <= 1e-9 * max(1.0, n):
+        return
+    lo = out["start"] + math.floor(n) * h
+    hi = out["start"] + math.ceil(n) * h
+    raise v.err(f"stop - start = {span:.12g} s is not a whole number of steps of "
+                f"{h:.12g} s ({n:.6g} steps); the run would end at {lo:.12g}: "
+                f"use stop = {lo:.12g} or {hi:.12g}", "simulation.stop", sim["stop"])
+
+
+def _not_a_sweep(v: _V, doc: Mapping) -> None:
+    sweep_keys = [k for k in doc if k in SWEEP_KEYS]
+    if sweep_keys and "simulation" not in doc:
+        name = v.file or "SWEEP.toml"
+        raise v.err(f"this is a sweep file (it has {', '.join(map(repr, sweep_keys[:3]))}), "
+                    f"not a scenario: run it with 'cosim sweep {name}'", sweep_keys[0])
 
 
 def _variants(v: _V, doc: Mapping) -> dict[str, dict[str, Any]]:
@@ -472,6 +522,7 @@ def validate(doc: Mapping, *, file: str | None = None, base_dir: str | pathlib.P
     """
     v = _V(file)
     base = pathlib.Path(base_dir)
+    _not_a_sweep(v, doc)
     v.keys(doc, TOP_KEYS, "")
     sim = _simulation(v, doc)
     comps_raw = v.table(doc.get("components", {}), "components")
