@@ -47,6 +47,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     group.add_argument("--base", action="store_true",
                        help="run only the base scenario (ignore variants)")
     p.add_argument("--no-plots", action="store_true", help="do not draw the plots")
+    p.add_argument("--figure-format", choices=("png", "pdf", "svg"), default=None,
+                   help="write the scenario's figures in this format (default: as the "
+                   "scenario's [[plots]] file names say, usually PNG)")
     p.add_argument("--no-report", action="store_true", help="do not write report.html")
     p.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
     p.set_defaults(func=cmd_run)
@@ -77,6 +80,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     overrides = dict(parse_assignment(a) for a in args.overrides)
     scenario = load_scenario(args.scenario, overrides)
+    if args.figure_format:
+        plots = [{**p, "file": str(pathlib.PurePath(p["file"]).with_suffix(
+            f".{args.figure_format}"))} for p in scenario.document.get("plots", [])]
+        scenario = load_scenario(args.scenario, {**overrides, "plots": plots})
     out = pathlib.Path(args.out) if args.out else pathlib.Path("out") / pathlib.Path(
         args.scenario).stem
     opts = dict(plots=not args.no_plots, progress=False if args.no_progress else None)

@@ -142,3 +142,11 @@ def test_time_window(figures, tmp_path):
     ax = figures[-1][1].axes[0]
     np.testing.assert_allclose(ax.lines[0].get_xdata(), [0.3, 0.4, 0.5, 0.6, 0.7])
     assert ax.get_xlim() == (0.25, 0.75)
+
+
+def test_figure_format_on_the_command_line(tmp_path, capsys):
+    assert main(["run", str(ROOT / "scenarios" / "rascon2012_fig5.toml"), "--out",
+                 str(tmp_path), "--set", "simulation.stop=0.02", "--figure-format", "pdf"]) == 0
+    assert (tmp_path / "rascon2012_fig5.pdf").read_bytes()[:4] == b"%PDF"
+    assert not (tmp_path / "rascon2012_fig5.png").exists()
+    assert 'href="rascon2012_fig5.pdf"' in (tmp_path / "report.html").read_text()
