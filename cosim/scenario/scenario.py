@@ -16,6 +16,7 @@ from typing import Any
 
 from ..errors import ConfigError, CosimError, UserError
 from ..results import RunResult
+from ..toml_errors import integer_too_long
 from .build import build_master
 from .overrides import apply_overrides
 from .schema import ScenarioSpec, validate
@@ -188,6 +189,9 @@ class Scenario:
         """Stable hash (SHA-256 hex) of the resolved configuration."""
         spec = asdict(self.spec)
         spec.pop("label")  # presentation only: keys stay those of scenarios without one
+        for conn in spec["connections"]:  # keys stay those of scenarios before break_loop
+            if not conn["break_loop"]:
+                del conn["break_loop"]
         for plot in spec["plots"]:
             plot.pop("signal_info")  # presentation only, as the label
         payload = json.dumps(_jsonable(spec), sort_keys=True, default=str)
@@ -401,4 +405,6 @@ def load_scenario(path: str | pathlib.Path, overrides: Mapping[str, Any] | None 
         raise ConfigError(f"cannot read the scenario file: {exc.strerror}", file=str(p)) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"invalid TOML: {exc}", file=str(p)) from None
+    except ValueError as exc:    # an integer literal too long to convert
+        raise ConfigError(integer_too_long(exc), file=str(p)) from None
     return Scenario(doc, file=str(p), base_dir=p.parent, overrides=overrides)

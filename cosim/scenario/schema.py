@@ -34,7 +34,7 @@ FMU_KEYS = ("fmu", "fmi_version", "parameters", "input_extrapolation", "logging"
 INTERFACES = ("auto", "co-simulation", "model-exchange")
 CLASS_KEYS = ("class", "parameters")
 CONNECTION_KEYS = ("from", "to", "delay", "delay_steps", "delay_samples", "noise_std",
-                   "noise_seed", "quantization", "saturation")
+                   "noise_seed", "quantization", "saturation", "break_loop")
 RECORDING_KEYS = ("signals", "every")
 PLOT_KEYS = ("file", "signals", "panels", "title", "signal_info")
 SIGNAL_INFO_KEYS = ("quantity", "symbol", "unit")
@@ -52,7 +52,11 @@ class ComponentSpec:
     """One validated ``[components.NAME]`` table.
 
     ``kind`` is ``"fmu"``, ``"class"`` or ``"source"``; ``target`` is the FMU path
-    (absolute) or model name, the ``module:Class`` path, or the source type.
+    (absolute) or model name, the ``module:Class`` reference as written, or the source
+    type.  A class loaded from a Python file beside the scenario (or a file path) has
+    ``base_dir``, the folder the reference is resolved against, and ``source_digest``,
+    a hash of its source file(s) (so that editing the file changes
+    :meth:`cosim.Scenario.key`); both are empty for an installed module.
     """
 
     name: str
@@ -70,6 +74,8 @@ class ComponentSpec:
     feedthrough: Mapping[str, tuple[str, ...]] | None = None
     interface: str = "auto"
     integrator: Mapping[str, Any] | None = None
+    base_dir: str = ""
+    source_digest: str = ""
 
 
 @dataclass(frozen=True)
@@ -82,6 +88,7 @@ class ConnectionSpec:
     dst_port: str
     effects: EffectConfig
     key: str
+    break_loop: bool = False
 
 
 @dataclass(frozen=True)
@@ -302,14 +309,17 @@ def _component(v: _V, name: str, raw: Any, base_dir: pathlib.Path, step: float) 
     if kind == "class":
         v.keys(t, CLASS_KEYS + COMMON_KEYS, where)
         target = v.string(t["class"], f"{where}.class")
-        if not re.match(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$", target):
-            raise v.err("expected 'package.module:ClassName'", f"{where}.class", target)
-        from .build import import_class
+        from ..component import Component
+        from ..references import resolve
 
-        cls = import_class(target, f"{where}.class")
+        try:
+            ref = resolve(target, base_dir, f"{where}.class", base=Component)
+        except ConfigError as exc:
+            raise v.err(exc.reason, exc.key or f"{where}.class", exc.value) from None
         return ComponentSpec(name, "class", target,
-                             parameters=_resolve_path_parameters(cls, params, base_dir),
-                             **common)
+                             parameters=_resolve_path_parameters(ref.obj, params, base_dir),
+                             base_dir=str(base_dir) if ref.file else "",
+                             source_digest=ref.digest, **common)
     target = v.string(t["source"], f"{where}.source", tuple(SOURCE_TYPES))
     extra = {k: x for k, x in t.items() if k not in ("source", "parameters") + COMMON_KEYS}
     params = _resolve_path_parameters(SOURCE_TYPES[target], {**params, **extra}, base_dir)
@@ -393,7 +403,8 @@ def _connections(v: _V, doc: Mapping, comps: dict[str, ComponentSpec],
                 raise v.err(f"unknown component {c!r}; components: {', '.join(comps)}", key,
                             item, ConnectionError_)
         eff = _effects(v, table, key, step, comps[dst].sample_period)
-        out.append(ConnectionSpec(src, sp, dst, dp, eff, key))
+        brk = v.boolean(table.get("break_loop", False), f"{key}.break_loop")
+        out.append(ConnectionSpec(src, sp, dst, dp, eff, key, brk))
     return tuple(out)
 
 

@@ -59,6 +59,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..references import is_reference
+from ..toml_errors import integer_too_long
 from .metrics import METRICS
 
 __all__ = [
@@ -254,6 +256,8 @@ def read_sweep_config(path: str | Path) -> SweepConfig:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML: {exc}", file=str(path)) from None
+    except ValueError as exc:    # an integer literal too long to convert
+        raise ConfigError(integer_too_long(exc), file=str(path)) from None
     return parse_sweep_config(raw, path)
 
 
@@ -322,8 +326,9 @@ def parse_sweep_config(raw: dict, path: Path) -> SweepConfig:
             raise c.fail(f"base scenario not found at {base}", "base", raw["base"])
     else:
         runner = c.string(raw["runner"], "runner")
-        if not re.match(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$", runner):
-            raise c.fail('expected "package.module:function"', "runner", runner)
+        if not is_reference(runner):
+            raise c.fail('expected "package.module:function" or "file.py:function"', "runner",
+                         runner)
     combine = raw.get("combine", "product")
     if combine not in ("product", "zip"):
         raise c.fail('expected "product" or "zip"', "combine", combine)
