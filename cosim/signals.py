@@ -7,8 +7,9 @@ Every column ``component.variable`` of a run carries a :class:`SignalInfo`:
 * Python components (controllers, sources): from the class attribute
   ``signal_info`` (port name -> :class:`SignalInfo` or a dict with the same keys),
   or an instance attribute of the same name (sources take ``unit`` and
-  ``quantity`` options); a port without a declaration gets its name as symbol and
-  no unit;
+  ``quantity`` options); a ``units`` mapping (port -> unit, as
+  :class:`cosim.Controller` declares) gives the units when ``signal_info`` does not;
+  a port without a declaration gets its name as symbol and no unit;
 * a scenario's ``[[plots]]`` table overrides any of them with
   ``signal_info = {"ctrl.s" = {unit = "m", quantity = "sliding variable"}}``.
 
@@ -128,6 +129,11 @@ def component_signal_info(component) -> dict[str, SignalInfo]:
         Port name -> information; undeclared ports get their name as the symbol.
     """
     declared = _fmu_info(component)
+    units = getattr(component, "units", None)  # cosim.Controller's ``units`` (port -> unit)
+    if isinstance(units, Mapping):
+        for port, unit in units.items():
+            if isinstance(unit, str):
+                declared[port] = SignalInfo(symbol=port, unit=unit)
     for port, value in dict(getattr(component, "signal_info", None) or {}).items():
         declared[port] = info_from_dict(value, port)
     ports: Iterable[str] = tuple(component.input_names) + tuple(component.output_names)

@@ -150,3 +150,16 @@ def test_figure_format_on_the_command_line(tmp_path, capsys):
     assert (tmp_path / "rascon2012_fig5.pdf").read_bytes()[:4] == b"%PDF"
     assert not (tmp_path / "rascon2012_fig5.png").exists()
     assert 'href="rascon2012_fig5.pdf"' in (tmp_path / "report.html").read_text()
+
+
+def test_units_of_a_user_controller():
+    import cosim
+
+    @cosim.sampled_controller(inputs=["x2", "v2"], outputs=["u"], parameters={"kp": 4.0},
+                              units={"x2": "m", "v2": "m/s", "u": "N"})
+    def PD(t, y, p):
+        return -p.kp * y.x2
+
+    info = component_signal_info(PD("ctrl", sample_period=1e-3))
+    assert {p: i.label() for p, i in info.items()} == {"x2": "x2 [m]", "v2": "v2 [m/s]",
+                                                        "u": "u [N]"}
