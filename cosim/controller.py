@@ -117,7 +117,8 @@ class Controller(SampledController):
     (name -> unit, for ports, parameters and state), ``start`` (input -> start value,
     default 0), ``state`` (name -> initial value; none by default) and ``feedthrough``
     (output -> inputs it depends on at the same instant; default all; ``False``: none),
-    and implements ``law``.
+    and implements ``law``.  The units of the ports become their ``signal_info``
+    (axis labels, reports; :mod:`cosim.signals`) unless the class declares one.
     """
 
     inputs: tuple[str, ...] = ()
@@ -146,6 +147,9 @@ class Controller(SampledController):
             if unknown:
                 raise TypeError(f"{owner}: {what} names {unknown[0]!r}, which is not declared")
         cls._feedthrough = _feedthrough(owner, cls.feedthrough, cls.inputs, cls.outputs)
+        if "signal_info" not in vars(cls):  # units of the ports in figures and reports
+            cls.signal_info = {n: {"symbol": n, "unit": cls.units[n]}
+                               for n in cls.inputs + cls.outputs if n in cls.units}
 
     # -- the law ---------------------------------------------------------------
     def law(self, t: float, y: Values, p: Values, *state: Any) -> Any:
