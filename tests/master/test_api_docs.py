@@ -13,7 +13,9 @@ MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosi
            "cosim.recording", "cosim.results", "cosim.plotting", "cosim.fmu_description",
            "cosim.fmu_component", "cosim.fmu_me", "cosim.scenario", "cosim.scenario.schema",
            "cosim.scenario.overrides", "cosim.scenario.build", "cosim.scenario.scenario",
-           "cosim.cli_run", "cosim.cli_plot", "cosim.signals", "cosim.report",
+           "cosim.cli_run", "cosim.controller", "cosim.references", "cosim.scenario.skeleton",
+           "cosim.cli_scenario", "fmus.scaffold", "fmus.cli", "cosim.cli_plot", "cosim.signals",
+           "cosim.report",
            "cosim.run_progress", "cosim.gallery", "cosim.study.labels", "cosim.study.plots"]
 
 
