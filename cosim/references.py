@@ -12,6 +12,10 @@ up in this order:
    its submodule ``ctrl`` (relative imports inside the package work);
 3. an installed module: ``"controllers.smc:SlidingModeController"``.
 
+The bundle's own packages (``cosim``, ``controllers``, ``fmus``) are always the installed
+ones (a second copy would not share :class:`cosim.component.Component`), and a folder
+that holds the installed module itself (an editable install) is not loaded twice.
+
 A module found beside the file is loaded with :mod:`importlib` under a private name
 derived from its absolute path (``_cosim_local_<hash>_mypd``): ``sys.path`` is not
 changed and two scenarios in different folders may both have a ``mypd.py``.  It is
@@ -39,11 +43,15 @@ from typing import Any
 
 from .errors import ConfigError
 
-__all__ = ["Reference", "parse_reference", "resolve", "LocalFunction", "is_reference"]
+__all__ = ["Reference", "parse_reference", "resolve", "LocalFunction", "is_reference",
+           "BUNDLE_PACKAGES"]
 
 _IDENT = r"[A-Za-z_]\w*"
 _MODULE_RE = re.compile(rf"^{_IDENT}(\.{_IDENT})*$")
 _NAME_RE = re.compile(rf"^{_IDENT}$")
+
+#: The bundle's own packages: always imported as installed, never from a scenario's folder.
+BUNDLE_PACKAGES = frozenset({"cosim", "controllers", "fmus"})
 
 #: absolute path of a loaded local module (file or package) -> (stamp, module)
 _loaded: dict[str, tuple[tuple, ModuleType]] = {}
@@ -198,13 +206,30 @@ def _local_target(module: str, is_path: bool, base_dir: pathlib.Path | None, key
     if base_dir is None:
         return None
     first, _, rest = module.partition(".")
+    if first in BUNDLE_PACKAGES:  # a second copy of cosim would not share its Component
+        return None
     package = base_dir / first
     if (package / "__init__.py").is_file():
-        return package.resolve(), rest
-    file = base_dir / f"{first}.py"
-    if not rest and file.is_file():
-        return file.resolve(), ""
-    return None
+        found = package.resolve(), rest
+    elif not rest and (base_dir / f"{first}.py").is_file():
+        found = (base_dir / f"{first}.py").resolve(), ""
+    else:
+        return None
+    if _installed_origin(first) == found[0]:  # the installed module itself (e.g. editable)
+        return None
+    return found
+
+
+def _installed_origin(name: str) -> pathlib.Path | None:
+    """Where the installed top-level module ``name`` lives (file or package folder)."""
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.origin or spec.origin in ("built-in", "frozen"):
+        return None
+    origin = pathlib.Path(spec.origin).resolve()
+    return origin.parent if spec.submodule_search_locations else origin
 
 
 def _import(module: str, is_path: bool, base_dir: pathlib.Path | None, key: str,

@@ -193,3 +193,28 @@ def test_sweep_runner_and_class_beside_in_worker_processes(tmp_path):
                                                         progress=False).rows
     assert [r["status"] for r in rows] == ["ok", "ok"]
     np.testing.assert_allclose([r["uend"] for r in rows], [0.05, 0.15], rtol=1e-12)
+
+
+def test_the_bundles_own_packages_are_never_shadowed(tmp_path):
+    """A folder `controllers/` (or `cosim/`) beside a scenario does not replace the
+    installed package: a second copy of cosim would not share its Component class."""
+    (tmp_path / "controllers").mkdir()
+    (tmp_path / "controllers" / "__init__.py").write_text("raise RuntimeError('shadow')\n")
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO.format(cls="cosim.mock:MockComponent").replace(
+        "src.y -> ctrl.e", "src.y -> ctrl.u"))
+    assert cosim.load_scenario(path).run().ok
+    path.write_text(SCENARIO.format(cls="controllers.smc:SlidingModeController").replace(
+        'connections = ["src.y -> ctrl.e"]', "connections = []"))
+    assert cosim.load_scenario(path).spec.components[1].base_dir == ""  # the installed one
+
+
+def test_a_file_beside_comes_before_an_installed_module(tmp_path):
+    (tmp_path / "fractions.py").write_text(GAIN_CLASS.format(k=6.0, marker="never"))
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO.format(cls="fractions:Gain"))
+    r = cosim.load_scenario(path).run()
+    np.testing.assert_array_equal(r["ctrl.u"], 6.0 * r["time"])
+    import fractions
+
+    assert not hasattr(fractions, "Gain")  # the standard module is untouched
