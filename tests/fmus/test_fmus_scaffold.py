@@ -127,3 +127,18 @@ def test_info_on_a_path_lists_what_a_scenario_needs(plant, capsys):
     assert ["F", "input", "Float64", "N", "0", "Force", "on", "the", "mass"] in rows
     assert ["m", "parameter", "Float64", "kg", "1", "Mass"] in rows
     assert "direct feedthrough: none" in out
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_skeleton_of_another_fmu_runs_without_edits(two_mass_fmu, tmp_path, fmi_version):
+    """Any FMU, here the project's plant: its default experiment (25 s, 1 ms), its
+    parameters commented with starts and units, every output recorded."""
+    scenario = tmp_path / "tm.toml"
+    assert main(["scenario", "new", "--fmu", str(two_mass_fmu[fmi_version]),
+                 "--out", str(scenario)]) == 0
+    text = scenario.read_text()
+    assert "# m1 = 1.06238  # [kg] Mass 1" in text and "stop = 25.0" in text
+    s = cosim.load_scenario(scenario)
+    r = s.with_overrides({"simulation.stop": 0.5}).run()
+    assert r.ok and [n for n in r.names if n != "time"] == [
+        f"plant.{o}" for o in ("x1", "x2", "v1", "v2", "Fd1", "Fd2", "f", "delta")]
