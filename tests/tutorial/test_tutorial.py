@@ -118,7 +118,9 @@ class Tutorial:
                        check=True)
         site = next((self.venv / "lib").glob("python3*/site-packages"))
         # the dependencies (fmpy, numpy, scipy, matplotlib, dask...) of this environment
-        (site / "_test_dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+        dirs = [p for p in sys.path if p.endswith(("site-packages", "dist-packages"))]
+        dirs = dirs or [sysconfig.get_paths()["purelib"]]
+        (site / "_test_dependencies.pth").write_text("".join(f"{d}\n" for d in dirs))
         src = self.tmp / "clone"
         _repo_files(src)
         subprocess.run([sys.executable, "-m", "pip", "--python", str(self.venv / "bin/python"),
