@@ -13,8 +13,10 @@ up in this order:
 3. an installed module: ``"controllers.smc:SlidingModeController"``.
 
 The bundle's own packages (``cosim``, ``controllers``, ``fmus``) are always the installed
-ones (a second copy would not share :class:`cosim.component.Component`), and a folder
-that holds the installed module itself (an editable install) is not loaded twice.
+ones (a second copy would not share :class:`cosim.component.Component`).  A module
+beside the file is loaded by path even when that folder is also on ``sys.path`` (the
+working directory of ``python -c`` or of a notebook): the same key, and a reload after
+an edit, wherever the scenario is run from.
 
 A module found beside the file is loaded with :mod:`importlib` under a private name
 derived from its absolute path (``_cosim_local_<hash>_mypd``): ``sys.path`` is not
@@ -210,26 +212,10 @@ def _local_target(module: str, is_path: bool, base_dir: pathlib.Path | None, key
         return None
     package = base_dir / first
     if (package / "__init__.py").is_file():
-        found = package.resolve(), rest
-    elif not rest and (base_dir / f"{first}.py").is_file():
-        found = (base_dir / f"{first}.py").resolve(), ""
-    else:
-        return None
-    if _installed_origin(first) == found[0]:  # the installed module itself (e.g. editable)
-        return None
-    return found
-
-
-def _installed_origin(name: str) -> pathlib.Path | None:
-    """Where the installed top-level module ``name`` lives (file or package folder)."""
-    try:
-        spec = importlib.util.find_spec(name)
-    except (ImportError, ValueError):
-        return None
-    if spec is None or not spec.origin or spec.origin in ("built-in", "frozen"):
-        return None
-    origin = pathlib.Path(spec.origin).resolve()
-    return origin.parent if spec.submodule_search_locations else origin
+        return package.resolve(), rest
+    if not rest and (base_dir / f"{first}.py").is_file():
+        return (base_dir / f"{first}.py").resolve(), ""
+    return None
 
 
 def _import(module: str, is_path: bool, base_dir: pathlib.Path | None, key: str,

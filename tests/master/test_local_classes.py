@@ -218,3 +218,14 @@ def test_a_file_beside_comes_before_an_installed_module(tmp_path):
     import fractions
 
     assert not hasattr(fractions, "Gain")  # the standard module is untouched
+
+
+def test_the_folder_on_sys_path_changes_nothing(tmp_path, monkeypatch):
+    """In a notebook or `python -c` the scenario's folder is often on sys.path: the file
+    is still loaded by path (same key as from elsewhere, reloaded after an edit)."""
+    path = make(tmp_path, k=2.0)
+    key = cosim.load_scenario(path).key()
+    monkeypatch.syspath_prepend(str(tmp_path))
+    s = cosim.load_scenario(path)
+    assert s.key() == key and s.spec.components[1].base_dir == str(tmp_path)
+    assert "gains" not in sys.modules
