@@ -283,8 +283,9 @@ class Controller(SampledController):
         lines = [f"{cls.__name__}: {(cls.__doc__ or '').strip().splitlines()[0]}"
                  if cls.__doc__ else cls.__name__]
         lines += [f"  input  {n}{unit(n)} (start {cls.start.get(n, 0.0):g})" for n in cls.inputs]
-        lines += [f"  output {n}{unit(n)} (depends on: {', '.join(sorted(cls._feedthrough.get(n, ()))) or 'no input'})"
-                  for n in cls.outputs]
+        for n in cls.outputs:
+            deps = ", ".join(sorted(cls._feedthrough.get(n, ()))) or "no input"
+            lines.append(f"  output {n}{unit(n)} (depends on: {deps})")
         lines += [f"  parameter {n}{unit(n)} = {p.default!r}" for n, p in cls.PARAMETERS.items()]
         lines += [f"  state {n}{unit(n)} = {v!r}" for n, v in cls.state.items()]
         return "\n".join(lines)

@@ -188,7 +188,9 @@ The outputs are states: they do not depend on `F` at the same instant.
 
 Build the FMI 2.0 and 3.0 FMUs (Co-Simulation and Model Exchange):
 
-    cosim fmus build {name} --out fmus-build    # fmus-build/fmi2/{name}.fmu, fmus-build/fmi3/{name}.fmu
+    cosim fmus build {name} --out fmus-build
+
+writes `fmus-build/fmi2/{name}.fmu` and `fmus-build/fmi3/{name}.fmu`.
 '''
 
 

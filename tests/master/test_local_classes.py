@@ -229,3 +229,19 @@ def test_the_folder_on_sys_path_changes_nothing(tmp_path, monkeypatch):
     s = cosim.load_scenario(path)
     assert s.key() == key and s.spec.components[1].base_dir == str(tmp_path)
     assert "gains" not in sys.modules
+
+
+def _call(blob: bytes, arg):
+    return pickle.loads(blob)(arg)
+
+
+def test_local_runner_function_is_re_resolved_in_a_spawned_worker(tmp_path):
+    from cosim.references import LocalFunction
+
+    (tmp_path / "points.py").write_text(POINT_FN)
+    fn = LocalFunction("points:point", str(tmp_path))
+    assert (fn.__module__, fn.__qualname__) == ("points", "point")  # the sweep's key name
+    ctx = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        remote = pool.submit(_call, pickle.dumps(fn), {"a": 2.0}).result(timeout=120)
+    np.testing.assert_array_equal(remote["y"], fn({"a": 2.0})["y"])
