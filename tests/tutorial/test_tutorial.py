@@ -266,6 +266,8 @@ def test_tutorial_runs_as_shown(tutorial):
     for f in ("Plant/variables.toml", "Plant/model.c", "fmus-build/fmi3/Plant.fmu",
               "out/pd/result.csv", "out/pd/Plant.png", "pd.png", "out/pd_sweep/max_err.png"):
         assert (work / f).is_file(), f
+    assert {p.name for p in (work / "out/pd").iterdir()} == {
+        "result.csv", "result.json", "Plant.png", "report.html"}  # as section 5 says
     import csv
 
     with open(work / "out/pd_sweep/critical.csv") as fh:
