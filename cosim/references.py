@@ -301,9 +301,11 @@ def resolve(text: str, base_dir: str | pathlib.Path | None, key: str, *,
 
 def _candidates(mod: ModuleType, base: type | None) -> str:
     if base is not None:
-        names = sorted(n for n, v in vars(mod).items()
-                       if not n.startswith("_") and isinstance(v, type) and issubclass(v, base)
-                       and not inspect.isabstract(v))
+        found = {n: v for n, v in vars(mod).items()
+                 if not n.startswith("_") and isinstance(v, type) and issubclass(v, base)
+                 and not inspect.isabstract(v)}
+        own = [n for n, v in found.items() if v.__module__ == mod.__name__]
+        names = sorted(own or found)  # those defined there (not imported) first
         return f"classes there: {', '.join(names)}" if names else \
             f"it defines no {base.__qualname__} subclass"
     names = sorted(n for n, v in vars(mod).items()

@@ -245,3 +245,14 @@ def test_local_runner_function_is_re_resolved_in_a_spawned_worker(tmp_path):
     with cf.ProcessPoolExecutor(1, mp_context=ctx) as pool:
         remote = pool.submit(_call, pickle.dumps(fn), {"a": 2.0}).result(timeout=120)
     np.testing.assert_array_equal(remote["y"], fn({"a": 2.0})["y"])
+
+
+def test_imported_base_classes_are_not_listed_as_candidates(tmp_path):
+    (tmp_path / "ctl.py").write_text(
+        "from cosim import Controller, SampledController\n\n"
+        "class P(Controller):\n    inputs = ['e']\n    outputs = ['u']\n\n"
+        "    def law(self, t, y, p):\n        return y.e\n")
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO.format(cls="ctl:Nope"))
+    with pytest.raises(ConfigError, match=r"has no class 'Nope' \(classes there: P\)"):
+        cosim.load_scenario(path)
