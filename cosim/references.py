@@ -39,6 +39,7 @@ import inspect
 import pathlib
 import re
 import sys
+import threading
 from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
@@ -57,6 +58,7 @@ BUNDLE_PACKAGES = frozenset({"cosim", "controllers", "fmus"})
 
 #: absolute path of a loaded local module (file or package) -> (stamp, module)
 _loaded: dict[str, tuple[tuple, ModuleType]] = {}
+_lock = threading.RLock()  # Dask workers may resolve from several threads at once
 
 
 @dataclass(frozen=True)
@@ -160,6 +162,11 @@ def _forget(name: str) -> None:
 
 def _exec_local(target: pathlib.Path, key: str, value: str) -> ModuleType:
     """Load the file or package ``target`` under its private name (cached by mtime)."""
+    with _lock:
+        return _exec_local_locked(target, key, value)
+
+
+def _exec_local_locked(target: pathlib.Path, key: str, value: str) -> ModuleType:
     sources = _sources(target)
     stamp = _stamp(sources)
     cached = _loaded.get(str(target))
@@ -183,8 +190,13 @@ def _exec_local(target: pathlib.Path, key: str, value: str) -> ModuleType:
         where = ""
         if isinstance(exc, SyntaxError) and exc.lineno:
             where = f" line {exc.lineno}"
+        hint = ""
+        if isinstance(exc, ModuleNotFoundError) and exc.name and not target.is_dir() and \
+                (target.parent / f"{exc.name.split('.')[0]}.py").is_file():
+            hint = ("; a file beside a scenario is loaded alone: make the files a package "
+                    "folder (with __init__.py and relative imports) or install them")
         raise ConfigError(f"importing {target}{where} failed: {type(exc).__name__}: "
-                          f"{_first_line(exc)}", key=key, value=value) from None
+                          f"{_first_line(exc)}{hint}", key=key, value=value) from None
     _loaded[str(target)] = (stamp, module)
     return module
 

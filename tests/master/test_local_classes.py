@@ -256,3 +256,13 @@ def test_imported_base_classes_are_not_listed_as_candidates(tmp_path):
     path.write_text(SCENARIO.format(cls="ctl:Nope"))
     with pytest.raises(ConfigError, match=r"has no class 'Nope' \(classes there: P\)"):
         cosim.load_scenario(path)
+
+
+def test_sibling_import_gets_a_hint(tmp_path):
+    (tmp_path / "helpers.py").write_text("K = 2.0\n")
+    (tmp_path / "ctl.py").write_text("import helpers\n")
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO.format(cls="ctl:P"))
+    with pytest.raises(ConfigError, match="No module named 'helpers'; a file beside a "
+                                          "scenario is loaded alone: make the files a package"):
+        cosim.load_scenario(path)
