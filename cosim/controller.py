@@ -50,21 +50,68 @@ __all__ = ["Controller", "sampled_controller", "SampledController", "Parameter",
 _KINDS = (bool, int, float, str)
 
 
-class Values(dict):
-    """Inputs, parameters or state handed to a law: a dict readable by attribute.
+class Values:
+    """Inputs, parameters or state handed to a law: read by attribute or by key.
 
-    ``y.x2`` is ``y["x2"]``; an unknown name raises ``AttributeError`` naming the
-    valid ones.
+    ``y.x2`` is ``y["x2"]``; an unknown name raises ``AttributeError`` (``KeyError`` by
+    key) naming the valid ones.  ``dict(y)``, ``list(y)``, ``y.items()`` work as for a dict.
+
+    Parameters
+    ----------
+    values : mapping or iterable of (name, value) pairs
+        The values.
     """
 
-    __slots__ = ()
+    def __init__(self, values: Any = ()) -> None:
+        self.__dict__.update(values)
+
+    @classmethod
+    def _fast(cls, pairs: Any) -> "Values":
+        obj = object.__new__(cls)
+        obj.__dict__.update(pairs)
+        return obj
 
     def __getattr__(self, name: str) -> Any:
-        """Return the value ``name``."""
+        raise AttributeError(f"no {name!r}; names: {', '.join(self.__dict__) or '(none)'}")
+
+    def __getitem__(self, name: str) -> Any:
         try:
-            return self[name]
+            return self.__dict__[name]
         except KeyError:
-            raise AttributeError(f"no {name!r}; names: {', '.join(self) or '(none)'}") from None
+            raise KeyError(f"no {name!r}; names: {', '.join(self.__dict__) or '(none)'}") \
+                from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.__dict__
+
+    def __iter__(self):
+        return iter(self.__dict__)
+
+    def __len__(self) -> int:
+        return len(self.__dict__)
+
+    def keys(self):
+        """The names."""
+        return self.__dict__.keys()
+
+    def items(self):
+        """``(name, value)`` pairs."""
+        return self.__dict__.items()
+
+    def get(self, name: str, default: Any = None) -> Any:
+        """The value ``name``, else ``default``.
+
+        Parameters
+        ----------
+        name : str
+            The name.
+        default : object
+            Returned when there is no such name.
+        """
+        return self.__dict__.get(name, default)
+
+    def __repr__(self) -> str:
+        return f"Values({self.__dict__!r})"
 
 
 def _names(value: Any, what: str, owner: str) -> tuple[str, ...]:
@@ -183,6 +230,7 @@ class Controller(SampledController):
         self.direct_feedthrough = dict(cls._feedthrough)
         self._p = Values(self.params)
         self._time = 0.0
+        self._stateful = bool(cls.state)
 
     def _reset(self, start_time: float) -> None:
         self._time = start_time
@@ -200,10 +248,10 @@ class Controller(SampledController):
         self._time = float(time)
 
     def _call(self, inputs: np.ndarray, h: float) -> tuple[np.ndarray, Any]:
-        y = Values(zip(self.input_names, inputs.tolist()))
-        if not type(self).state:
+        y = Values._fast(zip(self.input_names, inputs.tolist()))
+        if not self._stateful:
             return self._vector(self.law(self._time, y, self._p)), None
-        result = self.law(self._time, y, self._p, Values(self._state), h)
+        result = self.law(self._time, y, self._p, Values._fast(self._state.items()), h)
         if not (isinstance(result, tuple) and len(result) == 2):
             raise TypeError(f"{self.name}: a law with state returns (outputs, x_next), got "
                             f"{result!r}")
@@ -211,6 +259,8 @@ class Controller(SampledController):
 
     def _vector(self, out: Any) -> np.ndarray:
         names = self.output_names
+        if type(out) is float and len(names) == 1:  # the common case, fast
+            return np.array((out,))
         if isinstance(out, Mapping):
             missing = [n for n in names if n not in out]
             extra = sorted(set(out) - set(names))
@@ -229,7 +279,7 @@ class Controller(SampledController):
         return self._call(inputs, h)[0]
 
     def _advance(self, inputs: np.ndarray, time: float, step_size: float) -> None:
-        if type(self).state:
+        if self._stateful:
             self._time = time
             x_next = self._call(inputs, step_size)[1]
             if not isinstance(x_next, Mapping) or set(x_next) != set(self._state):
@@ -357,16 +407,12 @@ def sampled_controller(inputs: Iterable[str], outputs: Iterable[str],
     1.0
     """
     def decorate(fn: Callable[..., Any]) -> type[Controller]:
-        def law(self, t, y, p, *x):
-            return fn(t, y, p, *x)
-
         namespace = {
             "inputs": tuple(inputs), "outputs": tuple(outputs),
             "parameters": dict(parameters or {}), "units": dict(units or {}),
             "start": dict(start or {}), "state": dict(state or {}),
-            "feedthrough": feedthrough, "law": law, "__doc__": fn.__doc__,
+            "feedthrough": feedthrough, "law": staticmethod(fn), "__doc__": fn.__doc__,
             "__module__": fn.__module__, "__qualname__": fn.__qualname__,
-            "__wrapped__": staticmethod(fn),
         }
         return type(fn.__name__, (Controller,), namespace)
 
