@@ -78,9 +78,18 @@ def resolve_fmu(target: str, fmi_version: int | None, key: str) -> pathlib.Path:
         path = pathlib.Path(locate(target, fmi_version or 2))
         _located[(target, fmi_version or 2)] = path
         return path
-    except (KeyError, FileNotFoundError, LookupError) as exc:
+    except (KeyError, FileNotFoundError, LookupError, FMULoadError) as exc:
         raise ConfigError(f"unknown FMU model name ({exc}); give a model of fmus/ or a .fmu "
                           f"path", key=key, value=target) from None
+
+
+def _isolated(component: Component, spec: ComponentSpec) -> Component:
+    """``isolation = "process"``: the component runs in a child process."""
+    if getattr(spec, "isolation", "none") != "process":
+        return component
+    from ..isolation import ProcessIsolated
+
+    return ProcessIsolated(component)
 
 
 def build_component(spec: ComponentSpec) -> Component:
@@ -156,7 +165,7 @@ def build_master(spec: ScenarioSpec) -> Master:
     Master
         The master with fresh components, its recorded signals checked.
     """
-    components = [build_component(c) for c in spec.components]
+    components = [_isolated(build_component(c), c) for c in spec.components]
     connections = [Connection(c.src, c.src_port, c.dst, c.dst_port, c.effects, c.key,
                               break_loop=c.break_loop) for c in spec.connections]
     input_start = {f"{c.name}.{p}": x for c in spec.components for p, x in c.start.items()}
@@ -164,9 +173,7 @@ def build_master(spec: ScenarioSpec) -> Master:
     jitter = {c.name: (c.jitter_steps, c.jitter_seed) for c in spec.components
               if c.jitter_steps}
     for comp in components:
-        info = getattr(comp, "info", None)
-        if comp.name in jitter and info is not None and not getattr(
-                info.md.coSimulation, "canHandleVariableCommunicationStepSize", False):
+        if comp.name in jitter and not getattr(comp, "handles_variable_steps", True):
             raise ConfigError("jitter needs variable communication steps, which this FMU "
                               "does not support (canHandleVariableCommunicationStepSize "
                               "is false)", key=f"components.{comp.name}.jitter",
