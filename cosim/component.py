@@ -78,6 +78,11 @@ class Component(abc.ABC):
         Class attribute: the constructor parameters that are file paths.  A scenario
         resolves a relative path given for one of them (a non-empty string) against
         the scenario file's folder, as it does ``fmu`` paths.
+    matched_parameters : tuple of str
+        Class attribute: parameters (values in ``self.params``) that must equal the
+        parameter of the same name of every FMU connected to the component; a
+        scenario that sets different values is rejected when it is loaded
+        (:mod:`cosim.scenario.matching`).  Empty by default.
     """
 
     name: str
@@ -87,6 +92,7 @@ class Component(abc.ABC):
     direct_feedthrough: Mapping[str, frozenset[str]] = {}
     sample_period: float | None = None
     path_parameters: tuple[str, ...] = ()
+    matched_parameters: tuple[str, ...] = ()
 
     @abc.abstractmethod
     def setup(self, start_time: float) -> None:

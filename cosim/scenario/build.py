@@ -10,6 +10,7 @@ from ..errors import ConfigError, FMULoadError
 from ..fmu_description import load_fmu_info
 from ..master import Connection, Master
 from ..sources import SOURCE_TYPES
+from .matching import check_matched_parameters
 from .schema import ComponentSpec, ScenarioSpec
 
 __all__ = ["build_component", "build_master", "resolve_fmu", "import_class"]
@@ -157,9 +158,12 @@ def build_master(spec: ScenarioSpec) -> Master:
     Returns
     -------
     Master
-        The master with fresh components, its recorded signals checked.
+        The master with fresh components, its recorded signals checked, the
+        components' matched parameters compared with the connected FMUs'
+        (:mod:`cosim.scenario.matching`).
     """
     components = [build_component(c) for c in spec.components]
+    check_matched_parameters(spec, components)
     connections = [Connection(c.src, c.src_port, c.dst, c.dst_port, c.effects, c.key)
                    for c in spec.connections]
     input_start = {f"{c.name}.{p}": x for c in spec.components for p, x in c.start.items()}
