@@ -217,9 +217,11 @@ class MotionForceSMC(SampledController):
         q2_0 = 0.1 * p["r"]
         self.input_start = {"q1": math.sqrt(p["r"] ** 2 - q2_0 ** 2), "q2": q2_0,
                             "dq1": 0.0, "dq2": 0.0, "lambda": p["lambda_mean"]}
-        everything = frozenset(self.INPUTS)
+        # tau2 = w2 + qr2'' phi2 + Omega' (2 q1 lambda_m - w1) (+ 2 m2h q2 dl): the
+        # terms in a (and so dq1) cancel between taubar2 and Omega' taubar1
         self.direct_feedthrough = {
-            "tau1": everything, "tau2": everything,
+            "tau1": frozenset(self.INPUTS),
+            "tau2": frozenset({"q1", "q2", "dq2", "lambda"}),
             "e_q2": frozenset({"q2"}), "e_dq2": frozenset({"dq2"}),
             "e_lambda": frozenset({"lambda"}),
             "s1": frozenset({"q1"}), "s2": frozenset({"q2", "dq2"}),
