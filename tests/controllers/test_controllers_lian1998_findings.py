@@ -1,0 +1,165 @@
+"""Lian & Lin (1998) closed loop: plant FMU ConstrainedArm + MotionForceSMC through the
+scenarios, and the four findings of docs/lian1998.md, measured on runs.
+
+1. The literal law: the master's loop solver fails at t = 0 (no root).
+2. The causal implementation diverges at the gain 1 + M1 q1^2/(q1^2 + (M1/m2) q2^2)
+   (2.96 at the start) per sample, for every sample period.
+3. Discontinuous laws: the force error does not shrink with h, the position error
+   shrinks like h; boundary layer: both shrink until the layer dominates.
+4. The loop-solved boundary-layer run converges (order 1 in h) to a solve_ivp
+   simulation of the continuous-time closed loop (tests/controllers/lian1998_reference.py).
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import cosim
+import lian1998_reference as ref
+from cosim.cli import main as cosim_main
+from cosim.errors import LoopNotConverged
+from cosim.study import metrics
+
+SCENARIOS = pathlib.Path(__file__).resolve().parents[2] / "scenarios"
+FIG = SCENARIOS / "lian1998_fig2_4.toml"
+LITERAL = SCENARIOS / "lian1998_literal.toml"
+CAUSAL = SCENARIOS / "lian1998_causal.toml"
+
+
+def _has_loop_break() -> bool:
+    try:
+        cosim.load_scenario(CAUSAL)
+    except cosim.errors.ConfigError as exc:
+        return "break_loop" not in str(exc)
+    return True
+
+
+needs_loop_break = pytest.mark.xfail(
+    not _has_loop_break(), strict=False,
+    reason="the master's loop break on a connection (break_loop = true, branch "
+           "master-restructure) is not merged yet")
+
+
+def sampled(h, stop, law="sgn", path=FIG, **extra):
+    over = {"simulation.stop": stop, "simulation.step": h, "components.ctrl.sample_period": h,
+            "components.ctrl.parameters.switching": law, "plots": []}
+    if path == FIG:
+        over["recording.every"] = 1
+    over.update(extra)
+    return cosim.load_scenario(path, overrides=over)
+
+
+# -- finding 1 -----------------------------------------------------------------------
+
+def test_literal_law_stops_at_t0_with_the_loop_failure():
+    with pytest.raises(LoopNotConverged) as info:
+        cosim.load_scenario(LITERAL, {"simulation.stop": 0.01}).run(plots=False)
+    exc = info.value
+    assert exc.time == 0.0
+    assert {"ctrl.lambda", "plant.lambda", "ctrl.tau1", "plant.tau1"} <= set(exc.members)
+    # no measured force comes closer than 8.73 N/m (test_controllers_motion_force.py)
+    assert exc.residual > 8.7
+    assert exc.result.status == "failed" and len(exc.result.data) == 0
+
+
+def test_literal_scenario_on_the_command_line(capsys, tmp_path):
+    code = cosim_main(["run", str(LITERAL), "--no-plots", "--out", str(tmp_path),
+                       "--set", "simulation.stop=0.01"])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cosim: run failed: algebraic loop did not converge at t = 0 after")
+    assert "loop members: plant.lambda, ctrl.lambda" in err
+
+
+# -- finding 2 -----------------------------------------------------------------------
+
+def causal_gain(q1, q2, m1=1.0, m2=1.0):
+    """d lambda_plant / d lambda_m of the solvable law with exact nominal masses."""
+    big = m1 + m2
+    return 1.0 + big * q1 ** 2 / (q1 ** 2 + big / m2 * q2 ** 2)
+
+
+@needs_loop_break
+@pytest.mark.parametrize("law", ["sgn", "boundary_layer", "linear"])
+@pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2, 1e-1])
+def test_causal_implementation_diverges_at_the_derived_rate(law, h):
+    r = sampled(h, 60 * h, law, path=CAUSAL).run(plots=False)
+    assert r.status == "diverged"
+    n_div = round(r.metadata["failure_time"] / h)
+    assert n_div <= 30, n_div
+    lam = r["plant.lambda"]
+    # growth[j] = (lambda_{j+2} - lambda_{j+1}) / (lambda_{j+1} - lambda_j): the factor
+    # at sample j + 1 (the increments remove the slowly varying part of the map)
+    growth = np.diff(lam)[1:] / np.diff(lam)[:-1]
+    k = slice(3, len(growth) - 1)
+    q2 = r["plant.q2"]
+    want = causal_gain(np.sqrt(1 - q2 ** 2), q2)[1:-1][k]
+    if h <= 1e-3:    # the state hardly moves over the samples: the factor is clean
+        np.testing.assert_allclose(growth[k], want, rtol=2e-2)
+    else:            # it moves: the factor is still above 2 at every sample
+        assert np.all(np.abs(growth[k]) > 2.0)
+    assert 2.9 < causal_gain(math.sqrt(0.99), 0.1) < 3.0
+
+
+# -- finding 3 -----------------------------------------------------------------------
+
+WINDOW = (1.5, 3.0)
+
+
+def _errors(h, law):
+    r = sampled(h, WINDOW[1], law).run(plots=False)
+    assert r.status == "ok"
+    return (metrics.max_abs(r.time, r["ctrl.e_q2"], WINDOW),
+            metrics.rms(r.time, r["ctrl.e_lambda"], WINDOW))
+
+
+@pytest.mark.parametrize("law", ["sgn", "linear"])
+def test_discontinuous_laws_position_error_follows_h_force_error_does_not_shrink(law):
+    (eq_coarse, el_coarse), (eq_fine, el_fine) = _errors(8e-3, law), _errors(2e-3, law)
+    assert 3.0 < eq_coarse / eq_fine < 5.0          # h ratio 4
+    assert el_fine > 5.0 and el_coarse > 5.0        # [N/m]: the full switching amplitude
+    assert 0.7 < el_coarse / el_fine < 1.4
+
+
+def test_boundary_layer_errors_shrink_until_the_layer_dominates():
+    (eq_1, el_1), (eq_2, el_2), (eq_3, el_3) = (_errors(h, "boundary_layer")
+                                                for h in (1e-2, 4e-3, 2e-3))
+    assert el_1 > 1.0 and el_2 < 1e-3 and el_3 < 1e-3   # force: chattering, then settled
+    assert eq_1 > 1.2 * eq_2                            # position shrinks ...
+    assert eq_2 == pytest.approx(eq_3, rel=0.01)        # ... to the layer's floor
+    assert 5e-3 < eq_3 < 1.2e-2                         # ~ eps/Lambda = 1 cm
+
+
+# -- finding 4 -----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def continuous_loop():
+    sol = solve_ivp(lambda t, x: ref.closed_loop_rhs(t, x)[0], (0.0, 2.0), [0.1, 0.0, 0.0],
+                    method="LSODA", rtol=1e-10, atol=1e-12, dense_output=True)
+    assert sol.status == 0
+    return sol
+
+
+def test_boundary_layer_run_converges_to_the_continuous_closed_loop(continuous_loop):
+    """Max differences over 0-2 s (force: 0.1-2 s, after the 20 ms force transient):
+    q2 < 1e-4 * h/1e-3 m, q2' < 4e-3 * h/1e-3 m/s, lambda < 1e-2 * h/1e-3 N/m,
+    and halving h halves them (first order: zero-order hold, rectangle rule on z)."""
+    errors = {}
+    for h in (1e-3, 5e-4):
+        r = sampled(h, 2.0, "boundary_layer").run(plots=False)
+        x = continuous_loop.sol(r.time)
+        late = r.time >= 0.1
+        lam_ref = np.array([ref.closed_loop_rhs(t, xi)[1]
+                            for t, xi in zip(r.time[late][::20], x.T[late][::20])])
+        errors[h] = np.array([np.max(np.abs(r["plant.q2"] - x[0])),
+                              np.max(np.abs(r["plant.dq2"] - x[1])),
+                              np.max(np.abs(r["plant.lambda"][late][::20] - lam_ref)),
+                              np.max(np.abs(r["ctrl.z"] - x[2]))])
+        assert np.all(errors[h][:3] < np.array([1e-4, 4e-3, 1e-2]) * h / 1e-3), errors[h]
+    ratio = errors[5e-4] / errors[1e-3]
+    assert np.all((ratio > 0.4) & (ratio < 0.6)), ratio
