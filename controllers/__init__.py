@@ -16,18 +16,23 @@ riccati
 hinf_design
     The linearised design model, :func:`~controllers.hinf_design.design`,
     :func:`~controllers.hinf_design.max_feasible_eps`, saved designs.
+motion_force
+    :class:`~controllers.motion_force.MotionForceSMC`, sliding-mode motion/force
+    control of the constrained arm (Lian & Lin 1998).
 
 In a scenario: ``class = "controllers.smc:SlidingModeController"`` or
-``class = "controllers.smc_hinf:SMCHinfController"``.
+``class = "controllers.smc_hinf:SMCHinfController"`` or
+``class = "controllers.motion_force:MotionForceSMC"``.
 """
 
 from .base import Parameter, SampledController
 from .hinf_design import DesignInfeasible, HinfDesign, design, max_feasible_eps
 from .model import ModelParameters
+from .motion_force import MotionForceSMC
 from .smc import SlidingModeController
 from .smc_hinf import SMCHinfController
 
 __all__ = [
     "Parameter", "SampledController", "ModelParameters", "SlidingModeController",
-    "SMCHinfController", "HinfDesign", "DesignInfeasible", "design", "max_feasible_eps",
+    "SMCHinfController", "MotionForceSMC", "HinfDesign", "DesignInfeasible", "design", "max_feasible_eps",
 ]

@@ -11,7 +11,8 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 MODULES = ["controllers", "controllers.base", "controllers.model", "controllers.smc",
-           "controllers.smc_hinf", "controllers.riccati", "controllers.hinf_design"]
+           "controllers.smc_hinf", "controllers.riccati", "controllers.hinf_design",
+           "controllers.motion_force"]
 
 
 def test_python_blocks_of_the_docs_page_run(capsys):

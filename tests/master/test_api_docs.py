@@ -11,6 +11,7 @@ MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosi
            "cosim.recording", "cosim.results", "cosim.plotting", "cosim.fmu_description",
            "cosim.fmu_component", "cosim.fmu_me", "cosim.scenario", "cosim.scenario.schema",
            "cosim.scenario.overrides", "cosim.scenario.build", "cosim.scenario.scenario",
+           "cosim.scenario.matching",
            "cosim.cli_run"]
 
 
