@@ -147,8 +147,9 @@ def continuous_loop():
 
 def test_boundary_layer_run_converges_to_the_continuous_closed_loop(continuous_loop):
     """Max differences over 0-2 s (force: 0.1-2 s, after the 20 ms force transient):
-    q2 < 1e-4 * h/1e-3 m, q2' < 4e-3 * h/1e-3 m/s, lambda < 1e-2 * h/1e-3 N/m,
-    and halving h halves them (first order: zero-order hold, rectangle rule on z)."""
+    q2 < 1e-4 * h/1e-3 m, q2' < 4e-3 * h/1e-3 m/s, lambda < 1e-4 * h/1e-3 N/m
+    (measured at h = 1e-3 s: 4.8e-5 m, 1.8e-3 m/s, 3.0e-5 N/m), and halving h halves
+    them (first order: zero-order hold of the torque, rectangle rule on z)."""
     errors = {}
     for h in (1e-3, 5e-4):
         r = sampled(h, 2.0, "boundary_layer").run(plots=False)
@@ -160,6 +161,6 @@ def test_boundary_layer_run_converges_to_the_continuous_closed_loop(continuous_l
                               np.max(np.abs(r["plant.dq2"] - x[1])),
                               np.max(np.abs(r["plant.lambda"][late][::20] - lam_ref)),
                               np.max(np.abs(r["ctrl.z"] - x[2]))])
-        assert np.all(errors[h][:3] < np.array([1e-4, 4e-3, 1e-2]) * h / 1e-3), errors[h]
+        assert np.all(errors[h][:3] < np.array([1e-4, 4e-3, 1e-4]) * h / 1e-3), errors[h]
     ratio = errors[5e-4] / errors[1e-3]
     assert np.all((ratio > 0.4) & (ratio < 0.6)), ratio
