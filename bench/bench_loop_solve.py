@@ -11,11 +11,11 @@ the cases going round robin, best of ``R``:
   forward-difference Jacobian; the scenario's settings);
 * **replay (no loop)**: the same plant and controller, the plant driven by the
   torques the loop-solved run applied (two ``table`` sources, held over each sample),
-  the controller fed by the plant but not feeding it: the same trajectory and the same
-  component calls, one evaluation each per sample, without the loop;
-* **causal** (loop break on ``plant.lambda -> ctrl.lambda``), when the master supports
-  it: no loop either.  It diverges (docs/lian1998.md, finding 2), so it is timed over
-  its first 20 samples only, for information.
+  the controller fed by the plant but not feeding it: the same trajectory and the
+  same kind of component calls, without the loop.
+
+(The causal implementation, a loop break on ``plant.lambda -> ctrl.lambda``, has no
+loop either, but diverges within a dozen samples: docs/lian1998.md, finding 2.)
 
 Prints µs per sample (wall and CPU time of the process), the controller evaluations
 per sample (counted by wrapping its ``evaluate``), and the cost of the loop solve:
@@ -84,12 +84,6 @@ def time_case(scenario: cosim.Scenario) -> tuple[float, float, float, str]:
         result.status
 
 
-CAUSAL_CONNECTIONS = [
-    "plant.q1 -> ctrl.q1", "plant.q2 -> ctrl.q2", "plant.dq1 -> ctrl.dq1",
-    "plant.dq2 -> ctrl.dq2", {"from": "plant.lambda", "to": "ctrl.lambda", "break_loop": True},
-    "ctrl.tau1 -> plant.tau1", "ctrl.tau2 -> plant.tau2"]
-
-
 def main() -> None:
     """Time the cases and print the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -100,11 +94,6 @@ def main() -> None:
     solved = _scenario(args.period, args.samples, {})
     cases = {"loop solved": solved,
              "replay (no loop)": _replay(solved.run(plots=False), args.period, args.samples)}
-    try:
-        cases["causal (20 samples)"] = _scenario(args.period, 20,
-                                                 {"connections": CAUSAL_CONNECTIONS})
-    except cosim.errors.ConfigError as exc:
-        print(f"(causal case not timed: {exc})")
     best: dict[str, tuple] = {}
     for _ in range(args.repeat):
         for name, scenario in cases.items():

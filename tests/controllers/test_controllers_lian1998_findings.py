@@ -164,3 +164,28 @@ def test_boundary_layer_run_converges_to_the_continuous_closed_loop(continuous_l
         assert np.all(errors[h][:3] < np.array([1e-4, 4e-3, 1e-4]) * h / 1e-3), errors[h]
     ratio = errors[5e-4] / errors[1e-3]
     assert np.all((ratio > 0.4) & (ratio < 0.6)), ratio
+
+
+# -- the quick study (slow) ------------------------------------------------------------
+
+@pytest.mark.slow
+def test_quick_sample_rate_study(tmp_path):
+    """Findings 2 and 3 over the quick study's grid (20 s runs, h = 1e-3 .. 0.1 s)."""
+    from cosim.study import load_sweep
+
+    result = load_sweep(SCENARIOS / "lian1998_sample_rate_quick.toml").run(tmp_path,
+                                                                           workers=2)
+    rows = {(r["variant"], r["components.ctrl.sample_period"]): r for r in result.rows}
+    hs = sorted({h for _, h in rows})
+    for law in ("sgn", "boundary_layer", "linear"):
+        for h in hs:      # causal: diverged within 30 samples at every period
+            row = rows[(f"{law}_causal", h)]
+            assert row["status"] == "diverged" and row["diverged_time"] <= 30 * h
+    for law in ("sgn", "linear"):  # position error ~ h, force error flat
+        fine, coarse = rows[(law, hs[0])], rows[(law, hs[1])]
+        ratio = hs[1] / hs[0]
+        assert 0.6 * ratio < coarse["max_e_q2_last"] / fine["max_e_q2_last"] < 1.4 * ratio
+        assert 0.7 < coarse["rms_e_lambda_last"] / fine["rms_e_lambda_last"] < 1.4
+    bl = [rows[("boundary_layer", h)] for h in hs[:2]]
+    assert all(r["rms_e_lambda_last"] < 1e-3 for r in bl)
+    assert bl[0]["max_e_q2_last"] == pytest.approx(bl[1]["max_e_q2_last"], rel=0.01)
