@@ -42,3 +42,13 @@ def test_the_quoted_loop_failure_is_printed(capsys, tmp_path, monkeypatch):
                        "--out", str(tmp_path)])
     assert code == 1
     assert capsys.readouterr().err.strip() == quoted
+
+
+def test_python_block_runs_and_prints_what_the_page_says(capsys, monkeypatch):
+    blocks = re.findall(r"```python\n(.*?)```", DOC, flags=re.S)
+    assert len(blocks) == 1
+    monkeypatch.chdir(ROOT)
+    exec(compile(blocks[0], "docs/lian1998.md", "exec"), {})
+    out = capsys.readouterr().out
+    for promised in re.findall(r"^prints `(.*?)` and\n`(.*?)`\.$", DOC, flags=re.M)[0]:
+        assert promised in out
