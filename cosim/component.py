@@ -83,6 +83,11 @@ class Component(abc.ABC):
         parameter of the same name of every FMU connected to the component; a
         scenario that sets different values is rejected when it is loaded
         (:mod:`cosim.scenario.matching`).  Empty by default.
+    signal_info : dict of str to SignalInfo or dict
+        Optional: the quantity, symbol and unit of ports (``{"u": SignalInfo("control
+        force", "u", "N")}``, or dicts with those keys), used for axis labels and
+        legends (:mod:`cosim.signals`).  Undeclared ports are labelled by their name,
+        without a unit.  FMU components take them from the model description.
     """
 
     name: str
@@ -93,6 +98,7 @@ class Component(abc.ABC):
     sample_period: float | None = None
     path_parameters: tuple[str, ...] = ()
     matched_parameters: tuple[str, ...] = ()
+    signal_info: Mapping[str, object] = {}
 
     @abc.abstractmethod
     def setup(self, start_time: float) -> None:
