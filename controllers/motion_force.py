@@ -60,16 +60,38 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import CosimError, UserError
+from cosim.signals import SignalInfo
 
 from .base import Parameter, SampledController, positive
 
 __all__ = ["MotionForceSMC", "ConstraintViolation", "InitialPositionInadmissible",
-           "SWITCHING_LAWS", "FORMULATIONS"]
+           "SWITCHING_LAWS", "FORMULATIONS", "SIGNAL_INFO"]
 
 #: Names of the switching laws.
 SWITCHING_LAWS = ("sgn", "boundary_layer", "linear")
 #: Names of the formulations: the law as printed, and the variant with a solvable loop.
 FORMULATIONS = ("solvable", "literal")
+
+
+#: Quantity, symbol and unit of the controller's ports (axis labels, legends).
+SIGNAL_INFO: dict[str, SignalInfo] = {
+    "q1": SignalInfo("measured joint position q1", "q1", "m"),
+    "q2": SignalInfo("measured joint position q2", "q2", "m"),
+    "dq1": SignalInfo("measured joint velocity q1'", "q1'", "m/s"),
+    "dq2": SignalInfo("measured joint velocity q2'", "q2'", "m/s"),
+    "lambda": SignalInfo("measured constraint multiplier", "lambda_m", "N/m"),
+    "tau1": SignalInfo("joint force on q1", "tau1", "N"),
+    "tau2": SignalInfo("joint force on q2", "tau2", "N"),
+    "e_q2": SignalInfo("position error q2d - q2", "e_q2", "m"),
+    "e_dq2": SignalInfo("velocity error q2d' - q2'", "e_q2'", "m/s"),
+    "e_lambda": SignalInfo("force error lambda_d - lambda_m", "e_lambda", "N/m"),
+    "s1": SignalInfo("sliding variable s1 = 2 q1 z", "s1", "m/s"),
+    "s2": SignalInfo("sliding variable s2 = Lambda e_p + e_p' + 2 q2 z", "s2", "m/s"),
+    "q2d": SignalInfo("desired joint position", "q2d", "m"),
+    "dq2d": SignalInfo("desired joint velocity", "q2d'", "m/s"),
+    "lambda_d": SignalInfo("desired constraint multiplier", "lambda_d", "N/m"),
+    "z": SignalInfo("integral of the force error", "z", "N s/m"),
+}
 
 
 class ConstraintViolation(CosimError):
@@ -207,6 +229,7 @@ class MotionForceSMC(SampledController):
                "lambda_d", "z")
     #: Parameters that must equal the connected plant FMU's parameters of the same name.
     matched_parameters = ("r", "g")
+    signal_info = SIGNAL_INFO
 
     def _configure(self) -> None:
         p = self.params
