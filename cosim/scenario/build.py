@@ -10,6 +10,7 @@ from ..fmu_description import load_fmu_info
 from ..master import Connection, Master
 from ..references import resolve
 from ..sources import SOURCE_TYPES
+from .matching import check_matched_parameters
 from .schema import ComponentSpec, ScenarioSpec
 
 __all__ = ["build_component", "build_master", "resolve_fmu", "import_class"]
@@ -163,9 +164,13 @@ def build_master(spec: ScenarioSpec) -> Master:
     Returns
     -------
     Master
-        The master with fresh components, its recorded signals checked.
+        The master with fresh components, its recorded signals checked, the
+        components' matched parameters compared with the connected FMUs'
+        (:mod:`cosim.scenario.matching`).
     """
-    components = [_isolated(build_component(c), c) for c in spec.components]
+    components = [build_component(c) for c in spec.components]
+    check_matched_parameters(spec, components)
+    components = [_isolated(comp, c) for comp, c in zip(components, spec.components)]
     connections = [Connection(c.src, c.src_port, c.dst, c.dst_port, c.effects, c.key,
                               break_loop=c.break_loop) for c in spec.connections]
     input_start = {f"{c.name}.{p}": x for c in spec.components for p, x in c.start.items()}
