@@ -17,6 +17,8 @@ __all__ = [
     "LoopNotConverged",
     "StepFailed",
     "InitializationRejected",
+    "FMUTerminated",
+    "SignalConversionError",
     "SignalNotFinite",
     "FMULoadError",
     "BuildError",
@@ -111,6 +113,36 @@ class StepFailed(CosimError):
         if log:
             msg += f"; FMU log: {log}"
         super().__init__(msg)
+
+
+class FMUTerminated(StepFailed):
+    """The FMU asked to end the simulation (FMI 2.0 ``fmi2DoStep`` returned Discard with
+    the status ``fmi2Terminated`` true; FMI 3.0 ``terminateSimulation``; Model Exchange
+    ``terminateSimulation`` in the event iteration) at ``time``, the time it chose
+    (``fmi2LastSuccessfulTime`` / ``lastSuccessfulTime``).  Its outputs describe that
+    time.  Not a failure of the FMU: a normal end of the run where the master supports it.
+    """
+
+    def __init__(self, component: str, time: float, call: str, log: str = "") -> None:
+        super().__init__(component, time, "terminateSimulation", call=call, log=log)
+        Exception.__init__(self, f"{component}: the FMU terminated the simulation at "
+                                 f"t = {time:.16g} ({call})")
+
+
+class SignalConversionError(StepFailed):
+    """A signal value that an FMU variable of a non-Real type cannot hold exactly
+    (a non-integral or out-of-range value into an Integer/Int32/Enumeration input, not 0
+    or 1 into a Boolean, an Int64 output beyond 2**53 in magnitude, which a float64
+    signal cannot carry exactly)."""
+
+    def __init__(self, component: str, variable: str, time: float, value: float,
+                 expected: str) -> None:
+        self.variable = variable
+        self.value = value
+        super().__init__(component, time, "a value it cannot hold exactly",
+                         call=f"{variable} = {value!r}", log=f"expected {expected}")
+        Exception.__init__(self, f"{component}.{variable} = {value!r} at t = {time:.16g}: "
+                                 f"expected {expected}")
 
 
 class InitializationRejected(StepFailed, UserError):

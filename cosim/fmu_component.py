@@ -35,9 +35,10 @@ from typing import Any
 import numpy as np
 
 from .component import Component
-from .errors import (ConfigError, FMULoadError, InitializationRejected, RollbackNotSupported,
-                     StepFailed)
+from .errors import (ConfigError, FMULoadError, FMUTerminated, InitializationRejected,
+                     RollbackNotSupported, StepFailed)
 from .fmu_description import REAL_TYPES, FMUInfo, load_fmu_info
+from .fmu_signals import TypedPorts
 
 __all__ = ["FMUComponent", "describe_fmu"]
 
@@ -47,10 +48,63 @@ from .fmu_description import describe_fmu  # noqa: E402  (re-export)
 _SETTERS = {
     2: {"Real": "setReal", "Integer": "setInteger", "Enumeration": "setInteger",
         "Boolean": "setBoolean", "String": "setString"},
-    3: {"Float64": "setFloat64", "Float32": "setFloat32", "Int32": "setInt32",
-        "Int64": "setInt64", "Enumeration": "setInt64", "Boolean": "setBoolean",
-        "String": "setString"},
+    3: {"Float64": "setFloat64", "Float32": "setFloat32", "Int8": "setInt8",
+        "UInt8": "setUInt8", "Int16": "setInt16", "UInt16": "setUInt16", "Int32": "setInt32",
+        "UInt32": "setUInt32", "Int64": "setInt64", "UInt64": "setUInt64",
+        "Enumeration": "setInt64", "Boolean": "setBoolean", "String": "setString",
+        "Binary": "setBinary"},
 }
+#: integer types: a start or parameter value must be an integer (an integral float too)
+_INTEGER_TYPES = ("Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32",
+                  "UInt32", "Int64", "UInt64")
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _value_of_type(t: str, value: Any) -> Any:
+    """``value`` converted to what the fmpy setter of type ``t`` takes, or raise
+    ValueError with what the type expects."""
+    if t in REAL_TYPES:
+        if _is_number(value):
+            return float(value)
+        raise ValueError("expected a number")
+    if t in _INTEGER_TYPES:
+        if _is_number(value) and float(value).is_integer():
+            return int(value)
+        raise ValueError("expected an integer")
+    if t == "Boolean":
+        if isinstance(value, bool) or (_is_number(value) and value in (0, 1)):
+            return bool(value)
+        raise ValueError("expected true or false")
+    if t == "String":
+        if isinstance(value, str):
+            return value
+        raise ValueError("expected a string")
+    if t == "Binary":
+        if isinstance(value, str):
+            try:
+                return bytes.fromhex(value)
+            except ValueError:
+                pass
+        raise ValueError("expected hexadecimal digits (a string)")
+    raise ValueError(f"setting a {t} variable is not supported")
+
+
+def _start_number(var) -> float | None:
+    """The start value of a scalar numeric variable as a float (None: no start, or not
+    a scalar number)."""
+    start = var.start
+    if start is None or getattr(var, "dimensions", None):
+        return None
+    if var.type == "Boolean":
+        return 1.0 if str(start).strip().lower() in ("true", "1") else 0.0
+    try:
+        return float(start)
+    except (TypeError, ValueError):
+        return None
+
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _LEVEL = (logging.DEBUG, logging.WARNING, logging.ERROR, logging.ERROR, logging.ERROR,
@@ -141,11 +195,13 @@ class FMUComponent(Component):
         starts = {}
         for v in self.info.md.modelVariables:
             if v.name in self.input_names:
-                starts[v.name] = float(v.start) if v.start is not None else 0.0
+                x = _start_number(v)
+                starts[v.name] = 0.0 if x is None else x
         for iname, value in (start or {}).items():
             var = self._check(variables, iname, value, ("input",), f"{key}.start.{iname}")
             self._values.append((var, value))
-            starts[iname] = float(value)
+            if iname in starts:
+                starts[iname] = float(_value_of_type(var.type, value))
         self.input_start = starts
         if input_extrapolation not in ("hold", "linear"):
             raise ConfigError('expected "hold" or "linear"', key=f"{key}.input_extrapolation",
@@ -193,18 +249,33 @@ class FMUComponent(Component):
         if var.variability == "constant":
             raise ConfigError(f"{vname!r} is a constant", key=key, value=value)
         t = var.type
-        ok = (t in REAL_TYPES and isinstance(value, (int, float)) and not isinstance(value, bool)) \
-            or (t in ("Integer", "Int32", "Int64", "Int16", "Int8", "UInt32", "UInt64",
-                      "UInt16", "UInt8", "Enumeration")
-                and isinstance(value, int) and not isinstance(value, bool)) \
-            or (t == "Boolean" and isinstance(value, bool)) \
-            or (t == "String" and isinstance(value, str))
-        if not ok:
-            raise ConfigError(f"{vname!r} is of type {t}", key=key, value=value)
         if t not in _SETTERS[self.info.fmi_version]:
             raise ConfigError(f"{vname!r} is of type {t}; setting a {t} variable is not "
                               f"supported", key=key, value=value)
+        dims = getattr(var, "dimensions", None)
+        try:
+            if dims:
+                self._array_value(var, value)
+            else:
+                _value_of_type(t, value)
+        except ValueError as exc:
+            raise ConfigError(f"{vname!r} is of type {t}{' (an array)' if dims else ''}: "
+                              f"{exc}", key=key, value=value) from None
         return var
+
+    def _array_value(self, var, value: Any) -> list:
+        """The flat list of element values of an FMI 3 array variable (a list of the
+        variable's size, or a single value for every element)."""
+        size = 1
+        for d in var.dimensions:
+            if d.start is None:
+                raise ValueError("its size is set by a structural parameter, which is not "
+                                 "supported")
+            size *= int(d.start)
+        items = value if isinstance(value, list) else None
+        if items is None or len(items) != size:
+            raise ValueError(f"expected a list of {size} values")
+        return [_value_of_type(var.type, x) for x in items]
 
     def describe(self) -> dict:
         """Metadata about the FMU (for results)."""
@@ -328,8 +399,10 @@ class FMUComponent(Component):
             vr = [var.valueReference]
             t_ = var.type
             setter = getattr(fmu, _SETTERS[self.info.fmi_version][t_])  # checked in _check
-            val = value.encode() if (t_ == "String" and self.info.fmi_version == 2) else value
-            self._guard(f"set {var.name}", t, lambda: setter(vr, [val]),
+            # fmpy's setters encode strings themselves
+            vals = (self._array_value(var, value) if getattr(var, "dimensions", None)
+                    else [_value_of_type(t_, value)])
+            self._guard(f"set {var.name}", t, lambda: setter(vr, vals),
                         error=InitializationRejected)
 
     def _guard(self, call: str, t: float, fn, error: type[StepFailed] = StepFailed):
@@ -363,6 +436,8 @@ class FMUComponent(Component):
         self._n_in, self._n_out = n_in, n_out
         self._instance = fmu.component
         dll = fmu.dll
+        self._typed_in = self._typed_ports(self.input_names, dll)
+        self._typed_out = self._typed_ports(self.output_names, dll)
         if v == 2:
             self._f_set = dll.fmi2SetReal
             self._f_get = dll.fmi2GetReal
@@ -387,6 +462,14 @@ class FMUComponent(Component):
         self._into_ptr: Any = None
         self._into_copy = True
 
+    def _typed_ports(self, names: tuple[str, ...], dll) -> TypedPorts | None:
+        """The ports grouped by type if any is not a Float64/Real (else None: the fast
+        path of one float64 array)."""
+        variables = self.info.variables
+        if all(variables[n].type in ("Real", "Float64") for n in names):
+            return None
+        return TypedPorts(self.name, names, variables, self.info.fmi_version, dll)
+
     def _fail(self, call: str, status: int, t: float) -> StepFailed:
         self._failed = status
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
@@ -394,7 +477,12 @@ class FMUComponent(Component):
 
     # -------------------------------------------------------------- hot path
     def set_inputs(self, values: np.ndarray) -> None:
-        if self._n_in:
+        if self._typed_in is not None:
+            self._in_view[:] = values
+            s, call = self._typed_in.set(self._instance, self._in_view, self._t)
+            if s > 1:
+                raise self._fail(call, s, self._t)
+        elif self._n_in:
             self._in_view[:] = values
             if self._fmi == 2:
                 s = self._f_set(self._instance, self._vr_in, self._n_in, self._c_in)
@@ -405,6 +493,11 @@ class FMUComponent(Component):
                                  self._t)
 
     def evaluate(self) -> np.ndarray:
+        if self._typed_out is not None:
+            s, call = self._typed_out.get(self._instance, self._out_view, self._t)
+            if s > 1:
+                raise self._fail(call, s, self._t)
+            return self._out_view.copy()
         if self._fmi == 2:
             s = self._f_get(self._instance, self._vr_out, self._n_out, self._c_out)
         else:
@@ -417,6 +510,9 @@ class FMUComponent(Component):
     def evaluate_into(self, out: np.ndarray) -> None:
         """Like :meth:`evaluate`, the C call writing straight into ``out`` (a contiguous
         float64 vector; its address is taken once, when ``out`` is first seen)."""
+        if self._typed_out is not None:
+            out[:] = self.evaluate()
+            return
         if out is not self._into:
             self._bind_into(out)
         if self._fmi == 2:
@@ -453,6 +549,8 @@ class FMUComponent(Component):
                 self._u_prev = u.copy()
                 self._t_prev = time
             s = self._f_step(self._instance, time, step_size, 1)
+            if s == 2:
+                self._check_terminated2(time)
             if s > 1:
                 raise self._fail("fmi2DoStep", s, time)
         else:
@@ -460,10 +558,28 @@ class FMUComponent(Component):
             if s > 1:
                 raise self._fail("fmi3DoStep", s, time)
             if self._b_term.value:
-                self._failed = 0
-                raise StepFailed(self.name, time, "terminateSimulation", call="fmi3DoStep",
-                                 log=self.recent_log())
+                self._terminated(self._d_last.value, "fmi3DoStep")
         self._t = time + step_size
+
+    def _terminated(self, t: float, call: str) -> None:
+        """The FMU asked to end the simulation at ``t``: raise FMUTerminated (the FMU
+        may still be terminated normally and its outputs read)."""
+        self._failed = 0
+        self._t = t
+        raise FMUTerminated(self.name, t, call=call, log=self.recent_log())
+
+    def _check_terminated2(self, time: float) -> None:
+        """After fmi2DoStep returned Discard: if fmi2Terminated is true, the FMU ended
+        the simulation at fmi2LastSuccessfulTime."""
+        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+
+        try:
+            terminated = self._fmu.getBooleanStatus(fmi2Terminated)
+            t_last = self._fmu.getRealStatus(fmi2LastSuccessfulTime) if terminated else time
+        except Exception:  # noqa: BLE001 - the status is optional: a plain Discard
+            return
+        if terminated:
+            self._terminated(t_last, "fmi2DoStep")
 
     # -------------------------------------------------------------- rollback
     def get_state(self) -> object:

@@ -19,6 +19,7 @@ import fmpy
 from fmpy.model_description import ModelDescription, read_model_description
 
 from .errors import FMULoadError
+from .fmu_signals import port_type
 
 __all__ = ["FMUInfo", "load_fmu_info", "describe_fmu", "REAL_TYPES"]
 
@@ -43,7 +44,9 @@ class FMUInfo:
     fmi_version : int
         2 or 3.
     inputs, outputs : tuple of str
-        Real-typed input and output names, in model-description order.
+        Input and output names, in model-description order: the scalar variables of a
+        numeric type (Real, Integer, Enumeration, Boolean; FMI 3: Float32/64, Int8 ..
+        UInt64, Boolean), carried as float64 signals (:mod:`cosim.fmu_signals`).
     feedthrough : dict of str to frozenset of str
         Output -> inputs it depends on directly (from ModelStructure; an output
         without a ``dependencies`` attribute depends on every input).
@@ -142,11 +145,12 @@ def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
     if fmpy.platform not in platforms:
         raise FMULoadError(f"{p}: the FMU has no binary for this platform ({fmpy.platform}); "
                            f"it has: {', '.join(platforms) or 'none'}")
+    fmi_version = 2 if md.fmiVersion == "2.0" else 3
     inputs = tuple(v.name for v in md.modelVariables
-                   if v.causality == "input" and v.type in REAL_TYPES)
+                   if v.causality == "input" and port_type(fmi_version, v) is not None)
     outputs = tuple(v.name for v in md.modelVariables
-                    if v.causality == "output" and v.type in REAL_TYPES)
-    info = FMUInfo(p, md, 2 if md.fmiVersion == "2.0" else 3, inputs, outputs,
+                    if v.causality == "output" and port_type(fmi_version, v) is not None)
+    info = FMUInfo(p, md, fmi_version, inputs, outputs,
                    _feedthrough(md, inputs, outputs))
     with _lock:
         _cache[key] = info

@@ -1,12 +1,27 @@
 """Model Exchange FMUs as components, integrated with :func:`scipy.integrate.solve_ivp`.
 
-Supported: FMI 2.0 and 3.0 Model Exchange FMUs **without events** (no event
-indicators, no time events, no step events); each communication step integrates the
-continuous states over ``[t, t + h]`` with the inputs held (zero-order hold), with the
-chosen scipy method and tolerances.  An FMU with event indicators is refused when the
-component is built, one that announces a time event or asks for event mode during
-the run stops it with a clear message.  Everything else (parameters, start values,
-ports, feedthrough, logging, rollback) is as for :class:`~cosim.fmu_component.FMUComponent`.
+FMI 2.0 and 3.0 Model Exchange FMUs, with events.  Each communication step integrates
+the continuous states over ``[t, t + h]`` with the inputs held (zero-order hold), with
+the chosen scipy method and tolerances, and handles on the way
+
+* **state events**: the event indicators are ``solve_ivp`` event functions (a sign
+  change, zero counting as negative, as in FMI); the root scipy locates (to about 4
+  machine epsilons of time) is moved to the first time at which the indicator has
+  changed sign on the dense output, so that the FMU sees the crossing at its event;
+* **time events**: the integration stops at the ``nextEventTime`` the FMU announced (an
+  event exactly at the end of a step is handled in that step, as the Co-Simulation
+  interface of the project's FMUs does);
+* **step events**: ``completedIntegratorStep`` asking for event mode at the end of a step;
+* **discrete inputs** (Integer, Boolean, Enumeration, discrete Real): set in event mode
+  (an event at the communication point whenever one of them changes); continuous inputs
+  are set in continuous-time mode.
+
+At each event: ``enterEventMode``, the event iteration (``newDiscreteStates`` /
+``updateDiscreteStates`` until no further update is needed, at most 100 times), the
+continuous states read back, ``enterContinuousTimeMode``.  An FMU that asks to terminate
+raises :class:`~cosim.errors.FMUTerminated` at the event's time.  Everything else
+(parameters, start values, typed ports, feedthrough, logging, rollback) is as for
+:class:`~cosim.fmu_component.FMUComponent`.
 """
 
 from __future__ import annotations
@@ -18,7 +33,7 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .errors import ConfigError, StepFailed
+from .errors import ConfigError, FMUTerminated, StepFailed
 from .fmu_component import FMUComponent
 
 __all__ = ["MEComponent", "IntegratorOptions"]
@@ -63,7 +78,7 @@ class MEComponent(FMUComponent):
     FMULoadError
         As for FMUComponent, or no Model Exchange interface.
     ConfigError
-        The FMU has event indicators (not supported), or a bad integrator option.
+        A bad integrator option.
     """
 
     def __init__(self, name: str, path, *, integrator: Mapping[str, Any] | None = None,
@@ -75,14 +90,15 @@ class MEComponent(FMUComponent):
                               value=kwargs["input_extrapolation"])
         super().__init__(name, path, **kwargs)
         md = self.info.md
-        n_z = max(md.numberOfEventIndicators, len(getattr(md, "eventIndicators", None) or []))
-        if n_z:
-            raise ConfigError(f"the FMU {self.info.path.name} has {n_z} event indicator(s); "
-                              f"the Model Exchange wrapper supports models without events "
-                              f"(use its Co-Simulation interface)",
-                              key=f"components.{name}.interface", value="model-exchange")
+        self._nz = max(md.numberOfEventIndicators or 0,
+                       len(getattr(md, "eventIndicators", None) or []))
         self.integrator = IntegratorOptions(name, integrator)
         self._nx = len(md.derivatives)
+        variables = self.info.variables
+        self._discrete_in = tuple(n for n in self.input_names
+                                  if variables[n].variability != "continuous")
+        self._continuous_in = tuple(n for n in self.input_names
+                                    if n not in self._discrete_in)
 
     def _check_interface(self) -> None:
         from .errors import FMULoadError
@@ -121,21 +137,41 @@ class MEComponent(FMUComponent):
             self._fmu = FMU3Model(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
                                   instanceName=self.name)
             self._instantiate3("fmi3InstantiateModelExchange", start_time, logging_on)
+        nx, nz = self._nx, self._nz
+        self._cx = (ctypes.c_double * max(nx, 1))()
+        self._cdx = (ctypes.c_double * max(nx, 1))()
+        self._cz = (ctypes.c_double * max(nz, 1))()
+        self._xv = np.ctypeslib.as_array(self._cx)[:nx]
+        self._dxv = np.ctypeslib.as_array(self._cdx)[:nx]
+        self._zv = np.ctypeslib.as_array(self._cz)[:nz]
+        self._x = np.zeros(nx)
+        self._t = start_time
+        self._next_time_event = np.inf
         self._event_iteration(start_time)
         self._guard("EnterContinuousTimeMode", start_time, self._fmu.enterContinuousTimeMode)
         self._prepare_fast_calls(with_step=False)
-        nx = self._nx
-        self._cx = (ctypes.c_double * max(nx, 1))()
-        self._cdx = (ctypes.c_double * max(nx, 1))()
-        self._xv = np.ctypeslib.as_array(self._cx)[:nx]
-        self._dxv = np.ctypeslib.as_array(self._cdx)[:nx]
-        if nx:
-            self._guard("GetContinuousStates", start_time,
-                        lambda: self._fmu.getContinuousStates(self._cx, nx))
-        self._x = self._xv.copy()
-        self._t = start_time
+        from .fmu_signals import TypedPorts
+
+        variables, dll = self.info.variables, self._fmu.dll
+        self._ports_cont = TypedPorts(self.name, self._continuous_in, variables,
+                                      info.fmi_version, dll)
+        self._ports_disc = TypedPorts(self.name, self._discrete_in, variables,
+                                      info.fmi_version, dll)
+        self._idx_cont = np.array([self.input_names.index(n) for n in self._continuous_in],
+                                  dtype=np.intp)
+        self._idx_disc = np.array([self.input_names.index(n) for n in self._discrete_in],
+                                  dtype=np.intp)
+        self._disc_set = np.array([self.input_start[n] for n in self._discrete_in])
+
+    def _read_states(self, t: float) -> None:
+        if self._nx:
+            self._guard("GetContinuousStates", t,
+                        lambda: self._fmu.getContinuousStates(self._cx, self._nx))
+            self._x = self._xv.copy()
 
     def _event_iteration(self, t: float) -> None:
+        """The event iteration at ``t`` (in event mode), then the states read back and
+        the next time event noted."""
         fmu = self._fmu
         update = fmu.newDiscreteStates if self.info.fmi_version == 2 \
             else fmu.updateDiscreteStates
@@ -143,8 +179,10 @@ class MEComponent(FMUComponent):
             needed, terminate, _, _, next_defined, next_time = self._guard(
                 "event iteration", t, update)
             if terminate:
-                raise StepFailed(self.name, t, "terminateSimulation", call="event iteration",
-                                 log=self.recent_log())
+                self._read_states(t)
+                self._t = t
+                raise FMUTerminated(self.name, t, call="event iteration",
+                                    log=self.recent_log())
             if not needed:
                 break
         else:
@@ -152,13 +190,37 @@ class MEComponent(FMUComponent):
                              call="event iteration",
                              log="newDiscreteStatesNeeded after 100 updates; "
                                  + self.recent_log())
-        if next_defined:
-            raise ConfigError(f"the FMU announces a time event at t = {next_time!r}; the "
-                              f"Model Exchange wrapper supports models without events (use "
-                              f"its Co-Simulation interface)",
-                              key=f"components.{self.name}.interface", value="model-exchange")
+        self._next_time_event = float(next_time) if next_defined else np.inf
+        self._read_states(t)
+
+    def _event(self, t: float, x: np.ndarray) -> None:
+        """Handle an event at ``t`` with the states ``x`` (continuous-time mode on entry
+        and on return)."""
+        self._guard("SetContinuousStates", t, lambda: self._set_x(t, x))
+        self._guard("EnterEventMode", t, self._fmu.enterEventMode)
+        self._event_iteration(t)
+        self._guard("EnterContinuousTimeMode", t, self._fmu.enterContinuousTimeMode)
 
     # -------------------------------------------------------------- hot path
+    def set_inputs(self, values: np.ndarray) -> None:
+        """Set the inputs: the continuous ones directly, the discrete ones (if changed)
+        at an event at the current time."""
+        t = self._t
+        if len(self._idx_cont):
+            s, call = self._ports_cont.set(self._instance, values[self._idx_cont], t)
+            if s > 1:
+                raise self._fail(call, s, t)
+        if len(self._idx_disc):
+            u = np.asarray(values[self._idx_disc], dtype=float)
+            if not np.array_equal(u, self._disc_set):
+                self._guard("EnterEventMode", t, self._fmu.enterEventMode)
+                s, call = self._ports_disc.set(self._instance, u, t)
+                if s > 1:
+                    raise self._fail(call, s, t)
+                self._disc_set = u.copy()
+                self._event_iteration(t)
+                self._guard("EnterContinuousTimeMode", t, self._fmu.enterContinuousTimeMode)
+
     def _set_x(self, t: float, x: np.ndarray) -> None:
         fmu = self._fmu
         fmu.setTime(t)
@@ -174,41 +236,112 @@ class MEComponent(FMUComponent):
             self._fmu.getContinuousStateDerivatives(self._cdx, self._nx)
         return self._dxv.copy()
 
+    def _indicators(self, t: float, x: np.ndarray) -> np.ndarray:
+        self._set_x(t, x)
+        self._fmu.getEventIndicators(self._cz, self._nz)
+        return self._zv.copy()
+
+    def _event_functions(self, z0: np.ndarray) -> list:
+        """solve_ivp event functions, one per indicator, signed so that the side of
+        ``z0`` (zero counting as negative) is positive: a root is a change of side."""
+        sign = np.where(z0 > 0, 1.0, -1.0)
+
+        def make(i: int):
+            def g(t, x):
+                z = self._indicators(t, x)[i] * sign[i]
+                return z if z != 0 else -sign[i] * 5e-324
+            g.terminal = True
+            return g
+
+        return [make(i) for i in range(self._nz)]
+
+    def _crossed(self, z0: np.ndarray, z: np.ndarray) -> bool:
+        return bool(np.any((z0 > 0) != (z > 0)))
+
+    def _far_side(self, sol, t0: float, t_root: float, t_stop: float,
+                  z0: np.ndarray) -> tuple[float, np.ndarray]:
+        """The first time at or after ``t_root`` (on the dense output) at which an
+        indicator has changed side, and the states there."""
+        t = t_root
+        dt = 4 * np.finfo(float).eps * max(1.0, abs(t))
+        for _ in range(64):
+            x = sol.sol(t)
+            if self._crossed(z0, self._indicators(t, x)) or t >= t_stop:
+                return t, x
+            t = min(t + dt, t_stop)
+            dt *= 2
+        return t, sol.sol(t)
+
+    def _integrate(self, t0: float, t_stop: float, x0: np.ndarray):
+        """Integrate from ``t0`` to ``t_stop`` or to the first state event; returns
+        ``(t, x, event)``."""
+        opts = self.integrator
+        events = None
+        if self._nz:
+            z0 = self._indicators(t0, x0)
+            events = self._event_functions(z0)
+
+        def integrate():
+            return solve_ivp(self._rhs, (t0, t_stop), x0, method=opts["method"],
+                             rtol=opts["rtol"], atol=opts["atol"], max_step=opts["max_step"],
+                             events=events, dense_output=bool(events))
+
+        sol = self._guard("integration (getDerivatives)", t0, integrate)
+        if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
+            raise StepFailed(self.name, t0, "integration failed",
+                             call=f"solve_ivp ({opts['method']})",
+                             log=f"{sol.message}; {self.recent_log()}".strip("; "))
+        if sol.status == 1:  # a state event
+            t_root = float(sol.t[-1])
+            t, x = self._far_side(sol, t0, t_root, t_stop, z0)
+            return t, np.asarray(x, dtype=float), True
+        return t_stop, sol.y[:, -1].copy(), False
+
     def step(self, time: float, step_size: float) -> None:
         t_end = time + step_size
-        if self._nx:
-            opts = self.integrator
-
-            def integrate():
-                return solve_ivp(self._rhs, (time, t_end), self._x, method=opts["method"],
-                                 rtol=opts["rtol"], atol=opts["atol"],
-                                 max_step=opts["max_step"])
-
-            sol = self._guard("integration (getDerivatives)", time, integrate)
-            if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
-                raise StepFailed(self.name, time, "integration failed",
-                                 call=f"solve_ivp ({opts['method']})",
-                                 log=f"{sol.message}; {self.recent_log()}".strip("; "))
-            self._x = sol.y[:, -1].copy()
+        t, x = time, self._x
+        for _ in range(100000):
+            timed = self._next_time_event <= t_end
+            target = self._next_time_event if timed else t_end
+            event = False
+            if target > t and self._nx:
+                t, x, event = self._integrate(t, target, x)
+            elif target > t:
+                t = target
+            if event or (timed and t >= target):
+                self._x = x
+                self._event(t, x)
+                x = self._x
+                if t < t_end:
+                    continue
+            if t >= t_end:
+                break
+        else:
+            raise StepFailed(self.name, t, "events never stop", call="event handling",
+                             log="100000 events in one communication step; "
+                                 + self.recent_log())
+        self._x = x
         self._guard("SetContinuousStates", t_end, lambda: self._set_x(t_end, self._x))
         enter_event, terminate = self._guard("CompletedIntegratorStep", t_end,
                                              self._fmu.completedIntegratorStep)
-        if terminate or enter_event:
-            raise StepFailed(self.name, t_end,
-                             "terminateSimulation" if terminate else "event mode requested",
-                             call="completedIntegratorStep",
-                             log="the Model Exchange wrapper supports models without events; "
-                                 + self.recent_log())
         self._t = t_end
+        if terminate:
+            raise FMUTerminated(self.name, t_end, call="completedIntegratorStep",
+                                log=self.recent_log())
+        if enter_event:
+            self._event(t_end, self._x)
 
     def get_state(self) -> object:
-        return (super().get_state(), self._x.copy())
+        return (super().get_state(), self._x.copy(), self._next_time_event,
+                self._disc_set.copy())
 
     def free_state(self, state: object) -> None:
         super().free_state(state[0])  # type: ignore[index]
 
     def set_state(self, state: object) -> None:
-        fmu_state, x = state  # type: ignore[misc]
+        fmu_state, x, next_event, disc = state  # type: ignore[misc]
         super().set_state(fmu_state)
         self._x = x.copy()
+        self._next_time_event = next_event
+        self._disc_set = disc.copy()
         self._set_x(self._t, self._x)

@@ -149,7 +149,10 @@ static int settable(Instance *inst, const char *fn, const VarInfo *vi)
 {
     int allowed = 0;
     if (vi->causality == CA_INPUT) {
-        allowed = MODE_INSTANTIATED | MODE_INIT | MODE_STEP | MODE_EVENT | MODE_CONT;
+        /* Model Exchange: a discrete input changes only at an event (FMI 2.0 3.2.3,
+         * FMI 3.0 3.2.2), so it cannot be set in Continuous-Time Mode */
+        allowed = MODE_INSTANTIATED | MODE_INIT | MODE_STEP | MODE_EVENT
+                  | (vi->variability == VA_CONTINUOUS ? MODE_CONT : 0);
     } else if (vi->causality == CA_PARAMETER && vi->variability == VA_FIXED) {
         allowed = MODE_INSTANTIATED | MODE_INIT;
     } else if (vi->causality == CA_PARAMETER && vi->variability == VA_TUNABLE) {
@@ -417,7 +420,8 @@ static int all_finite(const double x[], int n)
     return 1;
 }
 
-static void handle_event(Instance *inst)
+/* Returns non-zero if the model asks to terminate. */
+static int handle_event(Instance *inst)
 {
     ModelEventInfo info;
     memset(&info, 0, sizeof info);
@@ -428,6 +432,18 @@ static void handle_event(Instance *inst)
     model_calculate(&inst->s.v);
     eval_indicators(inst, inst->s.z_prev);
     inst->s.n_events++;
+    return info.terminate;
+}
+
+/* The model asked to terminate at its event at time t (handle_event left the values
+ * after the event in the instance): end the step there. */
+static Status end_terminated(Instance *inst, double t)
+{
+    inst->s.dirty = 0;
+    inst->s.terminated = 1;
+    core_log(inst, ST_OK, "logEvents",
+             "DoStep: the model terminated the simulation at t = %.16g.", t);
+    return ST_DISCARD;
 }
 
 Status core_do_step(Instance *inst, double tc, double H)
@@ -440,6 +456,11 @@ Status core_do_step(Instance *inst, double tc, double H)
     int i, nonfinite = 0;
 
     if (core_bad_mode(inst, "DoStep", MODE_STEP)) return ST_ERROR;
+    if (s->terminated) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "DoStep: the model terminated the simulation at t = %.16g.", v->time);
+        return ST_ERROR;
+    }
     if (!(H > 0) || isinf(H)) {
         core_log(inst, ST_ERROR, "logStatusError",
                  "DoStep: communicationStepSize = %.16g must be > 0 and finite.", H);
@@ -470,7 +491,7 @@ Status core_do_step(Instance *inst, double tc, double H)
             if (s->next_event_time > t + ev_tol) break;  /* at t_end up to rounding */
             /* time event at t */
             load_states(inst, t, x);
-            handle_event(inst);
+            if (handle_event(inst)) return end_terminated(inst, t);
             for (i = 0; i < NX; i++) x[i] = *state_ptr(v, i);
             if (s->next_event_time <= t) s->next_event_time = INFINITY;
             continue;
@@ -535,7 +556,7 @@ Status core_do_step(Instance *inst, double tc, double H)
                 t = t_ev;
                 for (i = 0; i < NX; i++) x[i] = xn[i];
                 load_states(inst, t, x);
-                handle_event(inst);
+                if (handle_event(inst)) return end_terminated(inst, t);
                 for (i = 0; i < NX; i++) x[i] = *state_ptr(v, i);
                 continue;
             }
@@ -545,7 +566,7 @@ Status core_do_step(Instance *inst, double tc, double H)
         for (i = 0; i < NX; i++) x[i] = xn[i];
         if (t >= s->next_event_time) {
             load_states(inst, t, x);
-            handle_event(inst);
+            if (handle_event(inst)) return end_terminated(inst, t);
             for (i = 0; i < NX; i++) x[i] = *state_ptr(v, i);
         }
     }

@@ -36,6 +36,7 @@ typedef struct {
     double z_prev[NZ > 0 ? NZ : 1];
     int z_valid;
     double start_time;
+    int terminated;              /* the model asked to terminate (ModelEventInfo.terminate) */
     unsigned long n_steps, n_rejected, n_events;
     /* Co-Simulation input derivatives (FMI 2 fmi2SetRealInputDerivatives), per continuous
      * Real input (MODEL_U_VR): over a step the input is u_ref + u_der (t - u_tref), where
@@ -101,7 +102,9 @@ Status core_enter_init(Instance *inst, double start_time);
 Status core_exit_init(Instance *inst);   /* checks parameters; CS: -> MODE_STEP, ME: -> MODE_EVENT */
 
 /* Co-Simulation step over [tc, tc + h]; the inputs are held, or follow their first
- * derivatives (core_set_input_derivatives). */
+ * derivatives (core_set_input_derivatives).  If the model asks to terminate at an event
+ * (ModelEventInfo.terminate), the step ends there: the instance holds the values at that
+ * time, s.terminated is set, ST_DISCARD is returned and further steps are refused. */
 Status core_do_step(Instance *inst, double tc, double h);
 
 /* First derivatives of continuous Real inputs (order[i] must be 1), with respect to the

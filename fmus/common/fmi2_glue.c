@@ -416,9 +416,12 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    (void)s;
-    (void)value;
     CHECK_C("GetBooleanStatus");
+    if (core_null_arg(INST, "fmi2GetBooleanStatus", "value", value, 1)) return fmi2Error;
+    if (s == fmi2Terminated) {  /* after a DoStep that returned Discard */
+        *value = INST->s.terminated ? fmi2True : fmi2False;
+        return fmi2OK;
+    }
     return fmi2Discard;
 }
 

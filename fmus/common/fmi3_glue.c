@@ -10,6 +10,7 @@ typedef struct {
     Instance core;              /* first member: Instance* and Fmi3Instance* convert */
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback logger;
+    int early_return_allowed;   /* Co-Simulation: earlyReturnAllowed of the instantiation */
 } Fmi3Instance;
 
 static void fmi3_log_cb(Instance *inst, Status status, const char *category, const char *message)
@@ -83,7 +84,8 @@ fmi3Instance fmi3InstantiateCoSimulation(
     size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
     fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate)
 {
-    (void)resourcePath; (void)visible; (void)earlyReturnAllowed;
+    Fmi3Instance *c;
+    (void)resourcePath; (void)visible;
     (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables;
     (void)intermediateUpdate;
     if (eventModeUsed) {
@@ -93,8 +95,10 @@ fmi3Instance fmi3InstantiateCoSimulation(
                        "(hasEventMode=false): events are handled inside fmi3DoStep.");
         return NULL;
     }
-    return instantiate(instanceName, instantiationToken, loggingOn, instanceEnvironment,
-                       logMessage, KIND_CS);
+    c = (Fmi3Instance *)instantiate(instanceName, instantiationToken, loggingOn,
+                                    instanceEnvironment, logMessage, KIND_CS);
+    if (c) c->early_return_allowed = earlyReturnAllowed != fmi3False;
+    return c;
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(
@@ -636,5 +640,13 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
     if (lastSuccessfulTime) *lastSuccessfulTime = INST->s.v.time;
+    if (st == ST_DISCARD && INST->s.terminated) {
+        /* the model asked to terminate: the step ended at lastSuccessfulTime (an early
+         * return if the importer allowed it) */
+        if (terminateSimulation) *terminateSimulation = fmi3True;
+        if (earlyReturn && ((Fmi3Instance *)instance)->early_return_allowed)
+            *earlyReturn = fmi3True;
+        return fmi3OK;
+    }
     return (fmi3Status)st;
 }

@@ -226,10 +226,14 @@ parameters = {{a = -1.0}}
     np.testing.assert_array_equal(fixed.run().data, plain.run().data)
 
 
-def test_parameter_of_an_unsettable_type_is_refused_at_construction(two_mass_fmu, tmp_path):
-    """An FMI 3 Int16 parameter (no setter here) is a ConfigError naming the key when the
-    component is built, not at setup."""
+def test_parameter_is_set_with_the_setter_of_its_declared_type(two_mass_fmu, tmp_path):
+    """An FMI 3 Int16 parameter is set with fmi3SetInt16 (the setters of every FMI 3
+    type are used; a model description declaring Int16 over the binary's Int32 makes the
+    binary refuse it, which shows which setter was called); a fractional value for it is
+    a ConfigError naming the key when the component is built."""
     import zipfile
+
+    from cosim.errors import InitializationRejected
 
     src, fmu = two_mass_fmu[3], tmp_path / "int16.fmu"
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(fmu, "w") as zout:
@@ -242,6 +246,11 @@ def test_parameter_of_an_unsettable_type_is_refused_at_construction(two_mass_fmu
                                     '<Int16 name="contact_model"').encode()
             zout.writestr(item, data)
     with pytest.raises(ConfigError) as exc:
-        FMUComponent("p", fmu, parameters={"contact_model": 2})
+        FMUComponent("p", fmu, parameters={"contact_model": 2.5})
     assert exc.value.key == "components.p.parameters.contact_model"
-    assert "setting a Int16 variable is not supported" in str(exc.value)
+    assert "'contact_model' is of type Int16: expected an integer (got 2.5)" in str(exc.value)
+    plant = FMUComponent("p", fmu, parameters={"contact_model": 2})
+    with pytest.raises(InitializationRejected, match="set contact_model returned Error") as exc:
+        plant.setup(0.0)
+    assert "fmi3SetInt16: unknown value reference 32" in exc.value.log
+    plant.terminate()

@@ -1,4 +1,4 @@
-"""Model Exchange FMUs wrapped with a scipy integrator (models without events)."""
+"""Model Exchange FMUs wrapped with a scipy integrator (events: also tests/conformance)."""
 
 import numpy as np
 import pytest
@@ -70,17 +70,25 @@ parameters = {{a = {A}, b = {B}, x0 = {X0}}}
         plant.terminate()
 
 
-def test_time_event_model_is_refused(build_test_fmu):
-    plant = MEComponent("plant", build_test_fmu("TimeEvent", 2))
-    with pytest.raises(ConfigError, match=r"announces a time event at t = 0.5"):
-        Master([plant], [], MasterOptions(stop=0.1, step=0.01)).run()
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_time_event_model_matches_analytic(build_test_fmu, fmi_version):
+    """A time event between communication points (it was refused: 'announces a time
+    event'): y steps 0 -> 1 at t_step = 0.5 and x integrates it, x = max(0, t - 0.5)."""
+    plant = MEComponent("plant", build_test_fmu("TimeEvent", fmi_version),
+                        integrator={"rtol": 1e-10, "atol": 1e-12})
+    r = Master([plant], [], MasterOptions(stop=0.99, step=0.03)).run()
+    t = r["time"]
+    np.testing.assert_array_equal(r["plant.y"], (t >= 0.5).astype(float))
+    np.testing.assert_allclose(r["plant.x"], np.maximum(0.0, t - 0.5), rtol=0, atol=1e-12)
 
 
-def test_event_indicators_are_refused():
+def test_event_indicators_are_accepted():
+    """A model with event indicators builds (it was refused: 'the Model Exchange wrapper
+    supports models without events'); tests/conformance compares its runs."""
     from fmus.build import locate
 
-    with pytest.raises(ConfigError, match=r"event indicator\(s\); the Model Exchange wrapper"):
-        MEComponent("plant", locate("TwoMassContact", 2))
+    plant = MEComponent("plant", locate("TwoMassContact", 2))
+    assert plant._nz == 2
 
 
 def test_non_finite_derivatives_stop_the_run(build_test_fmu):

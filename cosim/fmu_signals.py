@@ -1,0 +1,240 @@
+"""FMU ports of every numeric type as the master's float64 signals.
+
+The master exchanges float64 vectors.  An FMU input or output of another numeric type
+is carried exactly or not at all:
+
+* Real / Float64: as is; Float32 through ``fmi3Get/SetFloat32`` (widening is exact; a
+  value set into a Float32 input is rounded to float32, as the variable's type says);
+* Integer, Enumeration (FMI 2, 32 bit), Int8 .. UInt32 (FMI 3): every value is a float64
+  exactly; a value set must be an integer in the type's range;
+* Int64 / UInt64 (FMI 3) and Enumeration (FMI 3, Int64): exact up to 2**53 in magnitude;
+  an output beyond is an error (a float64 would round it), an input likewise;
+* Boolean: 0.0 / 1.0; a value set must be 0 or 1.
+
+A value that the variable cannot hold exactly raises
+:class:`~cosim.errors.SignalConversionError` naming the component, the variable, the
+value and what the type holds.  String, Binary and Clock variables and FMI 3 arrays are
+not ports (:func:`port_refusal` gives the reason).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SignalConversionError
+
+__all__ = ["PortType", "PORT_TYPES", "port_type", "port_refusal", "TypedPorts"]
+
+_EXACT = 2.0 ** 53
+
+
+@dataclass(frozen=True)
+class PortType:
+    """How one FMI variable type is carried as a float64 signal.
+
+    Attributes
+    ----------
+    name : str
+        The type's name in the model description (``Int32``).
+    ctype : type
+        The ctypes type of the C arrays of the get/set functions.
+    getter, setter : str
+        Names of the C functions (``fmi2GetInteger``, ``fmi3SetInt32``).
+    lo, hi : float
+        Range of values carried exactly (integers), ``-inf``/``inf`` for floats.
+    integral : bool
+        Values must be integers.
+    """
+
+    name: str
+    ctype: type
+    getter: str
+    setter: str
+    lo: float = -np.inf
+    hi: float = np.inf
+    integral: bool = False
+
+    @property
+    def expected(self) -> str:
+        """What a value of this type is, for messages."""
+        if self.name == "Boolean":
+            return "0 or 1 (a Boolean)"
+        if self.integral:
+            return f"an integer in [{self.lo:.0f}, {self.hi:.0f}] (an exact {self.name})"
+        return f"a {self.name}"
+
+
+def _int(fmi: int, name: str, ctype: type, bits: int, signed: bool, c_name: str) -> PortType:
+    lo = -(2.0 ** (bits - 1)) if signed else 0.0
+    hi = 2.0 ** (bits - 1) - 1 if signed else 2.0 ** bits - 1
+    lo, hi = max(lo, -_EXACT), min(hi, _EXACT)
+    return PortType(name, ctype, f"fmi{fmi}Get{c_name}", f"fmi{fmi}Set{c_name}", lo, hi, True)
+
+
+#: The numeric types carried as signals, by FMI version and type name.
+PORT_TYPES: dict[int, dict[str, PortType]] = {
+    2: {"Real": PortType("Real", ctypes.c_double, "fmi2GetReal", "fmi2SetReal"),
+        "Integer": _int(2, "Integer", ctypes.c_int32, 32, True, "Integer"),
+        "Enumeration": _int(2, "Enumeration", ctypes.c_int32, 32, True, "Integer"),
+        "Boolean": PortType("Boolean", ctypes.c_int32, "fmi2GetBoolean", "fmi2SetBoolean",
+                            0.0, 1.0, True)},
+    3: {"Float64": PortType("Float64", ctypes.c_double, "fmi3GetFloat64", "fmi3SetFloat64"),
+        "Float32": PortType("Float32", ctypes.c_float, "fmi3GetFloat32", "fmi3SetFloat32"),
+        "Int8": _int(3, "Int8", ctypes.c_int8, 8, True, "Int8"),
+        "UInt8": _int(3, "UInt8", ctypes.c_uint8, 8, False, "UInt8"),
+        "Int16": _int(3, "Int16", ctypes.c_int16, 16, True, "Int16"),
+        "UInt16": _int(3, "UInt16", ctypes.c_uint16, 16, False, "UInt16"),
+        "Int32": _int(3, "Int32", ctypes.c_int32, 32, True, "Int32"),
+        "UInt32": _int(3, "UInt32", ctypes.c_uint32, 32, False, "UInt32"),
+        "Int64": _int(3, "Int64", ctypes.c_int64, 64, True, "Int64"),
+        "UInt64": _int(3, "UInt64", ctypes.c_uint64, 64, False, "UInt64"),
+        "Enumeration": _int(3, "Enumeration", ctypes.c_int64, 64, True, "Int64"),
+        "Boolean": PortType("Boolean", ctypes.c_bool, "fmi3GetBoolean", "fmi3SetBoolean",
+                            0.0, 1.0, True)},
+}
+
+
+def port_type(fmi_version: int, variable) -> PortType | None:
+    """The :class:`PortType` of an fmpy model variable, or None if it is not a port.
+
+    Parameters
+    ----------
+    fmi_version : int
+        2 or 3.
+    variable : fmpy.model_description.ModelVariable
+        The variable.
+
+    Returns
+    -------
+    PortType or None
+        None for String, Binary, Clock and array variables.
+    """
+    if getattr(variable, "dimensions", None):
+        return None
+    return PORT_TYPES[fmi_version].get(variable.type)
+
+
+def port_refusal(fmi_version: int, variable) -> str | None:
+    """Why the variable cannot be an input or output of the master, or None if it can.
+
+    Parameters
+    ----------
+    fmi_version : int
+        2 or 3.
+    variable : fmpy.model_description.ModelVariable
+        The variable.
+
+    Returns
+    -------
+    str or None
+        One line naming the variable, its type and what is supported.
+    """
+    if port_type(fmi_version, variable) is not None:
+        return None
+    supported = ", ".join(PORT_TYPES[fmi_version])
+    what = ("an array variable" if getattr(variable, "dimensions", None)
+            else f"of type {variable.type}")
+    return (f"{variable.name!r} is {what}; the master carries scalar numeric signals "
+            f"({supported}) only")
+
+
+class TypedPorts:
+    """The ports of one direction (inputs or outputs) grouped by type, with the C arrays
+    and functions to set or get them all.
+
+    Parameters
+    ----------
+    component : str
+        Component name (messages).
+    names : sequence of str
+        The ports, in the component's order.
+    variables : dict
+        Name -> fmpy model variable.
+    fmi_version : int
+        2 or 3.
+    dll : ctypes.CDLL
+        The FMU's binary.
+    """
+
+    def __init__(self, component: str, names, variables: dict, fmi_version: int, dll) -> None:
+        self.component = component
+        self.names = tuple(names)
+        self.fmi_version = fmi_version
+        groups: dict[str, list[int]] = {}
+        for k, n in enumerate(self.names):
+            groups.setdefault(variables[n].type, []).append(k)
+        self.groups = []
+        for tname, idx in groups.items():
+            pt = PORT_TYPES[fmi_version][tname]
+            vrs = (ctypes.c_uint32 * len(idx))(*[variables[self.names[k]].valueReference
+                                                  for k in idx])
+            buf = (pt.ctype * len(idx))()
+            self.groups.append((pt, np.array(idx, dtype=np.intp), vrs, buf,
+                                getattr(dll, pt.getter), getattr(dll, pt.setter)))
+
+    def _call(self, f, instance, vrs, buf) -> int:
+        n = len(vrs)
+        if self.fmi_version == 2:
+            return f(instance, vrs, n, buf)
+        return f(instance, vrs, n, buf, n)
+
+    def set(self, instance, values: np.ndarray, t: float) -> tuple[int, str]:
+        """Set every port from the float vector ``values``.
+
+        Returns
+        -------
+        tuple of (int, str)
+            The worst status and the name of the C function that returned it.
+
+        Raises
+        ------
+        SignalConversionError
+            A value the port's type cannot hold exactly.
+        """
+        worst, call = 0, ""
+        for pt, idx, vrs, buf, _, setter in self.groups:
+            x = values[idx]
+            if pt.integral:
+                bad = (x != np.round(x)) | (x < pt.lo) | (x > pt.hi) | ~np.isfinite(x)
+                if bad.any():
+                    k = int(idx[np.argmax(bad)])
+                    raise SignalConversionError(self.component, self.names[k], t,
+                                                float(values[k]), pt.expected)
+            for j, xj in enumerate(x):
+                buf[j] = bool(xj) if pt.ctype is ctypes.c_bool else (
+                    int(xj) if pt.integral else float(xj))
+            s = self._call(setter, instance, vrs, buf)
+            if s > worst:
+                worst, call = s, pt.setter
+        return worst, call
+
+    def get(self, instance, out: np.ndarray, t: float) -> tuple[int, str]:
+        """Get every port into the float vector ``out``.
+
+        Returns
+        -------
+        tuple of (int, str)
+            The worst status and the name of the C function that returned it.
+
+        Raises
+        ------
+        SignalConversionError
+            An Int64/UInt64 value beyond 2**53 in magnitude.
+        """
+        worst, call = 0, ""
+        for pt, idx, vrs, buf, getter, _ in self.groups:
+            s = self._call(getter, instance, vrs, buf)
+            if s > worst:
+                worst, call = s, pt.getter
+            for j, k in enumerate(idx):
+                x = buf[j]
+                if pt.name == "Boolean":
+                    x = 1 if x else 0
+                elif pt.integral and not pt.lo <= x <= pt.hi:
+                    raise SignalConversionError(self.component, self.names[k], t, x,
+                                                pt.expected)
+                out[k] = float(x)
+        return worst, call

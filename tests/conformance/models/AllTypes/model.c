@@ -1,0 +1,13 @@
+/* Conformance model: every variable type of the toolchain, in and out. */
+#include "model_api.h"
+
+int model_check(const Variables *v, char *msg, size_t len) { (void)v; (void)msg; (void)len; return 0; }
+void model_initialize(Variables *v) { (void)v; }
+void model_calculate(Variables *v)
+{
+    v->y_real = v->k_real * v->u_real;
+    v->y_int = v->k_int * v->u_int;
+    v->y_bool = v->invert ? !v->u_bool : (v->u_bool != 0);
+    v->y_count = v->u_int + (v->u_bool ? 1 : 0);
+}
+void model_event_update(Variables *v, ModelEventInfo *info) { (void)v; (void)info; }
