@@ -165,6 +165,10 @@ class FMUComponent(Component):
         self.info: FMUInfo = load_fmu_info(path)
         key = f"components.{name}"
         self._check_interface()
+        clocks = [v.name for v in self.info.md.modelVariables if v.type == "Clock"]
+        if clocks:
+            raise FMULoadError(f"{self.info.path}: the FMU has clocks ({', '.join(clocks)}); "
+                               f"FMI 3 clocks are not supported (FMUs without clocks are)")
         if fmi_version is not None and fmi_version != self.info.fmi_version:
             raise ConfigError(f"the FMU {self.info.path.name} is FMI "
                               f"{self.info.md.fmiVersion}", key=f"{key}.fmi_version",

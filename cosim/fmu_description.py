@@ -137,6 +137,10 @@ def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
     if md.fmiVersion not in ("2.0",) and not md.fmiVersion.startswith("3."):
         raise FMULoadError(f"{p}: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 only)")
     if md.coSimulation is None and md.modelExchange is None:
+        if getattr(md, "scheduledExecution", None) is not None:
+            raise FMULoadError(f"{p}: the FMU offers Scheduled Execution only; Scheduled "
+                               f"Execution is not supported (Co-Simulation and Model "
+                               f"Exchange are)")
         raise FMULoadError(f"{p}: the FMU offers neither Co-Simulation nor Model Exchange")
     try:
         platforms = fmpy.supported_platforms(str(p))

@@ -1,0 +1,82 @@
+"""The FMI feature table of docs/master.md against the suite: every *supported* row
+names a conformance test that exists, every *refused* row a message the code raises
+(the clock and Scheduled Execution refusals are run here)."""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+import re
+import zipfile
+
+import pytest
+
+from cosim.errors import FMULoadError
+from cosim.fmu_component import FMUComponent
+
+ROOT = pathlib.Path(__file__).parents[2]
+HERE = pathlib.Path(__file__).parent
+
+
+def _rows() -> list[tuple[str, str, str]]:
+    text = (ROOT / "docs" / "master.md").read_text()
+    section = text.split("## FMI feature support", 1)[1].split("\n## ", 1)[0]
+    rows = []
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[0] not in ("feature", "---"):
+            rows.append((cells[0], cells[1], cells[2].strip("`")))
+    return rows
+
+
+def _tests_of(path: pathlib.Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    return {n.name for n in tree.body if isinstance(n, ast.FunctionDef)
+            and n.name.startswith("test_")}
+
+
+def test_every_supported_feature_names_an_existing_conformance_test():
+    rows = _rows()
+    assert len(rows) >= 15
+    supported = [r for r in rows if r[1] == "supported"]
+    assert len(supported) >= 10
+    for feature, _, ref in supported:
+        file, name = ref.split("::")
+        assert name in _tests_of(HERE / file), f"{feature}: no test {ref}"
+
+
+def test_every_refusal_message_is_in_the_code():
+    code = "\n".join(p.read_text() for p in (ROOT / "cosim").rglob("*.py"))
+    code = re.sub(r'"\s*\n\s*f?"', "", code)  # join implicitly concatenated strings
+    for feature, status, message in _rows():
+        if status == "refused":
+            assert message in code, f"{feature}: {message!r} not raised anywhere"
+
+
+def _edit(src, dst, edit):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode()).encode()
+            zout.writestr(item, data)
+    return dst
+
+
+def test_clocks_and_scheduled_execution_are_refused_in_one_line(conformance_fmu, tmp_path):
+    src = conformance_fmu("AllTypes", 3)
+    clocked = _edit(src, tmp_path / "clock.fmu", lambda t: t.replace(
+        "</ModelVariables>", '<Clock name="tick" valueReference="70" causality="input" '
+        'intervalVariability="triggered"/></ModelVariables>'))
+    with pytest.raises(FMULoadError) as exc:
+        FMUComponent("c", clocked)
+    assert str(exc.value) == (f"{clocked}: the FMU has clocks (tick); FMI 3 clocks are not "
+                              f"supported (FMUs without clocks are)")
+    scheduled = _edit(src, tmp_path / "se.fmu", lambda t: re.sub(
+        r"<ModelExchange [^>]*/>\s*<CoSimulation ([^>]*)/>",
+        r"<ScheduledExecution \1/>", t))
+    with pytest.raises(FMULoadError) as exc:
+        FMUComponent("c", scheduled)
+    assert str(exc.value) == (f"{scheduled}: the FMU offers Scheduled Execution only; "
+                              f"Scheduled Execution is not supported (Co-Simulation and "
+                              f"Model Exchange are)")
