@@ -92,17 +92,18 @@ def _value_of_type(t: str, value: Any) -> Any:
     raise ValueError(f"setting a {t} variable is not supported")
 
 
-def _start_number(var) -> float | None:
-    """The start value of a scalar numeric variable as a float (None: no start, or not
-    a scalar number)."""
+def _start_numbers(var) -> list[float] | None:
+    """The start value(s) of a numeric variable as floats, one per element (None: no
+    start, or not numeric)."""
     start = var.start
-    if start is None or getattr(var, "dimensions", None):
+    if start is None:
         return None
+    items = str(start).split()
     if var.type == "Boolean":
-        return 1.0 if str(start).strip().lower() in ("true", "1") else 0.0
+        return [1.0 if x.lower() in ("true", "1") else 0.0 for x in items]
     try:
-        return float(start)
-    except (TypeError, ValueError):
+        return [float(x) for x in items]
+    except ValueError:
         return None
 
 
@@ -196,15 +197,20 @@ class FMUComponent(Component):
         for pname, value in (parameters or {}).items():
             self._values.append((self._check(variables, pname, value, ("parameter",),
                                              f"{key}.parameters.{pname}"), value))
+        ports = self.info.ports
         starts = {}
-        for v in self.info.md.modelVariables:
-            if v.name in self.input_names:
-                x = _start_number(v)
-                starts[v.name] = 0.0 if x is None else x
+        for n in self.input_names:
+            vname, element = ports[n]
+            x = _start_numbers(variables[vname])
+            starts[n] = x[element] if x and element < len(x) else 0.0
         for iname, value in (start or {}).items():
             var = self._check(variables, iname, value, ("input",), f"{key}.start.{iname}")
             self._values.append((var, value))
-            if iname in starts:
+            if getattr(var, "dimensions", None):
+                for n, x in zip((p for p in self.input_names if ports[p][0] == iname),
+                                self._array_value(var, value)):
+                    starts[n] = float(x)
+            elif iname in starts:
                 starts[iname] = float(_value_of_type(var.type, value))
         self.input_start = starts
         if input_extrapolation not in ("hold", "linear"):
@@ -431,8 +437,11 @@ class FMUComponent(Component):
         variables = self.info.variables
         v = 2 if self.info.fmi_version == 2 else 3
         vr_t = ctypes.c_uint32
-        self._vr_in = (vr_t * n_in)(*[variables[n].valueReference for n in self.input_names])
-        self._vr_out = (vr_t * n_out)(*[variables[n].valueReference for n in self.output_names])
+        ports = self.info.ports
+        self._vr_in = (vr_t * n_in)(*[variables[ports[n][0]].valueReference
+                                      for n in self.input_names])
+        self._vr_out = (vr_t * n_out)(*[variables[ports[n][0]].valueReference
+                                        for n in self.output_names])
         self._c_in = (ctypes.c_double * n_in)()
         self._c_out = (ctypes.c_double * n_out)()
         self._in_view = np.ctypeslib.as_array(self._c_in) if n_in else np.zeros(0)
@@ -469,10 +478,11 @@ class FMUComponent(Component):
     def _typed_ports(self, names: tuple[str, ...], dll) -> TypedPorts | None:
         """The ports grouped by type if any is not a Float64/Real (else None: the fast
         path of one float64 array)."""
-        variables = self.info.variables
-        if all(variables[n].type in ("Real", "Float64") for n in names):
+        variables, ports = self.info.variables, self.info.ports
+        if all(ports[n] == (n, 0) and variables[n].type in ("Real", "Float64")
+               and not getattr(variables[n], "dimensions", None) for n in names):
             return None
-        return TypedPorts(self.name, names, variables, self.info.fmi_version, dll)
+        return TypedPorts(self.name, names, ports, variables, self.info.fmi_version, dll)
 
     def _fail(self, call: str, status: int, t: float) -> StepFailed:
         self._failed = status

@@ -19,7 +19,7 @@ import fmpy
 from fmpy.model_description import ModelDescription, read_model_description
 
 from .errors import FMULoadError
-from .fmu_signals import port_type
+from .fmu_signals import element_names, port_type
 
 __all__ = ["FMUInfo", "load_fmu_info", "describe_fmu", "REAL_TYPES"]
 
@@ -44,12 +44,16 @@ class FMUInfo:
     fmi_version : int
         2 or 3.
     inputs, outputs : tuple of str
-        Input and output names, in model-description order: the scalar variables of a
+        Input and output port names, in model-description order: the variables of a
         numeric type (Real, Integer, Enumeration, Boolean; FMI 3: Float32/64, Int8 ..
-        UInt64, Boolean), carried as float64 signals (:mod:`cosim.fmu_signals`).
+        UInt64, Boolean), carried as float64 signals (:mod:`cosim.fmu_signals`); the
+        elements of a fixed-size FMI 3 array as ``name[i,j]``.
     feedthrough : dict of str to frozenset of str
         Output -> inputs it depends on directly (from ModelStructure; an output
         without a ``dependencies`` attribute depends on every input).
+    ports : dict of str to (str, int)
+        Port name -> (variable name, element index): a scalar is its own port, a
+        fixed-size FMI 3 array has one port ``name[i,j]`` per element.
     """
 
     path: pathlib.Path
@@ -58,6 +62,7 @@ class FMUInfo:
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
     feedthrough: dict
+    ports: dict = None  # type: ignore[assignment]
 
     @property
     def variables(self) -> dict:
@@ -84,16 +89,21 @@ def _cleanup() -> None:  # pragma: no cover - process exit
         shutil.rmtree(d, ignore_errors=True)
 
 
-def _feedthrough(md: ModelDescription, inputs: tuple[str, ...],
-                 outputs: tuple[str, ...]) -> dict:
+def _feedthrough(md: ModelDescription, inputs: tuple[str, ...], outputs: tuple[str, ...],
+                 ports: dict) -> dict:
+    """Output port -> input ports it depends on (an array's elements all depend on what
+    the array variable depends on)."""
     declared = {u.variable.name: u for u in md.outputs}
+    elements: dict[str, list[str]] = {}
+    for n in inputs:
+        elements.setdefault(ports[n][0], []).append(n)
     ft = {}
     for o in outputs:
-        unknown = declared.get(o)
+        unknown = declared.get(ports[o][0])
         if unknown is None or unknown.dependencies is None:
             deps = frozenset(inputs)
         else:
-            deps = frozenset(d.name for d in unknown.dependencies if d.name in inputs)
+            deps = frozenset(e for d in unknown.dependencies for e in elements.get(d.name, ()))
         if deps:
             ft[o] = deps
     return ft
@@ -150,12 +160,16 @@ def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
         raise FMULoadError(f"{p}: the FMU has no binary for this platform ({fmpy.platform}); "
                            f"it has: {', '.join(platforms) or 'none'}")
     fmi_version = 2 if md.fmiVersion == "2.0" else 3
-    inputs = tuple(v.name for v in md.modelVariables
-                   if v.causality == "input" and port_type(fmi_version, v) is not None)
-    outputs = tuple(v.name for v in md.modelVariables
-                    if v.causality == "output" and port_type(fmi_version, v) is not None)
+    ports: dict[str, tuple[str, int]] = {}
+    for v in md.modelVariables:
+        if v.causality in ("input", "output") and port_type(fmi_version, v) is not None:
+            for k, element in enumerate(element_names(v)):
+                ports[element] = (v.name, k)
+    kind = {v.name: v.causality for v in md.modelVariables}
+    inputs = tuple(n for n, (v, _) in ports.items() if kind[v] == "input")
+    outputs = tuple(n for n, (v, _) in ports.items() if kind[v] == "output")
     info = FMUInfo(p, md, fmi_version, inputs, outputs,
-                   _feedthrough(md, inputs, outputs))
+                   _feedthrough(md, inputs, outputs, ports), ports)
     with _lock:
         _cache[key] = info
     return info

@@ -94,9 +94,9 @@ class MEComponent(FMUComponent):
                        len(getattr(md, "eventIndicators", None) or []))
         self.integrator = IntegratorOptions(name, integrator)
         self._nx = len(md.derivatives)
-        variables = self.info.variables
+        variables, ports = self.info.variables, self.info.ports
         self._discrete_in = tuple(n for n in self.input_names
-                                  if variables[n].variability != "continuous")
+                                  if variables[ports[n][0]].variability != "continuous")
         self._continuous_in = tuple(n for n in self.input_names
                                     if n not in self._discrete_in)
 
@@ -153,9 +153,9 @@ class MEComponent(FMUComponent):
         from .fmu_signals import TypedPorts
 
         variables, dll = self.info.variables, self._fmu.dll
-        self._ports_cont = TypedPorts(self.name, self._continuous_in, variables,
+        self._ports_cont = TypedPorts(self.name, self._continuous_in, info.ports, variables,
                                       info.fmi_version, dll)
-        self._ports_disc = TypedPorts(self.name, self._discrete_in, variables,
+        self._ports_disc = TypedPorts(self.name, self._discrete_in, info.ports, variables,
                                       info.fmi_version, dll)
         self._idx_cont = np.array([self.input_names.index(n) for n in self._continuous_in],
                                   dtype=np.intp)

@@ -13,8 +13,9 @@ is carried exactly or not at all:
 
 A value that the variable cannot hold exactly raises
 :class:`~cosim.errors.SignalConversionError` naming the component, the variable, the
-value and what the type holds.  String, Binary and Clock variables and FMI 3 arrays are
-not ports (:func:`port_refusal` gives the reason).
+value and what the type holds.  FMI 3 arrays of fixed size are ports element by element,
+named ``name[i,j]`` (1-based, row-major).  String, Binary and Clock variables and arrays
+sized by structural parameters are not ports (:func:`port_refusal` gives the reason).
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ import numpy as np
 
 from .errors import SignalConversionError
 
-__all__ = ["PortType", "PORT_TYPES", "port_type", "port_refusal", "TypedPorts"]
+__all__ = ["PortType", "PORT_TYPES", "port_type", "element_names", "port_refusal",
+           "TypedPorts"]
 
 _EXACT = 2.0 ** 53
 
@@ -97,6 +99,15 @@ PORT_TYPES: dict[int, dict[str, PortType]] = {
 }
 
 
+def _fixed_dims(variable) -> tuple[int, ...] | None:
+    """The sizes of an array variable, () for a scalar, None if a size is set by a
+    structural parameter."""
+    dims = getattr(variable, "dimensions", None) or []
+    if any(d.start is None for d in dims):
+        return None
+    return tuple(int(d.start) for d in dims)
+
+
 def port_type(fmi_version: int, variable) -> PortType | None:
     """The :class:`PortType` of an fmpy model variable, or None if it is not a port.
 
@@ -110,11 +121,32 @@ def port_type(fmi_version: int, variable) -> PortType | None:
     Returns
     -------
     PortType or None
-        None for String, Binary, Clock and array variables.
+        None for String, Binary and Clock variables and for arrays whose size is set by
+        a structural parameter.
     """
-    if getattr(variable, "dimensions", None):
+    if _fixed_dims(variable) is None:
         return None
     return PORT_TYPES[fmi_version].get(variable.type)
+
+
+def element_names(variable) -> list[str]:
+    """The port names of a variable: its name for a scalar, ``name[i,j]`` (1-based,
+    row-major, as FMI's structured naming) for each element of a fixed-size array.
+
+    Parameters
+    ----------
+    variable : fmpy.model_description.ModelVariable
+        A variable with a :func:`port_type`.
+
+    Returns
+    -------
+    list of str
+    """
+    dims = _fixed_dims(variable) or ()
+    if not dims:
+        return [variable.name]
+    return [f"{variable.name}[{','.join(str(i + 1) for i in idx)}]"
+            for idx in np.ndindex(*dims)]
 
 
 def port_refusal(fmi_version: int, variable) -> str | None:
@@ -135,15 +167,15 @@ def port_refusal(fmi_version: int, variable) -> str | None:
     if port_type(fmi_version, variable) is not None:
         return None
     supported = ", ".join(PORT_TYPES[fmi_version])
-    what = ("an array variable" if getattr(variable, "dimensions", None)
+    what = ("an array whose size is a structural parameter" if _fixed_dims(variable) is None
             else f"of type {variable.type}")
-    return (f"{variable.name!r} is {what}; the master carries scalar numeric signals "
-            f"({supported}) only")
+    return (f"{variable.name!r} is {what}; the master carries numeric signals ({supported}; "
+            f"fixed-size arrays element by element) only")
 
 
 class TypedPorts:
     """The ports of one direction (inputs or outputs) grouped by type, with the C arrays
-    and functions to set or get them all.
+    and functions to set or get them all (an array variable's elements in one call).
 
     Parameters
     ----------
@@ -151,35 +183,47 @@ class TypedPorts:
         Component name (messages).
     names : sequence of str
         The ports, in the component's order.
+    ports : dict
+        Port name -> (variable name, element index), see :func:`element_names`.
     variables : dict
-        Name -> fmpy model variable.
+        Variable name -> fmpy model variable.
     fmi_version : int
         2 or 3.
     dll : ctypes.CDLL
         The FMU's binary.
     """
 
-    def __init__(self, component: str, names, variables: dict, fmi_version: int, dll) -> None:
+    def __init__(self, component: str, names, ports: dict, variables: dict, fmi_version: int,
+                 dll) -> None:
         self.component = component
         self.names = tuple(names)
         self.fmi_version = fmi_version
-        groups: dict[str, list[int]] = {}
+        # type -> variable -> [(element, position in names)]
+        groups: dict[str, dict[str, list[tuple[int, int]]]] = {}
         for k, n in enumerate(self.names):
-            groups.setdefault(variables[n].type, []).append(k)
+            vname, element = ports[n]
+            groups.setdefault(variables[vname].type, {}).setdefault(vname, []).append(
+                (element, k))
         self.groups = []
-        for tname, idx in groups.items():
+        for tname, members in groups.items():
             pt = PORT_TYPES[fmi_version][tname]
-            vrs = (ctypes.c_uint32 * len(idx))(*[variables[self.names[k]].valueReference
-                                                  for k in idx])
+            vnames = list(members)
+            vrs = (ctypes.c_uint32 * len(vnames))(*[variables[v].valueReference
+                                                    for v in vnames])
+            idx = []
+            for v in vnames:
+                elements = sorted(members[v])
+                if [e for e, _ in elements] != list(range(len(elements))):
+                    raise ValueError(f"{component}: every element of {v} must be a port")
+                idx += [k for _, k in elements]
             buf = (pt.ctype * len(idx))()
             self.groups.append((pt, np.array(idx, dtype=np.intp), vrs, buf,
                                 getattr(dll, pt.getter), getattr(dll, pt.setter)))
 
     def _call(self, f, instance, vrs, buf) -> int:
-        n = len(vrs)
         if self.fmi_version == 2:
-            return f(instance, vrs, n, buf)
-        return f(instance, vrs, n, buf, n)
+            return f(instance, vrs, len(vrs), buf)
+        return f(instance, vrs, len(vrs), buf, len(buf))
 
     def set(self, instance, values: np.ndarray, t: float) -> tuple[int, str]:
         """Set every port from the float vector ``values``.

@@ -7,18 +7,29 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 
-from .spec import ModelSpec, Variable
+from cosim.errors import ConfigError
+
+from .spec import FMI3_ONLY_TYPES, TEXT_CAPACITY, ModelSpec, Variable
 
 __all__ = ["c_header", "c_source", "model_description", "build_description"]
 
 _GENERATOR = "cosim fmus.build"
-_CTYPE = {"Real": "double", "Integer": "int32_t", "Boolean": "int"}
-_VT = {"Real": "VT_REAL", "Integer": "VT_INTEGER", "Boolean": "VT_BOOLEAN"}
+_CTYPE = {"Real": "double", "Integer": "int32_t", "Boolean": "int", "Float32": "float",
+          "Int8": "int8_t", "UInt8": "uint8_t", "Int16": "int16_t", "UInt16": "uint16_t",
+          "UInt32": "uint32_t", "Int64": "int64_t", "UInt64": "uint64_t",
+          "String": "char", "Binary": "BinaryValue"}
+#: the C enum of types: the first three keep their values (the plants' tables)
+_VT_ORDER = ("Real", "Integer", "Boolean", "Float32", "Int8", "UInt8", "Int16", "UInt16",
+             "UInt32", "Int64", "UInt64", "String", "Binary")
+_VT = {t: "VT_" + t.upper() for t in _VT_ORDER}
 _CA = {"parameter": "CA_PARAMETER", "input": "CA_INPUT", "output": "CA_OUTPUT",
        "local": "CA_LOCAL", "independent": "CA_INDEPENDENT"}
 _VA = {"constant": "VA_CONSTANT", "fixed": "VA_FIXED", "tunable": "VA_TUNABLE",
        "discrete": "VA_DISCRETE", "continuous": "VA_CONTINUOUS"}
-_FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+_FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String",
+              "Float32": "Float32", "Int8": "Int8", "UInt8": "UInt8", "Int16": "Int16",
+              "UInt16": "UInt16", "UInt32": "UInt32", "Int64": "Int64", "UInt64": "UInt64",
+              "Binary": "Binary"}
 
 
 def _c_double(x: float | None, default: str) -> str:
@@ -55,14 +66,18 @@ def c_header(spec: ModelSpec) -> str:
         f"#define NX {nx}", f"#define NZ {nz}",
         f"#define NU {nu}  /* continuous Real inputs (input derivatives) */",
         f"#define MODEL_CAN_INTERPOLATE_INPUTS {int(spec.can_interpolate_inputs)}",
+        f"#define MODEL_HAS_ARRAYS {int(any(v.dimensions for v in spec.variables))}",
+        f"#define TEXT_CAPACITY {TEXT_CAPACITY}  /* bytes of a String (with NUL) or Binary */",
         f"#define N_VARS {len(spec.variables)}",
         f"#define MAX_VR {max(v.vr for v in spec.variables)}", "",
     ]
     lines += [f"#define VR_{v.cname} {v.vr}" for v in spec.variables]
-    lines += ["", "typedef struct {"]
-    lines += [f"    {_CTYPE[v.type]} {v.cname};  /* {v.name} [{v.unit}] */" for v in spec.variables]
+    lines += ["", "typedef struct { size_t size; unsigned char data[TEXT_CAPACITY]; } BinaryValue;",
+              "", "typedef struct {"]
+    lines += [f"    {_CTYPE[v.type]} {v.cname}{_c_extent(v)};  /* {v.name} [{v.unit}] */"
+              for v in spec.variables]
     lines += ["} Variables;", "",
-              "typedef enum { VT_REAL, VT_INTEGER, VT_BOOLEAN } VarType;",
+              "typedef enum { " + ", ".join(_VT[t] for t in _VT_ORDER) + " } VarType;",
               "typedef enum { CA_PARAMETER, CA_INPUT, CA_OUTPUT, CA_LOCAL, CA_INDEPENDENT } "
               "Causality;",
               "typedef enum { VA_CONSTANT, VA_FIXED, VA_TUNABLE, VA_DISCRETE, VA_CONTINUOUS } "
@@ -77,6 +92,10 @@ def c_header(spec: ModelSpec) -> str:
               "    int has_start;",
               "    double start;",
               "    double min, max;   /* checked on set */",
+              "    size_t count;      /* elements: 1, or the size of an FMI 3 array */",
+              "    const double *start_values;  /* an array's start values, else NULL */",
+              "    const char *start_text;      /* a String's start (Binary: its bytes) */",
+              "    size_t start_size;           /* bytes of a Binary's start */",
               "} VarInfo;", "",
               "extern const VarInfo MODEL_VARS[N_VARS];",
               "extern const int MODEL_VR_INDEX[MAX_VR + 1];   /* vr -> index, -1 if none */",
@@ -93,15 +112,35 @@ def c_header(spec: ModelSpec) -> str:
 def _interpolated_inputs(spec: ModelSpec) -> list[Variable]:
     """The continuous Real inputs: those that take a first derivative in FMI 2 CS."""
     return [v for v in spec.variables if v.causality == "input" and v.type == "Real"
-            and v.variability == "continuous"]
+            and v.variability == "continuous" and not v.dimensions]
+
+
+def _c_extent(v: Variable) -> str:
+    """The array extent of the C field: ``[n]`` for arrays, strings and none else."""
+    if v.type == "String":
+        return "[TEXT_CAPACITY]"
+    return f"[{v.count}]" if v.dimensions else ""
+
+
+def _c_string(data: bytes) -> str:
+    """A C string literal of ``data`` (every byte escaped in octal)."""
+    return '"' + "".join(f"\\{b:03o}" for b in data) + '"'
 
 
 def _row(v: Variable) -> str:
     has_start = v.start is not None
+    scalar = v.start if isinstance(v.start, (int, float)) else None
+    array = f"START_{v.cname}" if isinstance(v.start, tuple) else "NULL"
+    text, size = "NULL", 0
+    if v.type == "String" and has_start:
+        text = _c_string(v.start.encode("utf-8"))
+    elif v.type == "Binary" and has_start:
+        data = bytes.fromhex(v.start)
+        text, size = _c_string(data), len(data)
     return (f'    {{"{v.name}", {v.vr}, {_VT[v.type]}, {_CA[v.causality]}, {_VA[v.variability]}, '
             f"offsetof(Variables, {v.cname}), {int(has_start)}, "
-            f"{_c_double(v.start, '0.0')}, {_c_double(v.min, '-INFINITY')}, "
-            f"{_c_double(v.max, 'INFINITY')}}},")
+            f"{_c_double(scalar, '0.0')}, {_c_double(v.min, '-INFINITY')}, "
+            f"{_c_double(v.max, 'INFINITY')}, {v.count}, {array}, {text}, {size}}},")
 
 
 def _offsets(name: str, ctype: str, items: list[str]) -> list[str]:
@@ -130,8 +169,12 @@ def c_source(spec: ModelSpec) -> str:
         index[v.vr] = i
     lines = [f"/* Generated by fmus/build.py from {spec.source.name} of {spec.name}: "
              "do not edit. */",
-             "#include <math.h>", '#include "model_vars.h"', "",
-             "const VarInfo MODEL_VARS[N_VARS] = {"]
+             "#include <math.h>", '#include "model_vars.h"', ""]
+    for v in spec.variables:
+        if isinstance(v.start, tuple):
+            lines.append(f"static const double START_{v.cname}[{v.count}] = {{"
+                         + ", ".join(_c_double(float(x), "0.0") for x in v.start) + "};")
+    lines += ["", "const VarInfo MODEL_VARS[N_VARS] = {"]
     lines += [_row(v) for v in spec.variables]
     lines += ["};", ""]
     lines += ["const int MODEL_VR_INDEX[MAX_VR + 1] = {"
@@ -153,6 +196,8 @@ def c_source(spec: ModelSpec) -> str:
 
 
 def _num(x: float) -> str:
+    if isinstance(x, int) and not isinstance(x, bool):
+        return str(x)
     if float(x).is_integer() and abs(x) < 1e15:
         return str(int(x))
     return repr(float(x))
@@ -166,9 +211,16 @@ def _attrs_common(v: Variable) -> dict:
 
 def _type_attrs(v: Variable, fmi_version: int, index_of: dict) -> dict:
     a: dict[str, str] = {}
-    if v.type == "Real" and v.unit:
+    if v.type in ("Real", "Float32") and v.unit:
         a["unit"] = v.unit
-    if v.start is not None:
+    if v.type in ("String", "Binary"):
+        if fmi_version == 2 and v.start is not None:
+            a["start"] = v.start
+        if v.type == "Binary":
+            a["maxSize"] = str(TEXT_CAPACITY)
+    elif isinstance(v.start, tuple):
+        a["start"] = " ".join(_num(x) for x in v.start)
+    elif v.start is not None:
         a["start"] = ("true" if v.start else "false") if v.type == "Boolean" else _num(v.start)
     if v.min is not None:
         a["min"] = _num(v.min)
@@ -237,6 +289,11 @@ def _fmi2(spec: ModelSpec, sources: list[str]) -> ET.Element:
     index_of = {v.name: i + 1 for i, v in enumerate(listed)}
     mv = ET.SubElement(root, "ModelVariables")
     for v in listed:
+        if v.type in FMI3_ONLY_TYPES or v.dimensions:
+            raise ConfigError(f"{'an array' if v.dimensions else 'the type ' + v.type} is FMI "
+                              f"3.0 only; build this model for FMI 3.0",
+                              file=str(spec.source), key=f"variable {v.name}.type",
+                              value=v.type)
         sv = ET.SubElement(mv, "ScalarVariable", _attrs_common(v))
         ET.SubElement(sv, v.type, _type_attrs(v, 2, index_of))
     ms = ET.SubElement(root, "ModelStructure")
@@ -271,7 +328,12 @@ def _fmi3(spec: ModelSpec) -> ET.Element:
     vr_of = {v.name: v.vr for v in spec.variables}
     mv = ET.SubElement(root, "ModelVariables")
     for v in spec.variables:
-        ET.SubElement(mv, _FMI3_TYPE[v.type], {**_attrs_common(v), **_type_attrs(v, 3, vr_of)})
+        el = ET.SubElement(mv, _FMI3_TYPE[v.type], {**_attrs_common(v),
+                                                    **_type_attrs(v, 3, vr_of)})
+        for d in v.dimensions:
+            ET.SubElement(el, "Dimension", start=str(d))
+        if v.type in ("String", "Binary") and v.start is not None:
+            ET.SubElement(el, "Start", value=v.start)
     ms = ET.SubElement(root, "ModelStructure")
     for v in spec.variables:
         if v.causality == "output":

@@ -18,7 +18,8 @@ from pathlib import Path
 
 from cosim.errors import ConfigError
 
-__all__ = ["Variable", "ModelSpec", "load_spec", "SOLVER_DEFAULTS"]
+__all__ = ["Variable", "ModelSpec", "load_spec", "SOLVER_DEFAULTS", "FMI3_ONLY_TYPES",
+           "NUMERIC_TYPES", "TEXT_CAPACITY"]
 
 #: Solver parameters added to every model that does not declare them.
 SOLVER_DEFAULTS = {"rel_tol": 1e-8, "abs_tol": 1e-10, "max_step": 0.01}
@@ -32,7 +33,20 @@ _SOLVER_DOC = {
 
 _CAUSALITIES = ("parameter", "input", "output", "local", "independent")
 _VARIABILITIES = ("constant", "fixed", "tunable", "discrete", "continuous")
-_TYPES = ("Real", "Integer", "Boolean")
+_TYPES = ("Real", "Integer", "Boolean", "String", "Float32", "Int8", "UInt8", "Int16",
+          "UInt16", "UInt32", "Int64", "UInt64", "Binary")
+#: types of FMI 3.0 only (a model using one builds for FMI 3.0 only)
+FMI3_ONLY_TYPES = ("Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32", "Int64", "UInt64",
+                   "Binary")
+#: the numeric types (they take min/max and, in FMI 3.0, dimensions)
+NUMERIC_TYPES = ("Real", "Integer", "Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32",
+                 "Int64", "UInt64")
+#: capacity of the C buffer of a String (bytes, with the terminating NUL) or a Binary
+TEXT_CAPACITY = 256
+_INT_RANGE = {"Integer": (-2 ** 31, 2 ** 31 - 1), "Int8": (-2 ** 7, 2 ** 7 - 1),
+              "UInt8": (0, 2 ** 8 - 1), "Int16": (-2 ** 15, 2 ** 15 - 1),
+              "UInt16": (0, 2 ** 16 - 1), "UInt32": (0, 2 ** 32 - 1),
+              "Int64": (-2 ** 63, 2 ** 63 - 1), "UInt64": (0, 2 ** 64 - 1)}
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\[\]()]*$")
 _C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto "
@@ -40,7 +54,7 @@ _C_KEYWORDS = frozenset(
     "typedef union unsigned void volatile while".split())
 _KEYS = frozenset({"name", "vr", "causality", "variability", "type", "unit", "start", "min",
                    "max", "nominal", "description", "state", "derivative_of",
-                   "event_indicator", "dependencies"})
+                   "event_indicator", "dependencies", "dimensions"})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,11 +70,15 @@ class Variable:
     causality, variability : str
         FMI causality and variability.
     type : str
-        ``Real``, ``Integer`` or ``Boolean`` (FMI 3: ``Float64``, ``Int32``, ``Boolean``).
+        ``Real``, ``Integer``, ``Boolean``, ``String`` (FMI 3: ``Float64``, ``Int32``,
+        ``Boolean``, ``String``), or one of the FMI 3.0 only types ``Float32``, ``Int8``,
+        ``UInt8``, ``Int16``, ``UInt16``, ``UInt32``, ``Int64``, ``UInt64``, ``Binary``.
     unit : str
         Unit name (declared in ``[units]``), ``""`` for none.
-    start : float or None
-        Start value (required for parameters and inputs, forbidden for calculated ones).
+    start : float, str, tuple of float or None
+        Start value (required for parameters and inputs, forbidden for calculated ones):
+        a number, a string (String; Binary: hexadecimal digits), or for an array the
+        tuple of its elements in row-major order.
     min, max : float or None
         Bounds; the binary rejects values outside them on set.
     description : str
@@ -76,6 +94,8 @@ class Variable:
     dependencies : tuple of str or None
         For an output: the states and inputs it depends on (``()`` none; ``None``
         undeclared, i.e. all; a state output defaults to its own state).
+    dimensions : tuple of int
+        FMI 3.0 array variables (numeric types): the fixed sizes, ``()`` for a scalar.
     """
 
     name: str
@@ -93,6 +113,12 @@ class Variable:
     event_indicator: bool = False
     nominal: float | None = None
     dependencies: tuple[str, ...] | None = None
+    dimensions: tuple[int, ...] = ()
+
+    @property
+    def count(self) -> int:
+        """Number of elements (1 for a scalar)."""
+        return math.prod(self.dimensions) if self.dimensions else 1
 
     @property
     def cname(self) -> str:
@@ -193,15 +219,16 @@ def _variable(path: Path, i: int, raw: dict) -> Variable:
         raise _err(path, f"{key}.causality", "expected parameter, input, output or local",
                    causality)
     default_var = ("fixed" if causality == "parameter"
-                   else "continuous" if vtype == "Real" else "discrete")
+                   else "continuous" if vtype in ("Real", "Float32") else "discrete")
     variability = raw.get("variability", default_var)
     if variability not in _VARIABILITIES:
         raise _err(path, f"{key}.variability", f"expected one of {_VARIABILITIES}", variability)
     if causality == "parameter" and variability not in ("fixed", "tunable"):
         raise _err(path, f"{key}.variability", "a parameter is fixed or tunable", variability)
-    if vtype != "Real" and variability == "continuous":
+    if vtype not in ("Real", "Float32") and variability == "continuous":
         raise _err(path, f"{key}.variability", f"a {vtype} cannot be continuous", variability)
-    start = _number(path, f"{key}.start", raw.get("start"), "start value")
+    dims = _dimensions(path, key, raw.get("dimensions"), vtype)
+    start = _start(path, f"{key}.start", raw.get("start"), vtype, dims)
     needs_start = causality in ("parameter", "input")
     if needs_start and start is None:
         raise _err(path, f"{key}.start", f"a {causality} needs a start value")
@@ -209,9 +236,12 @@ def _variable(path: Path, i: int, raw: dict) -> Variable:
         raise _err(path, f"{key}.start", f"a calculated {causality} has no start value", start)
     vmin = _number(path, f"{key}.min", raw.get("min"), "lower bound")
     vmax = _number(path, f"{key}.max", raw.get("max"), "upper bound")
-    if start is not None and ((vmin is not None and start < vmin)
-                              or (vmax is not None and start > vmax)):
-        raise _err(path, f"{key}.start", f"start value outside [{vmin}, {vmax}]", start)
+    if (vmin is not None or vmax is not None) and vtype not in NUMERIC_TYPES:
+        raise _err(path, f"{key}.min", f"a {vtype} has no bounds")
+    for x in (start if isinstance(start, tuple) else (start,)):
+        if isinstance(x, (int, float)) and ((vmin is not None and x < vmin)
+                                            or (vmax is not None and x > vmax)):
+            raise _err(path, f"{key}.start", f"start value outside [{vmin}, {vmax}]", start)
     if vtype == "Boolean" and start is not None:
         start = 1.0 if start else 0.0
     description = raw.get("description")
@@ -224,7 +254,7 @@ def _variable(path: Path, i: int, raw: dict) -> Variable:
     derivative_of = raw.get("derivative_of")
     event_indicator = bool(raw.get("event_indicator", False))
     if (state or derivative_of or event_indicator) and (
-            vtype != "Real" or variability != "continuous"
+            vtype != "Real" or variability != "continuous" or dims
             or causality not in ("output", "local")):
         raise _err(path, key, "states, derivatives and event indicators are continuous Real "
                    "outputs or locals")
@@ -232,7 +262,59 @@ def _variable(path: Path, i: int, raw: dict) -> Variable:
                     unit=unit, start=start, min=vmin, max=vmax, description=description.strip(),
                     state=state, derivative_of=derivative_of, event_indicator=event_indicator,
                     nominal=_number(path, f"{key}.nominal", raw.get("nominal"), "nominal"),
-                    dependencies=_dependencies(path, key, raw, causality, state, name))
+                    dependencies=_dependencies(path, key, raw, causality, state, name),
+                    dimensions=dims)
+
+
+def _dimensions(path: Path, key: str, raw: object, vtype: str) -> tuple[int, ...]:
+    if raw is None:
+        return ()
+    if (not isinstance(raw, list) or not raw or not all(
+            isinstance(d, int) and not isinstance(d, bool) and 1 <= d <= 10000 for d in raw)):
+        raise _err(path, f"{key}.dimensions", "expected a list of sizes in 1..10000", raw)
+    if vtype not in NUMERIC_TYPES:
+        raise _err(path, f"{key}.dimensions", f"a {vtype} cannot be an array (numeric types "
+                   f"only)", raw)
+    return tuple(raw)
+
+
+def _start(path: Path, key: str, raw: object, vtype: str,
+           dims: tuple[int, ...]) -> float | str | tuple | None:
+    """The start value: a number, a string (String, Binary) or, for an array, a tuple."""
+    if raw is None:
+        return None
+    if dims:
+        size = math.prod(dims)
+        if not isinstance(raw, list) or len(raw) != size:
+            raise _err(path, key, f"expected a list of {size} numbers (row-major)", raw)
+        return tuple(_scalar_start(path, key, x, vtype) for x in raw)
+    return _scalar_start(path, key, raw, vtype)
+
+
+def _scalar_start(path: Path, key: str, raw: object, vtype: str) -> float | str:
+    if vtype in ("String", "Binary"):
+        if not isinstance(raw, str):
+            raise _err(path, key, f"expected a string ({vtype})", raw)
+        if vtype == "Binary":
+            try:
+                data = bytes.fromhex(raw)
+            except ValueError:
+                raise _err(path, key, "expected hexadecimal digits (Binary)", raw) from None
+            if len(data) > TEXT_CAPACITY:
+                raise _err(path, key, f"at most {TEXT_CAPACITY} bytes", raw)
+        elif len(raw.encode("utf-8")) >= TEXT_CAPACITY:
+            raise _err(path, key, f"at most {TEXT_CAPACITY - 1} bytes (UTF-8)", raw)
+        return raw
+    value = _number(path, key, raw, "start value")
+    if vtype in _INT_RANGE:
+        lo, hi = _INT_RANGE[vtype]
+        if not float(value).is_integer() or not lo <= value <= hi:
+            raise _err(path, key, f"expected an integer in [{lo}, {hi}] ({vtype})", raw)
+        if abs(value) > 2 ** 53:  # the C table holds start values as doubles
+            raise _err(path, key, "a start value beyond 2**53 in magnitude is not supported",
+                       raw)
+        return int(value)
+    return value
 
 
 def _dependencies(path: Path, key: str, raw: dict, causality: str, state: bool,

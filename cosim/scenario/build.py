@@ -138,8 +138,11 @@ def build_component(spec: ComponentSpec) -> Component:
         elif not k.startswith("components."):
             k = f"components.{k}"
         raise ConfigError(exc.reason, key=k, value=exc.value) from None
+    variables = getattr(getattr(comp, "info", None), "variables", {})
     for port in spec.start:
-        if port not in comp.input_names:
+        # an FMU also takes start values of its input variables that are not ports
+        # (an array's list, a String), checked by the component
+        if port not in comp.input_names and port not in variables:
             raise ConfigError(f"{spec.name!r} has no input {port!r}; its inputs: "
                               f"{', '.join(comp.input_names) or '(none)'}",
                               key=f"{key}.start.{port}", value=spec.start[port])

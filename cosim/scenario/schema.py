@@ -256,9 +256,11 @@ def _component(v: _V, name: str, raw: Any, base_dir: pathlib.Path, step: float) 
                         f"({step!r})", f"{where}.jitter", t["jitter"])
     jitter_seed = v.integer(t.get("jitter_seed", 0), f"{where}.jitter_seed")
     start = v.table(t.get("start", {}), f"{where}.start")
-    # an integer stays an integer (an Integer/Enumeration input takes 2, not 2.0) and a
-    # Boolean input takes true/false; the component checks the value against the type
-    start = {k: x if isinstance(x, bool) or isinstance(x, int)
+    # an integer stays an integer (an Integer/Enumeration input takes 2, not 2.0), a
+    # Boolean input takes true/false, an FMI 3 array a list, a String a string; the
+    # component checks the value against the variable's type
+    typed = (bool, int, str, list) if "fmu" in t else (int,)
+    start = {k: x if isinstance(x, typed) and not (isinstance(x, bool) and "fmu" not in t)
              else v.number(x, f"{where}.start.{k}") for k, x in start.items()}
     params = v.table(t.get("parameters", {}), f"{where}.parameters")
     common = dict(sample_period=sp, computation_delay=delay, start=start,

@@ -65,23 +65,87 @@ int core_null_arg(Instance *inst, const char *function, const char *arg, const v
 
 /* ---------------------------------------------------------------- variables */
 
+/* Bytes of one element of a numeric type (0 for Boolean, String, Binary). */
+static size_t elem_size(VarType t)
+{
+    switch (t) {
+    case VT_REAL: return sizeof(double);
+    case VT_INTEGER: return sizeof(int32_t);
+    case VT_FLOAT32: return sizeof(float);
+    case VT_INT8: case VT_UINT8: return 1;
+    case VT_INT16: case VT_UINT16: return 2;
+    case VT_UINT32: return 4;
+    case VT_INT64: case VT_UINT64: return 8;
+    default: return 0;
+    }
+}
+
+/* Element k of a numeric field as a double (for range checks). */
+static double elem_get(VarType t, const void *field, size_t k)
+{
+    const char *p = (const char *)field + k * elem_size(t);
+    switch (t) {
+    case VT_REAL: return *(const double *)p;
+    case VT_INTEGER: return *(const int32_t *)p;
+    case VT_FLOAT32: return *(const float *)p;
+    case VT_INT8: return *(const int8_t *)p;
+    case VT_UINT8: return *(const uint8_t *)p;
+    case VT_INT16: return *(const int16_t *)p;
+    case VT_UINT16: return *(const uint16_t *)p;
+    case VT_UINT32: return *(const uint32_t *)p;
+    case VT_INT64: return (double)*(const int64_t *)p;
+    case VT_UINT64: return (double)*(const uint64_t *)p;
+    default: return 0.0;
+    }
+}
+
+/* Store x into element k of a numeric field (x is a start value, of the field's type). */
+static void elem_put(VarType t, void *field, size_t k, double x)
+{
+    char *p = (char *)field + k * elem_size(t);
+    switch (t) {
+    case VT_REAL: *(double *)p = x; break;
+    case VT_INTEGER: *(int32_t *)p = (int32_t)x; break;
+    case VT_FLOAT32: *(float *)p = (float)x; break;
+    case VT_INT8: *(int8_t *)p = (int8_t)x; break;
+    case VT_UINT8: *(uint8_t *)p = (uint8_t)x; break;
+    case VT_INT16: *(int16_t *)p = (int16_t)x; break;
+    case VT_UINT16: *(uint16_t *)p = (uint16_t)x; break;
+    case VT_UINT32: *(uint32_t *)p = (uint32_t)x; break;
+    case VT_INT64: *(int64_t *)p = (int64_t)x; break;
+    case VT_UINT64: *(uint64_t *)p = (uint64_t)x; break;
+    default: break;
+    }
+}
+
 static void set_start_values(Variables *v)
 {
-    size_t i;
+    size_t i, k;
     memset(v, 0, sizeof *v);
     for (i = 0; i < N_VARS; i++) {
         const VarInfo *vi = &MODEL_VARS[i];
         char *p = (char *)v + vi->offset;
         if (!vi->has_start) continue;
-        if (vi->type == VT_REAL) *(double *)p = vi->start;
-        else if (vi->type == VT_INTEGER) *(int32_t *)p = (int32_t)vi->start;
-        else *(int *)p = vi->start != 0.0;
+        if (vi->type == VT_BOOLEAN) {
+            *(int *)p = vi->start != 0.0;
+        } else if (vi->type == VT_STRING) {
+            strncpy(p, vi->start_text, TEXT_CAPACITY - 1);
+        } else if (vi->type == VT_BINARY) {
+            BinaryValue *b = (BinaryValue *)p;
+            b->size = vi->start_size;
+            memcpy(b->data, vi->start_text, vi->start_size);
+        } else {
+            for (k = 0; k < vi->count; k++)
+                elem_put(vi->type, p, k, vi->start_values ? vi->start_values[k] : vi->start);
+        }
     }
 }
 
 static const VarInfo *lookup(Instance *inst, const char *fn, unsigned int vr, VarType type)
 {
-    static const char *type_names[] = {"Real/Float64", "Integer/Int32", "Boolean"};
+    static const char *type_names[] = {"Real/Float64", "Integer/Int32", "Boolean", "Float32",
+                                       "Int8", "UInt8", "Int16", "UInt16", "UInt32", "Int64",
+                                       "UInt64", "String", "Binary"};
     const VarInfo *vi;
     if (vr > MAX_VR || MODEL_VR_INDEX[vr] < 0) {
         core_log(inst, ST_ERROR, "logStatusError", "%s: unknown value reference %u.", fn, vr);
@@ -197,12 +261,12 @@ static int check_all(Instance *inst, const char *fn)
     const Variables *v = &inst->s.v;
     for (i = 0; i < N_VARS; i++) {
         const VarInfo *vi = &MODEL_VARS[i];
-        double x;
+        size_t k;
         if (vi->causality != CA_PARAMETER && vi->causality != CA_INPUT) continue;
-        if (vi->type == VT_REAL) x = *(const double *)((const char *)v + vi->offset);
-        else if (vi->type == VT_INTEGER) x = *(const int32_t *)((const char *)v + vi->offset);
-        else continue;
-        if (!check_range(inst, fn, vi, x)) return 0;
+        if (elem_size(vi->type) == 0) continue;
+        for (k = 0; k < vi->count; k++)
+            if (!check_range(inst, fn, vi, elem_get(vi->type, (const char *)v + vi->offset, k)))
+                return 0;
     }
     if (!(v->rel_tol > 0) || !(v->abs_tol > 0) || !(v->max_step > 0)) {
         core_log(inst, ST_ERROR, "logStatusError",
@@ -820,5 +884,168 @@ Status core_deserialize(Instance *inst, const unsigned char buf[], size_t size, 
     snap->magic = CORE_SNAPSHOT_MAGIC;
     memcpy(&snap->s, buf + SER_HEADER, sizeof snap->s);
     *state = snap;
+    return ST_OK;
+}
+
+/* ---------------------------------------------------------------- typed values (FMI 3
+ * numeric types and arrays, String, Binary) */
+
+Status core_get_typed(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
+                      VarType type, void *values, size_t nvalues)
+{
+    size_t i, at = 0, size = elem_size(type);
+    if (core_bad_mode(inst, fn, GET_MODES)) return ST_ERROR;
+    if (core_null_arg(inst, fn, "valueReferences", vr, nvr) ||
+        core_null_arg(inst, fn, "values", values, nvalues))
+        return ST_ERROR;
+    core_update(inst);
+    for (i = 0; i < nvr; i++) {
+        const VarInfo *vi = lookup(inst, fn, vr[i], type);
+        if (!vi) return ST_ERROR;
+        if (at + vi->count > nvalues) break;
+        memcpy((char *)values + at * size, (const char *)&inst->s.v + vi->offset,
+               vi->count * size);
+        at += vi->count;
+    }
+    if (i < nvr || at != nvalues) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "%s: nValues = %lu does not match the %lu value reference(s) given.", fn,
+                 (unsigned long)nvalues, (unsigned long)nvr);
+        return ST_ERROR;
+    }
+    return ST_OK;
+}
+
+Status core_set_typed(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
+                      VarType type, const void *values, size_t nvalues)
+{
+    size_t i, k, at = 0, size = elem_size(type);
+    int tunable_changed = 0;
+    CoreState saved;
+    if (core_bad_mode(inst, fn, ANY_MODE & ~(MODE_TERMINATED | MODE_ERROR))) return ST_ERROR;
+    if (core_null_arg(inst, fn, "valueReferences", vr, nvr) ||
+        core_null_arg(inst, fn, "values", values, nvalues))
+        return ST_ERROR;
+    saved = inst->s;
+    for (i = 0; i < nvr; i++) {
+        const VarInfo *vi = lookup(inst, fn, vr[i], type);
+        const char *src = (const char *)values + at * size;
+        if (!vi || !settable(inst, fn, vi)) { inst->s = saved; return ST_ERROR; }
+        if (at + vi->count > nvalues) break;
+        for (k = 0; k < vi->count; k++) {
+            if (!check_range(inst, fn, vi, elem_get(type, src, k))) {
+                inst->s = saved;
+                return ST_ERROR;
+            }
+        }
+        memcpy((char *)&inst->s.v + vi->offset, src, vi->count * size);
+        if (type == VT_REAL && vi->count == 1) input_was_set(&inst->s, vi->vr, elem_get(type, src, 0));
+        if (vi->causality == CA_PARAMETER && (inst->s.mode & (MODE_STEP | MODE_EVENT)))
+            tunable_changed = 1;
+        at += vi->count;
+    }
+    if (i < nvr || at != nvalues) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "%s: nValues = %lu does not match the %lu value reference(s) given.", fn,
+                 (unsigned long)nvalues, (unsigned long)nvr);
+        inst->s = saved;
+        return ST_ERROR;
+    }
+    if (tunable_changed && !check_all(inst, fn)) { inst->s = saved; return ST_ERROR; }
+    inst->s.dirty = 1;
+    return ST_OK;
+}
+
+Status core_get_string(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const char *values[])
+{
+    size_t i;
+    if (core_bad_mode(inst, fn, GET_MODES)) return ST_ERROR;
+    if (core_null_arg(inst, fn, "valueReferences", vr, n) ||
+        core_null_arg(inst, fn, "values", values, n))
+        return ST_ERROR;
+    core_update(inst);
+    for (i = 0; i < n; i++) {
+        const VarInfo *vi = lookup(inst, fn, vr[i], VT_STRING);
+        if (!vi) return ST_ERROR;
+        values[i] = (const char *)&inst->s.v + vi->offset;
+    }
+    return ST_OK;
+}
+
+Status core_set_string(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const char *const values[])
+{
+    size_t i;
+    CoreState saved;
+    if (core_bad_mode(inst, fn, ANY_MODE & ~(MODE_TERMINATED | MODE_ERROR))) return ST_ERROR;
+    if (core_null_arg(inst, fn, "valueReferences", vr, n) ||
+        core_null_arg(inst, fn, "values", values, n))
+        return ST_ERROR;
+    saved = inst->s;
+    for (i = 0; i < n; i++) {
+        const VarInfo *vi = lookup(inst, fn, vr[i], VT_STRING);
+        if (!vi || !settable(inst, fn, vi)) { inst->s = saved; return ST_ERROR; }
+        if (!values[i] || strlen(values[i]) >= TEXT_CAPACITY) {
+            core_log(inst, ST_ERROR, "logStatusError",
+                     "%s: variable %s (value reference %u): expected a string of at most %d "
+                     "bytes.", fn, vi->name, vi->vr, TEXT_CAPACITY - 1);
+            inst->s = saved;
+            return ST_ERROR;
+        }
+        strcpy((char *)&inst->s.v + vi->offset, values[i]);
+    }
+    inst->s.dirty = 1;
+    return ST_OK;
+}
+
+Status core_get_binary(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       size_t sizes[], const unsigned char *values[])
+{
+    size_t i;
+    if (core_bad_mode(inst, fn, GET_MODES)) return ST_ERROR;
+    if (core_null_arg(inst, fn, "valueReferences", vr, n) ||
+        core_null_arg(inst, fn, "valueSizes", sizes, n) ||
+        core_null_arg(inst, fn, "values", values, n))
+        return ST_ERROR;
+    core_update(inst);
+    for (i = 0; i < n; i++) {
+        const VarInfo *vi = lookup(inst, fn, vr[i], VT_BINARY);
+        const BinaryValue *b;
+        if (!vi) return ST_ERROR;
+        b = (const BinaryValue *)((const char *)&inst->s.v + vi->offset);
+        sizes[i] = b->size;
+        values[i] = b->data;
+    }
+    return ST_OK;
+}
+
+Status core_set_binary(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const size_t sizes[], const unsigned char *const values[])
+{
+    size_t i;
+    CoreState saved;
+    if (core_bad_mode(inst, fn, ANY_MODE & ~(MODE_TERMINATED | MODE_ERROR))) return ST_ERROR;
+    if (core_null_arg(inst, fn, "valueReferences", vr, n) ||
+        core_null_arg(inst, fn, "valueSizes", sizes, n) ||
+        core_null_arg(inst, fn, "values", values, n))
+        return ST_ERROR;
+    saved = inst->s;
+    for (i = 0; i < n; i++) {
+        const VarInfo *vi = lookup(inst, fn, vr[i], VT_BINARY);
+        BinaryValue *b;
+        if (!vi || !settable(inst, fn, vi)) { inst->s = saved; return ST_ERROR; }
+        if (sizes[i] > TEXT_CAPACITY || (sizes[i] > 0 && !values[i])) {
+            core_log(inst, ST_ERROR, "logStatusError",
+                     "%s: variable %s (value reference %u): expected at most %d bytes, got %lu.",
+                     fn, vi->name, vi->vr, TEXT_CAPACITY, (unsigned long)sizes[i]);
+            inst->s = saved;
+            return ST_ERROR;
+        }
+        b = (BinaryValue *)((char *)&inst->s.v + vi->offset);
+        b->size = sizes[i];
+        if (sizes[i]) memcpy(b->data, values[i], sizes[i]);
+    }
+    inst->s.dirty = 1;
     return ST_OK;
 }

@@ -97,6 +97,22 @@ Status core_set_real(Instance *inst, const char *fn, const unsigned int vr[], si
 Status core_set_int(Instance *inst, const char *fn, const unsigned int vr[], size_t n, const int value[]);
 Status core_set_bool(Instance *inst, const char *fn, const unsigned int vr[], size_t n, const int value[]);
 
+/* Typed access (FMI 3 numeric types and arrays): values holds nvalues elements of the
+ * C type of `type`, the variables' elements in order (an array's count of them). */
+Status core_get_typed(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
+                      VarType type, void *values, size_t nvalues);
+Status core_set_typed(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
+                      VarType type, const void *values, size_t nvalues);
+/* Strings (pointers into the instance, valid until the next call) and binaries. */
+Status core_get_string(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const char *values[]);
+Status core_set_string(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const char *const values[]);
+Status core_get_binary(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       size_t sizes[], const unsigned char *values[]);
+Status core_set_binary(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const size_t sizes[], const unsigned char *const values[]);
+
 /* Mode transitions. */
 Status core_enter_init(Instance *inst, double start_time);
 Status core_exit_init(Instance *inst);   /* checks parameters; CS: -> MODE_STEP, ME: -> MODE_EVENT */

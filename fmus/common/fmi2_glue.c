@@ -147,13 +147,8 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[])
 {
-    (void)vr;
-    (void)value;
     CHECK_C("GetString");
-    if (nvr == 0) return fmi2OK;
-    core_log(INST, ST_ERROR, "logStatusError", "fmi2GetString: unknown value reference %u.",
-             vr ? vr[0] : 0);
-    return fmi2Error;
+    return (fmi2Status)core_get_string(INST, "fmi2GetString", vr, nvr, value);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -180,12 +175,8 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[])
 {
-    (void)value;
     CHECK_C("SetString");
-    if (nvr == 0) return fmi2OK;
-    core_log(INST, ST_ERROR, "logStatusError", "fmi2SetString: unknown value reference %u.",
-             vr ? vr[0] : 0);
-    return fmi2Error;
+    return (fmi2Status)core_set_string(INST, "fmi2SetString", vr, nvr, value);
 }
 
 /* ---- FMU state */

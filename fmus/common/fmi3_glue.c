@@ -176,6 +176,9 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                           fmi3Float64 values[], size_t nValues)
 {
     CHECK_I;
+    if (MODEL_HAS_ARRAYS)
+        return (fmi3Status)core_get_typed(INST, "fmi3GetFloat64", vr, nvr, VT_REAL, values,
+                                          nValues);
     if (check_n(instance, "fmi3GetFloat64", nvr, nValues)) return fmi3Error;
     return (fmi3Status)core_get_real(INST, "fmi3GetFloat64", vr, nvr, values);
 }
@@ -184,6 +187,9 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                           const fmi3Float64 values[], size_t nValues)
 {
     CHECK_I;
+    if (MODEL_HAS_ARRAYS)
+        return (fmi3Status)core_set_typed(INST, "fmi3SetFloat64", vr, nvr, VT_REAL, values,
+                                          nValues);
     if (check_n(instance, "fmi3SetFloat64", nvr, nValues)) return fmi3Error;
     return (fmi3Status)core_set_real(INST, "fmi3SetFloat64", vr, nvr, values);
 }
@@ -194,6 +200,9 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     int buf[64];
     size_t i0;
     CHECK_I;
+    if (MODEL_HAS_ARRAYS)
+        return (fmi3Status)core_get_typed(INST, "fmi3GetInt32", vr, nvr, VT_INTEGER, values,
+                                          nValues);
     if (check_n(instance, "fmi3GetInt32", nvr, nValues)) return fmi3Error;
     if (core_null_arg(INST, "fmi3GetInt32", "values", values, nvr)) return fmi3Error;
     for (i0 = 0; i0 < nvr; i0 += 64) {
@@ -211,6 +220,9 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     int buf[64];
     size_t i0;
     CHECK_I;
+    if (MODEL_HAS_ARRAYS)
+        return (fmi3Status)core_set_typed(INST, "fmi3SetInt32", vr, nvr, VT_INTEGER, values,
+                                          nValues);
     if (check_n(instance, "fmi3SetInt32", nvr, nValues)) return fmi3Error;
     if (core_null_arg(INST, "fmi3SetInt32", "values", values, nvr)) return fmi3Error;
     for (i0 = 0; i0 < nvr; i0 += 64) {
@@ -258,53 +270,69 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     return fmi3OK;
 }
 
-/* Types this FMU has no variables of: any value reference is unknown. */
-#define NO_VARIABLES_GET(NAME, CTYPE)                                                        \
+/* The other numeric types (scalars and arrays), through the core's typed access. */
+#define TYPED_GET(NAME, CTYPE, VT)                                                           \
     fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,       \
                     CTYPE values[], size_t nValues)                                          \
     {                                                                                        \
-        (void)values; (void)nValues;                                                         \
         CHECK_I;                                                                             \
-        if (nvr == 0) return fmi3OK;                                                         \
-        core_log(INST, ST_ERROR, "logStatusError", #NAME ": unknown value reference %u.",    \
-                 vr ? vr[0] : 0);                                                            \
-        return fmi3Error;                                                                    \
+        return (fmi3Status)core_get_typed(INST, #NAME, vr, nvr, VT, values, nValues);        \
     }
-#define NO_VARIABLES_SET(NAME, CTYPE) NO_VARIABLES_GET(NAME, const CTYPE)
+#define TYPED_SET(NAME, CTYPE, VT)                                                           \
+    fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,       \
+                    const CTYPE values[], size_t nValues)                                    \
+    {                                                                                        \
+        CHECK_I;                                                                             \
+        return (fmi3Status)core_set_typed(INST, #NAME, vr, nvr, VT, values, nValues);        \
+    }
 
-NO_VARIABLES_GET(fmi3GetFloat32, fmi3Float32)
-NO_VARIABLES_GET(fmi3GetInt8, fmi3Int8)
-NO_VARIABLES_GET(fmi3GetUInt8, fmi3UInt8)
-NO_VARIABLES_GET(fmi3GetInt16, fmi3Int16)
-NO_VARIABLES_GET(fmi3GetUInt16, fmi3UInt16)
-NO_VARIABLES_GET(fmi3GetUInt32, fmi3UInt32)
-NO_VARIABLES_GET(fmi3GetInt64, fmi3Int64)
-NO_VARIABLES_GET(fmi3GetUInt64, fmi3UInt64)
-NO_VARIABLES_GET(fmi3GetString, fmi3String)
-NO_VARIABLES_SET(fmi3SetFloat32, fmi3Float32)
-NO_VARIABLES_SET(fmi3SetInt8, fmi3Int8)
-NO_VARIABLES_SET(fmi3SetUInt8, fmi3UInt8)
-NO_VARIABLES_SET(fmi3SetInt16, fmi3Int16)
-NO_VARIABLES_SET(fmi3SetUInt16, fmi3UInt16)
-NO_VARIABLES_SET(fmi3SetUInt32, fmi3UInt32)
-NO_VARIABLES_SET(fmi3SetInt64, fmi3Int64)
-NO_VARIABLES_SET(fmi3SetUInt64, fmi3UInt64)
-NO_VARIABLES_SET(fmi3SetString, fmi3String)
+TYPED_GET(fmi3GetFloat32, fmi3Float32, VT_FLOAT32)
+TYPED_GET(fmi3GetInt8, fmi3Int8, VT_INT8)
+TYPED_GET(fmi3GetUInt8, fmi3UInt8, VT_UINT8)
+TYPED_GET(fmi3GetInt16, fmi3Int16, VT_INT16)
+TYPED_GET(fmi3GetUInt16, fmi3UInt16, VT_UINT16)
+TYPED_GET(fmi3GetUInt32, fmi3UInt32, VT_UINT32)
+TYPED_GET(fmi3GetInt64, fmi3Int64, VT_INT64)
+TYPED_GET(fmi3GetUInt64, fmi3UInt64, VT_UINT64)
+TYPED_SET(fmi3SetFloat32, fmi3Float32, VT_FLOAT32)
+TYPED_SET(fmi3SetInt8, fmi3Int8, VT_INT8)
+TYPED_SET(fmi3SetUInt8, fmi3UInt8, VT_UINT8)
+TYPED_SET(fmi3SetInt16, fmi3Int16, VT_INT16)
+TYPED_SET(fmi3SetUInt16, fmi3UInt16, VT_UINT16)
+TYPED_SET(fmi3SetUInt32, fmi3UInt32, VT_UINT32)
+TYPED_SET(fmi3SetInt64, fmi3Int64, VT_INT64)
+TYPED_SET(fmi3SetUInt64, fmi3UInt64, VT_UINT64)
+
+fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                         fmi3String values[], size_t nValues)
+{
+    CHECK_I;
+    if (check_n(instance, "fmi3GetString", nvr, nValues)) return fmi3Error;
+    return (fmi3Status)core_get_string(INST, "fmi3GetString", vr, nvr, values);
+}
+
+fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                         const fmi3String values[], size_t nValues)
+{
+    CHECK_I;
+    if (check_n(instance, "fmi3SetString", nvr, nValues)) return fmi3Error;
+    return (fmi3Status)core_set_string(INST, "fmi3SetString", vr, nvr, values);
+}
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          size_t valueSizes[], fmi3Binary values[], size_t nValues)
 {
-    (void)vr; (void)valueSizes; (void)values; (void)nValues;
     CHECK_I;
-    return nvr == 0 ? fmi3OK : (fmi3Status)unsupported(instance, "fmi3GetBinary");
+    if (check_n(instance, "fmi3GetBinary", nvr, nValues)) return fmi3Error;
+    return (fmi3Status)core_get_binary(INST, "fmi3GetBinary", vr, nvr, valueSizes, values);
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          const size_t valueSizes[], const fmi3Binary values[], size_t nValues)
 {
-    (void)vr; (void)valueSizes; (void)values; (void)nValues;
     CHECK_I;
-    return nvr == 0 ? fmi3OK : (fmi3Status)unsupported(instance, "fmi3SetBinary");
+    if (check_n(instance, "fmi3SetBinary", nvr, nValues)) return fmi3Error;
+    return (fmi3Status)core_set_binary(INST, "fmi3SetBinary", vr, nvr, valueSizes, values);
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,

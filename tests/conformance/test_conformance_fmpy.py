@@ -21,7 +21,9 @@ from cosim.master import Master, MasterOptions
 TIGHT = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-12}
 
 #: (model, stop, step) of the Co-Simulation comparisons
-CS_CASES = [("BouncingBall", 3.0, 0.01), ("Stair", 5.0, 0.1), ("AllTypes", 1.0, 0.1)]
+CS_CASES = [("BouncingBall", 3.0, 0.01, 2), ("Stair", 5.0, 0.1, 2), ("AllTypes", 1.0, 0.1, 2),
+            ("BouncingBall", 3.0, 0.01, 3), ("Stair", 5.0, 0.1, 3), ("AllTypes", 1.0, 0.1, 3),
+            ("AllTypes3", 1.0, 0.1, 3), ("Arrays", 1.0, 0.1, 3)]
 
 
 def _master_run(component, stop: float, step: float):
@@ -45,12 +47,17 @@ def _fmpy_loop(path, names, stop: float, step: float) -> dict:
     fmu = cls(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
               modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ref")
     var = {v.name: v for v in md.modelVariables}
-    get = {"Real": fmu.getReal if v2 else None, "Float64": getattr(fmu, "getFloat64", None),
-           "Integer": fmu.getInteger if v2 else None, "Int32": getattr(fmu, "getInt32", None),
-           "Boolean": fmu.getBoolean}
+    columns = [v for v in md.modelVariables if v.causality == "output"
+               and v.type not in ("String", "Binary")]
 
     def outputs():
-        return [float(get[var[n].type]([var[n].valueReference])[0]) for n in names]
+        row = []
+        for v in columns:
+            getter = getattr(fmu, "get" + v.type)
+            n = int(np.prod(v.shape)) if v.shape else 1
+            values = getter([v.valueReference]) if v2 else getter([v.valueReference], n)
+            row += [float(x) for x in values]
+        return row
 
     fmu.instantiate()
     if v2:
@@ -66,11 +73,11 @@ def _fmpy_loop(path, names, stop: float, step: float) -> dict:
         rows.append(outputs())
     fmu.terminate()
     fmu.freeInstance()
+    assert len(rows[0]) == len(names)  # the element order of the master's ports
     return {"time": np.arange(n_steps + 1) * step, **dict(zip(names, np.array(rows).T))}
 
 
-@pytest.mark.parametrize("fmi_version", [2, 3])
-@pytest.mark.parametrize("model,stop,step", CS_CASES)
+@pytest.mark.parametrize("model,stop,step,fmi_version", CS_CASES)
 def test_co_simulation_is_bit_identical_to_fmpy(conformance_fmu, model, stop, step,
                                                 fmi_version):
     """Bit for bit with fmpy stepped on the master's grid (``doStep(n H, H)``), and with
@@ -86,8 +93,10 @@ def test_co_simulation_is_bit_identical_to_fmpy(conformance_fmu, model, stop, st
     np.testing.assert_array_equal(r["time"], sim["time"])
     for name in comp.output_names:
         np.testing.assert_array_equal(r[f"m.{name}"], ref[name], err_msg=name)
-        np.testing.assert_allclose(r[f"m.{name}"], sim[name].astype(float), rtol=0,
-                                   atol=1e-12, err_msg=name)
+        vname, element = comp.info.ports[name]
+        column = sim[vname].reshape(len(sim), -1)[:, element]
+        np.testing.assert_allclose(r[f"m.{name}"], column.astype(float), rtol=0, atol=1e-12,
+                                   err_msg=name)
 
 
 def _me_and_cs(conformance_fmu, model: str, fmi_version: int, stop: float, step: float):

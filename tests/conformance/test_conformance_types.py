@@ -4,6 +4,7 @@ parameters, FMI 3 arrays, Float32 ports, FMU-requested termination."""
 
 from __future__ import annotations
 
+import re
 import zipfile
 
 import numpy as np
@@ -39,7 +40,7 @@ def test_integer_and_boolean_ports_are_connected_and_recorded(conformance_fmu, f
     fmu = interface("f", conformance_fmu("AllTypes", fmi_version),
                     parameters={"k_int": 3, "invert": True}, start={"u_int": 2})
     assert fmu.input_names == ("u_real", "u_int", "u_bool")
-    assert fmu.output_names == ("y_real", "y_int", "y_bool", "y_count")
+    assert fmu.output_names == ("y_real", "y_int", "y_bool", "y_count", "label_length")
     assert fmu.input_start == {"u_real": 0.5, "u_int": 2.0, "u_bool": 0.0}
     comps = [Ramp("r", slope=1.0), Step("n", time=0.45, initial=-4.0, final=7.0),
              Step("b", time=0.25, initial=0.0, final=1.0), fmu]
@@ -89,64 +90,92 @@ def test_integer_start_value_from_a_scenario(conformance_fmu, tmp_path):
                               f"expected an integer (got 2.5)")
 
 
-def test_string_parameter_is_encoded_once(conformance_fmu, tmp_path):
-    """An FMI 2 String parameter reaches fmi2SetString (it failed in Python: 'bytes'
-    object has no attribute 'encode').  The model description declares a String the
-    binary does not have, so the binary's refusal shows the call was made."""
-    fmu = _edit_description(conformance_fmu("AllTypes", 2), tmp_path / "s.fmu", lambda t: t.replace(
-        "</ModelVariables>",
-        '<ScalarVariable name="solverType" valueReference="50" causality="parameter" '
-        'variability="fixed"><String start="cvode"/></ScalarVariable></ModelVariables>'))
-    plant = FMUComponent("p", fmu, parameters={"solverType": "euler"})
-    with pytest.raises(InitializationRejected) as exc:
-        plant.setup(0.0)
-    plant.terminate()
-    assert exc.value.call == "set solverType"
-    assert "fmi2SetString: unknown value reference 50" in exc.value.log
-    with pytest.raises(ConfigError, match=r"'solverType' is of type String: expected a string"):
-        FMUComponent("p", fmu, parameters={"solverType": 3})
-
-
-def test_fmi3_array_start_values_and_ports(conformance_fmu, tmp_path):
-    """An FMI 3 array input with start "1 2 3" does not break the component (it was
-    'could not convert string to float'); it is not a port, with a one-line reason; an
-    array parameter takes a list of its size."""
-    fmu = _edit_description(conformance_fmu("AllTypes", 3), tmp_path / "a.fmu", lambda t: t.replace(
-        "</ModelVariables>",
-        '<Float64 name="arr" valueReference="60" causality="input" start="1 2 3">'
-        '<Dimension start="3"/></Float64>'
-        '<Float64 name="gains" valueReference="61" causality="parameter" '
-        'variability="fixed" start="1 1"><Dimension start="2"/></Float64></ModelVariables>'))
-    plant = FMUComponent("p", fmu)
-    assert "arr" not in plant.input_names and plant.input_names[0] == "u_real"
-    assert port_refusal(3, plant.info.variables["arr"]) == (
-        "'arr' is an array variable; the master carries scalar numeric signals (Float64, "
-        "Float32, Int8, UInt8, Int16, UInt16, Int32, UInt32, Int64, UInt64, Enumeration, "
-        "Boolean) only")
-    with pytest.raises(ConfigError, match=r"'gains' is of type Float64 \(an array\): expected "
-                                          r"a list of 2 values \(got 3.0\)"):
-        FMUComponent("p", fmu, parameters={"gains": 3.0})
-    plant = FMUComponent("p", fmu, parameters={"gains": [2.0, 3.0]})
-    with pytest.raises(InitializationRejected) as exc:
-        plant.setup(0.0)
-    plant.terminate()
-    assert "fmi3SetFloat64: nValues = 2 but nValueReferences = 1" in exc.value.log
-
-
-def test_fmi3_float32_port_uses_the_float32_getter(conformance_fmu, tmp_path):
-    """A Float32 output is read with fmi3GetFloat32 (fmi3GetFloat64 was called: 'Get
-    Float64 is not allowed').  The binary's y_real is a Float64, so the Float32 call is
-    refused by value reference, which shows the getter used."""
-    fmu = _edit_description(conformance_fmu("AllTypes", 3), tmp_path / "f32.fmu",
-                            lambda t: t.replace('<Float64 name="y_real"', '<Float32 name="y_real"'))
-    plant = FMUComponent("p", fmu)
-    assert plant.output_names[0] == "y_real"
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_string_parameter_is_encoded_once(conformance_fmu, fmi_version):
+    """A String parameter reaches fmi2SetString/fmi3SetString (FMI 2 failed in Python:
+    'bytes' object has no attribute 'encode'); AllTypes reports its length, and its
+    String output (not a port) is readable through fmpy."""
+    plant = FMUComponent("p", conformance_fmu("AllTypes", fmi_version),
+                         parameters={"label": "euler-1"})
     plant.setup(0.0)
-    with pytest.raises(Exception) as exc:
-        plant.evaluate()
+    out = dict(zip(plant.output_names, plant.evaluate()))
+    vr = plant.info.variables["label_out"].valueReference
+    assert out["label_length"] == 7.0
+    assert [bytes(x).decode() if isinstance(x, bytes) else x
+            for x in plant._fmu.getString([vr])] == ["euler-1"]
     plant.terminate()
-    assert exc.value.call == "fmi3GetFloat32"
-    assert "fmi3GetFloat32: unknown value reference 7" in exc.value.log
+    assert "label_out" not in plant.output_names
+    with pytest.raises(ConfigError, match=r"'label' is of type String: expected a string"):
+        FMUComponent("p", conformance_fmu("AllTypes", fmi_version), parameters={"label": 3})
+
+
+def test_fmi3_arrays_are_ports_element_by_element(conformance_fmu):
+    """Arrays (y = A u + b, A 2x3, u 3, b 2): the start value "1 2 3" of u gives the
+    ports' start values (it was 'could not convert string to float: 1 2 3'); u[1..3]
+    and y[1..2] are ports with y's declared dependency on u; parameters are lists."""
+    A = np.array([[1.0, -2.0, 0.5], [3.0, 0.0, -1.0]])
+    b = np.array([0.25, -4.0])
+    plant = FMUComponent("p", conformance_fmu("Arrays", 3),
+                         parameters={"A": A.ravel().tolist(), "b": b.tolist()})
+    assert plant.input_names == ("u[1]", "u[2]", "u[3]")
+    assert plant.output_names == ("y[1]", "y[2]")
+    assert plant.input_start == {"u[1]": 1.0, "u[2]": 2.0, "u[3]": 3.0}
+    assert plant.direct_feedthrough["y[2]"] == {"u[1]", "u[2]", "u[3]"}
+    comps = [Ramp("r", slope=2.0), Step("s", time=0.35, final=-3.0), plant]
+    conns = [Connection("r", "y", "p", "u[1]"), Connection("s", "y", "p", "u[3]")]
+    r = Master(comps, conns, MasterOptions(stop=1.0, step=0.25)).run()
+    t = r["time"]
+    u = np.column_stack([2.0 * t, np.full_like(t, 2.0), np.where(t >= 0.35, -3.0, 0.0)])
+    y = u @ A.T + b
+    np.testing.assert_array_equal(r["p.y[1]"], y[:, 0])
+    np.testing.assert_array_equal(r["p.y[2]"], y[:, 1])
+    with pytest.raises(ConfigError, match=r"'b' is of type Float64 \(an array\): expected a "
+                                          r"list of 2 values \(got 3.0\)"):
+        FMUComponent("p", conformance_fmu("Arrays", 3), parameters={"b": 3.0})
+
+
+def test_array_sized_by_a_structural_parameter_is_refused(conformance_fmu, tmp_path):
+    def edit(text):
+        text = re.sub(r'(name="u".*?)<Dimension start="3" />',
+                      r'\1<Dimension valueReference="90" />', text, count=1, flags=re.S)
+        return text.replace("</ModelVariables>", '<UInt64 name="n" valueReference="90" '
+                            'causality="structuralParameter" variability="fixed" start="3"/>'
+                            '</ModelVariables>')
+
+    fmu = _edit_description(conformance_fmu("Arrays", 3), tmp_path / "sp.fmu", edit)
+    plant = FMUComponent("p", fmu)
+    assert plant.input_names == ()
+    assert port_refusal(3, plant.info.variables["u"]) == (
+        "'u' is an array whose size is a structural parameter; the master carries numeric "
+        "signals (Float64, Float32, Int8, UInt8, Int16, UInt16, Int32, UInt32, Int64, UInt64, "
+        "Enumeration, Boolean; fixed-size arrays element by element) only")
+
+
+def test_fmi3_types_are_exact_signals(conformance_fmu):
+    """AllTypes3 (y = u + 1 in each FMI 3 type, with C wrap-around): Float32 through
+    fmi3Get/SetFloat32 (Set Float64 was refused for a Float32), every integer type
+    exact, Int64 up to 2**53; a UInt64 output of 2**53 + 1 is a one-line error."""
+    plant = FMUComponent("p", conformance_fmu("AllTypes3", 3), start={"u_u64": 41})
+    assert plant.input_names == ("u_f32", "u_i8", "u_u8", "u_i16", "u_u16", "u_u32", "u_i64",
+                                 "u_u64")
+    plant.setup(0.0)
+    u = np.array([0.1, -128, 255, 7, 65535, 2 ** 32 - 1, -2 ** 53, 2 ** 53 - 1], dtype=float)
+    plant.set_inputs(u)
+    y = plant.evaluate()
+    expected = [float(np.float32(np.float32(0.1) + np.float32(1.0))), -127, 0, 8, 0, 0,
+                -2 ** 53 + 1, 2 ** 53]
+    np.testing.assert_array_equal(y, expected)
+    u[-1] = 2 ** 53
+    plant.set_inputs(u)
+    with pytest.raises(SignalConversionError) as exc:
+        plant.evaluate()
+    assert str(exc.value) == ("p.y_u64 = 9007199254740993 at t = 0: expected an integer in "
+                              "[0, 9007199254740992] (an exact UInt64)")
+    u[1] = 128
+    with pytest.raises(SignalConversionError, match=r"p.u_i8 = 128.0 at t = 0: expected an "
+                                                    r"integer in \[-128, 127\]"):
+        plant.set_inputs(u)
+    plant.terminate()
 
 
 @pytest.mark.parametrize("interface", [FMUComponent, MEComponent])

@@ -252,5 +252,6 @@ def test_parameter_is_set_with_the_setter_of_its_declared_type(two_mass_fmu, tmp
     plant = FMUComponent("p", fmu, parameters={"contact_model": 2})
     with pytest.raises(InitializationRejected, match="set contact_model returned Error") as exc:
         plant.setup(0.0)
-    assert "fmi3SetInt16: unknown value reference 32" in exc.value.log
+    assert ("fmi3SetInt16: variable contact_model (value reference 32) is of type "
+            "Integer/Int32, not Int16." in exc.value.log)
     plant.terminate()
