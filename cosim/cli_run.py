@@ -7,7 +7,10 @@ scenario's plots, and prints a one-line summary.  When the scenario has variants
 ``DIR/result_<variant>.csv`` too and overlaying the runs in the plots.
 
 Exit codes: 0 ok, 1 the run failed or diverged (partial results written), 2 user
-mistake (bad scenario, bad option; one-line message).
+mistake (bad scenario, bad option; one-line message) or a result file that cannot be
+written (disk full), 124 the wall-clock limit (``--timeout``, ``simulation.timeout``)
+was reached, 130 / 143 SIGINT (Ctrl-C) / SIGTERM; in the last three cases the partial
+result is written with status ``timeout`` / ``interrupted`` (see ``docs/master.md``).
 
 ``cosim info FMU_OR_MODEL_NAME`` lists an FMU's variables (causality, type, unit,
 start, description).
@@ -45,6 +48,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     group.add_argument("--base", action="store_true",
                        help="run only the base scenario (ignore variants)")
     p.add_argument("--no-plots", action="store_true", help="do not draw the plots")
+    p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
+                   help="wall-clock limit per run (overrides simulation.timeout); the "
+                   "partial result is written and the exit code is 124")
     p.set_defaults(func=cmd_run)
 
     q = subparsers.add_parser("info", help="describe an FMU's variables",
@@ -69,25 +75,32 @@ def cmd_run(args: argparse.Namespace) -> int:
     int
         0 if every run is ``ok``, else 1.
     """
+    from . import watchdog
     from .scenario import load_scenario, parse_assignment
 
     overrides = dict(parse_assignment(a) for a in args.overrides)
+    if args.timeout is not None:
+        overrides["simulation.timeout"] = args.timeout
     scenario = load_scenario(args.scenario, overrides)
     out = pathlib.Path(args.out) if args.out else pathlib.Path("out") / pathlib.Path(
         args.scenario).stem
     plots = not args.no_plots
+    watchdog.EXIT_ON_HANG = True  # a run stuck in an FMU call past its limit ends cosim
     try:
-        if args.variant is not None:
-            results = {args.variant: scenario.run(out, variant=args.variant, plots=plots)}
-        elif args.base or not scenario.variants:
-            results = {"base": scenario.run(out, plots=plots)}
-        else:
-            results = scenario.run_all(out, plots=plots)
+        with watchdog.interruptible():
+            results = _run(scenario, args, out, plots)
     except UserError:
         raise
+    except watchdog.RunInterrupted as exc:
+        partial = getattr(exc, "result", None)
+        text = partial.message if partial is not None else str(exc)
+        if partial is not None:
+            text += f"; partial result ({partial.rows} points) written to {out}"
+        print(f"cosim: {text}", file=sys.stderr)
+        return exc.exit_code
     except CosimError as exc:
         partial = getattr(exc, "result", None)
-        n = len(partial.data) if partial is not None else 0
+        n = partial.rows if partial is not None else 0
         print(f"cosim: run failed: {exc}", file=sys.stderr)
         print(f"failed: {n} points written to {out}", file=sys.stdout)
         return 1
@@ -98,6 +111,25 @@ def cmd_run(args: argparse.Namespace) -> int:
         if r.status != "ok":
             worst = 1
     return worst
+
+
+def positive_seconds(text: str) -> float:
+    """``--timeout`` value: a number of seconds > 0 (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
+    return value
+
+
+def _run(scenario, args: argparse.Namespace, out: pathlib.Path, plots: bool) -> dict:
+    if args.variant is not None:
+        return {args.variant: scenario.run(out, variant=args.variant, plots=plots)}
+    if args.base or not scenario.variants:
+        return {"base": scenario.run(out, plots=plots)}
+    return scenario.run_all(out, plots=plots)
 
 
 def cmd_info(args: argparse.Namespace) -> int:

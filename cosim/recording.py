@@ -2,20 +2,35 @@
 
 The master calls :meth:`Recorder.sample` after each exchange; the recorder keeps
 the chosen signals every ``every``-th communication point (``n = 0, every,
-2*every, ...``) in a preallocated buffer.  It only reads the master's value
-vectors, it never changes them.
+2*every, ...``) in a buffer.  It only reads the master's value vectors, it never
+changes them.
+
+In memory (no stream): the buffer holds the whole recording; a recording larger than
+:data:`MEMORY_LIMIT` is refused before the run (:class:`RecordingTooLarge`, giving the
+estimate and the ways out).  Streamed (a :class:`~cosim.streaming.ResultStream`): the
+rows are appended to the CSV in chunks about once a second; the whole recording is
+also kept in memory when it fits in :data:`MEMORY_LIMIT`, else only one chunk (at most
+:data:`~cosim.streaming.MAX_CHUNK_ROWS` rows) is.
 """
 
 from __future__ import annotations
 
+import logging
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import streaming
 from .errors import ConfigError
 
-__all__ = ["RecordOptions", "Recorder"]
+__all__ = ["RecordOptions", "Recorder", "RecordingTooLarge", "recording_bytes",
+           "MEMORY_LIMIT"]
 
+log = logging.getLogger(__name__)
+
+#: Bytes a recording may take in memory (the whole grid, ``rows x columns x 8``).
+MEMORY_LIMIT = 1 << 30
 
 @dataclass(frozen=True)
 class RecordOptions:
@@ -39,8 +54,57 @@ class RecordOptions:
                               value=self.every)
 
 
+def recording_bytes(n_points: int, every: int, n_signals: int) -> int:
+    """Bytes of a whole recording in memory: ``rows x (1 + signals) x 8``.
+
+    Parameters
+    ----------
+    n_points : int
+        Communication points of the run (``N + 1``).
+    every : int
+        Decimation.
+    n_signals : int
+        Recorded signals (the ``time`` column comes on top).
+
+    Returns
+    -------
+    int
+    """
+    return ((n_points - 1) // every + 1) * (1 + n_signals) * 8
+
+
+def _size(n: float) -> str:
+    for unit, scale in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n:g} bytes"
+
+
+class RecordingTooLarge(ConfigError):
+    """The recording would not fit in memory (:data:`MEMORY_LIMIT`).
+
+    Parameters
+    ----------
+    rows, columns : int
+        Rows and columns (``time`` included) of the recording.
+    limit : int
+        The limit in bytes.
+    """
+
+    def __init__(self, rows: int, columns: int, limit: int) -> None:
+        self.rows, self.columns, self.limit = rows, columns, limit
+        need = rows * columns * 8
+        super().__init__(
+            f"the recording needs {_size(need)} in memory ({rows} points x {columns} "
+            f"columns x 8 bytes), over the limit of {_size(limit)}; record every k-th "
+            f"point (recording.every), fewer signals (recording.signals), or stream the "
+            f"result to disk (an output folder: cosim run --out DIR, "
+            f"Scenario.run(out_dir))", key="recording")
+
+
 class Recorder:
-    """Records chosen signals into a preallocated ``(rows, 1 + signals)`` buffer.
+    """Records chosen signals into a ``(rows, 1 + signals)`` buffer, optionally
+    streamed to a CSV.
 
     Parameters
     ----------
@@ -54,52 +118,120 @@ class Recorder:
         Number of communication points of the run (``N + 1``).
     every : int
         Decimation.
+    stream : ResultStream, optional
+        Append the rows to this stream as the run goes (see the module docstring).
+
+    Raises
+    ------
+    RecordingTooLarge
+        Without a stream, the recording would need more than :data:`MEMORY_LIMIT`.
     """
 
     def __init__(self, names: list[str], output_index: np.ndarray,
-                 input_refs: list[tuple[int, int, int]], n_points: int, every: int) -> None:
+                 input_refs: list[tuple[int, int, int]], n_points: int, every: int,
+                 stream=None) -> None:
         self.names = list(names)
         self.every = every
         self._out_cols = np.flatnonzero(output_index >= 0) + 1
         self._out_idx = output_index[output_index >= 0]
         self._in_refs = [(c + 1, i, j) for c, i, j in input_refs]
-        self._buf = np.empty(((n_points - 1) // every + 1, 1 + len(names)))
-        self._rows = 0
+        total = (n_points - 1) // every + 1
+        need = recording_bytes(n_points, every, len(names))
+        self.kept = need <= MEMORY_LIMIT
+        if stream is None and not self.kept:
+            raise RecordingTooLarge(total, 1 + len(names), MEMORY_LIMIT)
+        if stream is not None and not self.kept:
+            log.warning("the recording (%s, %d points x %d columns) is streamed to %s and "
+                        "not kept in memory: the result in Python holds no rows and no "
+                        "plots are drawn", _size(need), total, 1 + len(names),
+                        stream.csv_path)
+        cap = total if self.kept else min(total, streaming.MAX_CHUNK_ROWS)
+        self._buf = np.empty((cap, 1 + len(names)))
+        self._stream = stream
+        self._base = 0          # row number of _buf[0]
+        self._pos = 0           # rows in _buf
+        self._flushed = 0       # rows appended to the stream
+        self._chunk = 1         # rows of the next chunk (adapted to FLUSH_INTERVAL)
+        self._limit = cap if stream is None else min(cap, 1)
+        self._last_flush = time.perf_counter()
         # fast path: every output, in vector order, and no inputs
         self._all = (not self._in_refs and len(self._out_idx) == len(names)
                      and np.array_equal(self._out_idx, np.arange(len(names))))
+        if stream is not None:
+            stream.open(self.names, self.flush)
+            stream.check_room(total, 1 + len(names))
 
     def sample(self, n: int, t: float, outputs: np.ndarray, inputs: list[np.ndarray]) -> None:
         """Record point ``n`` (at time ``t``) if it is on the recording grid."""
         if n % self.every:
             return
-        row = self._buf[self._rows]
+        row = self._buf[self._pos]
         row[0] = t
         if self._all:
             row[1:] = outputs
-            self._rows += 1
+        else:
+            row[self._out_cols] = outputs[self._out_idx]
+            for col, i, j in self._in_refs:
+                row[col] = inputs[i][j]
+        self._pos += 1
+        if self._pos == self._limit:
+            self._chunk_done()
+
+    def _chunk_done(self) -> None:
+        if self._stream is None:
+            return  # the buffer holds the whole run: the next sample past it fails
+        now = time.perf_counter()
+        rate = (self.rows - self._flushed) / max(now - self._last_flush, 1e-9)
+        self.flush()
+        self._last_flush = now
+        # the next chunk: about FLUSH_INTERVAL of computation, at most twice this one
+        self._chunk = int(min(max(rate * streaming.FLUSH_INTERVAL, 1), 2 * self._chunk, streaming.MAX_CHUNK_ROWS))
+        if not self.kept:
+            self._base += self._pos
+            self._pos = 0
+        self._limit = min(len(self._buf), self._pos + self._chunk)
+
+    def flush(self) -> None:
+        """Append the rows recorded since the last chunk to the stream (if any)."""
+        stream = self._stream
+        if stream is None:
             return
-        row[self._out_cols] = outputs[self._out_idx]
-        for col, i, j in self._in_refs:
-            row[col] = inputs[i][j]
-        self._rows += 1
+        with stream.lock:
+            start = self._flushed - self._base
+            if self._pos > start:
+                stream.append(self._flushed, self._buf[start:self._pos])
+                self._flushed = self.rows
 
     @property
     def rows(self) -> int:
         """Number of rows recorded so far."""
-        return self._rows
+        return self._base + self._pos
 
     def rewind(self, rows: int) -> None:
         """Go back to ``rows`` recorded rows (after a rollback); later samples overwrite
-        the rows after them."""
-        if not 0 <= rows <= self._rows:
-            raise ValueError(f"cannot rewind to {rows} rows (recorded: {self._rows})")
-        self._rows = rows
+        the rows after them (streamed: the CSV is cut back too)."""
+        if not 0 <= rows <= self.rows:
+            raise ValueError(f"cannot rewind to {rows} rows (recorded: {self.rows})")
+        if self._stream is not None and rows < self._flushed:
+            on_disk, block = self._stream.rewind(rows, read_back=not self.kept)
+            self._flushed = on_disk
+            if not self.kept:
+                self._base = on_disk
+                if block is not None:
+                    self._buf[: len(block)] = block
+        self._pos = rows - self._base
+        self._limit = len(self._buf) if self._stream is None else \
+            min(len(self._buf), self._pos + self._chunk)
+        if self._pos >= self._limit:
+            self._chunk_done()
 
     def data(self) -> np.ndarray:
-        """The recorded rows as a structured array (``time`` and the names)."""
+        """The recorded rows as a structured array (``time`` and the names); empty
+        when the recording is streamed and not kept in memory."""
         dtype = np.dtype([("time", np.float64)] + [(n, np.float64) for n in self.names])
-        arr = np.empty(self._rows, dtype=dtype)
+        rows = self._pos if self.kept else 0
+        arr = np.empty(rows, dtype=dtype)
         for k, name in enumerate(dtype.names):
-            arr[name] = self._buf[: self._rows, k]
+            arr[name] = self._buf[:rows, k]
         return arr
+

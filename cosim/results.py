@@ -16,7 +16,7 @@ import numpy as np
 __all__ = ["RunResult", "write_csv", "STATUSES"]
 
 #: Possible values of :attr:`RunResult.status`.
-STATUSES = ("ok", "diverged", "failed")
+STATUSES = ("ok", "diverged", "failed", "interrupted", "timeout")
 
 
 def write_csv(path: str | pathlib.Path, data: np.ndarray) -> None:
@@ -48,12 +48,15 @@ class RunResult:
         for a failed or diverged run, the points recorded before the failure.
     metadata : dict
         Scenario, parameters, versions, wall time, status (JSON serialisable).
-    status : {"ok", "diverged", "failed"}
-        Outcome.
+    status : {"ok", "diverged", "failed", "interrupted", "timeout"}
+        Outcome (``interrupted``: SIGINT or SIGTERM; ``timeout``: the wall-clock limit).
     message : str
         Empty when ok, else what happened (component, variable, time, status).
     failure_time : float or None
         Time of the failure or divergence.
+    n_rows : int or None
+        Rows recorded, when ``data`` holds fewer (a streamed recording too large to be
+        kept in memory: ``data`` is empty, the rows are in the CSV); else ``None``.
     """
 
     data: np.ndarray
@@ -61,6 +64,16 @@ class RunResult:
     status: str = "ok"
     message: str = ""
     failure_time: float | None = None
+    n_rows: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.n_rows == len(self.data):
+            self.n_rows = None
+
+    @property
+    def rows(self) -> int:
+        """Rows recorded (``len(data)``, or :attr:`n_rows` when ``data`` holds fewer)."""
+        return len(self.data) if self.n_rows is None else self.n_rows
 
     @property
     def ok(self) -> bool:
@@ -98,8 +111,9 @@ class RunResult:
 
     def summary(self) -> str:
         """One line: status, points, time span, wall time."""
-        n = len(self.data)
-        span = f"t = {self.time[0]:g} .. {self.time[-1]:g}" if n else "no points"
+        n = self.rows
+        span = f"t = {self.time[0]:g} .. {self.time[-1]:g}" if len(self.data) else \
+            "no points" if not n else "not kept in memory"
         wall = self.metadata.get("wall_time_s")
         text = f"{self.status}: {n} points, {span}"
         if wall is not None:

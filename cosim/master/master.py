@@ -79,6 +79,7 @@ class Master:
                                      dict(input_start or {}))
         self._rs: RunState | None = None
         self._stepper: Stepper | None = None
+        self._stream = None
 
     # ------------------------------------------------------------ configuration
     @property
@@ -95,7 +96,18 @@ class Master:
         """Raise ConfigError if a recorded signal is unknown."""
         self._recorder(n_points=1)
 
-    def _recorder(self, n_points: int | None = None) -> Recorder:
+    def stream_results(self, stream) -> None:
+        """Write the recorded rows to ``stream`` as the next run goes.
+
+        Parameters
+        ----------
+        stream : cosim.streaming.ResultStream or None
+            Opened by :meth:`initialize`; the caller finishes it
+            (:meth:`~cosim.streaming.ResultStream.finish`) with the run's metadata.
+        """
+        self._stream = stream
+
+    def _recorder(self, n_points: int | None = None, stream=None) -> Recorder:
         rec = self.options.recording
         names = rec.signals if rec.signals is not None else tuple(self.signal_names())
         out_index = np.full(len(names), -1, dtype=np.intp)
@@ -119,7 +131,7 @@ class Master:
                               "component.input", key="recording.signals", value=name)
         if n_points is None:
             n_points = self.options.n_steps + 1
-        return Recorder(list(names), out_index, in_refs, n_points, rec.every)
+        return Recorder(list(names), out_index, in_refs, n_points, rec.every, stream)
 
     # ---------------------------------------------------------------------- run
     def run(self) -> RunResult:
@@ -169,7 +181,8 @@ class Master:
         if self._rs is not None and not self._rs.terminated:
             raise CosimError("the master is already initialized; terminate() it first")
         wall0 = _time.perf_counter()
-        rs = self._rs = RunState(self._plan, self.components, self._recorder())
+        rs = self._rs = RunState(self._plan, self.components,
+                                 self._recorder(stream=self._stream))
         self._stepper = None
         t0 = self.options.start
         for c in self.components:
@@ -273,7 +286,7 @@ class Master:
         rs = self._running(terminated_ok=True)
         return RunResult(rs.recorder.data(),
                          self._metadata(rs.status, rs.message, rs.failure_time, rs.wall),
-                         rs.status, rs.message, rs.failure_time)
+                         rs.status, rs.message, rs.failure_time, n_rows=rs.recorder.rows)
 
     def terminate(self) -> None:
         """Terminate every component set up (idempotent); frees their saved states."""

@@ -15,6 +15,8 @@ from typing import Any
 
 from ..errors import ConfigError, CosimError, UserError
 from ..results import RunResult
+from ..streaming import ResultStream, ResultWriteError
+from ..watchdog import Deadline, watchdog_policy
 from .build import build_master
 from .overrides import apply_overrides
 from .schema import ScenarioSpec, validate
@@ -185,6 +187,7 @@ class Scenario:
         """Stable hash (SHA-256 hex) of the resolved configuration."""
         spec = asdict(self.spec)
         spec.pop("label")  # presentation only: keys stay those of scenarios without one
+        spec.pop("timeout")  # a wall-clock limit does not change what is computed
         for conn in spec["connections"]:  # keys stay those of scenarios before break_loop
             if not conn["break_loop"]:
                 del conn["break_loop"]
@@ -233,14 +236,29 @@ class Scenario:
         if variant is not None:
             return self.with_variant(variant).run(out_dir, plots=plots)
         master = self.build_master()
+        stream = None
+        if out_dir is not None:
+            stream = ResultStream(out_dir, self._stem, self._run_metadata())
+            master.stream_results(stream)
         try:
-            result = master.run()
+            with Deadline(self.spec.timeout, on_hang=watchdog_policy()):
+                result = master.run()
         except CosimError as exc:
             result = getattr(exc, "result", None)
             if result is not None:
-                self._finish(result, out_dir, plots)
+                self._finish(result, out_dir, plots, stream)
+            elif stream is not None:
+                _give_up(stream, "failed", str(exc))
             raise
-        return self._finish(result, out_dir, plots)
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, the wall-clock limit
+            result = _interrupted(master, exc)
+            if result is not None:
+                self._finish(result, out_dir, False, stream)
+                exc.result = result
+            elif stream is not None:
+                _give_up(stream, getattr(exc, "status", "interrupted"), str(exc))
+            raise
+        return self._finish(result, out_dir, plots, stream)
 
     def run_all(self, out_dir: str | pathlib.Path | None = None, *,
                 plots: bool = True) -> dict[str, RunResult]:
@@ -267,22 +285,60 @@ class Scenario:
             plot_scenario(self.spec.plots, legend, out_dir, title=self.title)
         return results
 
-    def _finish(self, result: RunResult, out_dir, plots: bool) -> RunResult:
-        result.metadata.update({
+    @property
+    def _stem(self) -> str:
+        return "result" if self.variant is None else f"result_{self.variant}"
+
+    def _run_metadata(self) -> dict:
+        return {
             "scenario": self.file, "title": self.title, "variant": self.variant,
             "key": self.key(), "overrides": _jsonable(self._overrides),
             "parameters": {c.name: _jsonable(dict(c.parameters)) for c in self.spec.components},
             "config": _jsonable(asdict(self.spec)), "versions": versions(),
-        })
+        }
+
+    def _finish(self, result: RunResult, out_dir, plots: bool,
+                stream: ResultStream | None = None) -> RunResult:
+        result.metadata.update(self._run_metadata())
         if out_dir is not None:
-            stem = "result" if self.variant is None else f"result_{self.variant}"
-            result.write(out_dir, stem)
+            if stream is not None:
+                try:
+                    stream.finish(result.metadata)
+                except ResultWriteError as exc:
+                    _give_up(stream, "failed", str(exc))
+                    raise
+            else:
+                result.write(out_dir, self._stem)
             if plots and self.spec.plots and len(result.data):
                 from ..plotting import plot_scenario
 
                 plot_scenario(self.spec.plots, {self.label: result}, out_dir, title=self.title,
                               suffix="" if self.variant is None else f"_{self.variant}")
         return result
+
+
+def _interrupted(master, exc: BaseException) -> RunResult | None:
+    """The partial result of a run stopped by ``exc`` (status ``interrupted``/``timeout``)."""
+    try:
+        result = master.result()
+    except CosimError:  # not initialized yet
+        return None
+    status = getattr(exc, "status", "interrupted")
+    reached = float(result.time[-1]) if len(result.data) else None
+    message = str(exc) or status
+    if reached is not None:
+        message += f" at t = {reached:g} s"
+    result.status, result.message = status, message
+    result.metadata.update(status=status, message=message, failure_time=reached)
+    return result
+
+
+def _give_up(stream: ResultStream, status: str, message: str) -> None:
+    """Finish ``stream`` after a failure, keeping what it has (best effort)."""
+    try:
+        stream.finish({"status": status, "message": message})
+    except ResultWriteError:
+        pass
 
 
 def _restore(doc: dict, file: str | None, base_dir: str, variant: str | None) -> Scenario:

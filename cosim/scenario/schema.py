@@ -26,7 +26,7 @@ __all__ = ["ComponentSpec", "ConnectionSpec", "PlotSpec", "ScenarioSpec", "valid
 TOP_KEYS = ("title", "description", "label", "simulation", "components", "connections",
             "recording", "plots", "variants")
 SIMULATION_KEYS = ("start", "stop", "step", "ordering", "loop_solver", "on_failure",
-                   "divergence_limit")
+                   "divergence_limit", "timeout")
 LOOP_KEYS = ("enabled", "tolerance", "max_iterations", "method")
 COMMON_KEYS = ("sample_period", "computation_delay", "start", "jitter", "jitter_seed")
 FMU_KEYS = ("fmu", "fmi_version", "parameters", "input_extrapolation", "logging", "feedthrough",
@@ -101,6 +101,7 @@ class ScenarioSpec:
     plots: tuple[PlotSpec, ...]
     variants: Mapping[str, Mapping[str, Any]]
     label: str = ""  # legend label of the run (not part of Scenario.key())
+    timeout: float | None = None  # wall-clock limit in seconds (not part of Scenario.key())
 
 
 class _V:
@@ -206,6 +207,8 @@ def _simulation(v: _V, doc: Mapping) -> dict[str, Any]:
                                      "simulation.divergence_limit", positive=True,
                                      allow_inf=True),
     }
+    if "timeout" in sim:
+        out["timeout"] = v.number(sim["timeout"], "simulation.timeout", positive=True)
     if not out["stop"] > out["start"]:
         raise v.err(f"stop must be greater than start ({out['start']!r})", "simulation.stop",
                     sim["stop"])
@@ -476,6 +479,7 @@ def validate(doc: Mapping, *, file: str | None = None, base_dir: str | pathlib.P
     base = pathlib.Path(base_dir)
     v.keys(doc, TOP_KEYS, "")
     sim = _simulation(v, doc)
+    timeout = sim.pop("timeout", None)
     comps_raw = v.table(doc.get("components", {}), "components")
     if not comps_raw:
         raise v.err("a scenario needs at least one component", "components")
@@ -492,4 +496,5 @@ def validate(doc: Mapping, *, file: str | None = None, base_dir: str | pathlib.P
         plots=_plots(v, doc),
         variants=_variants(v, doc),
         label=v.string(doc.get("label", ""), "label"),
+        timeout=timeout,
     )

@@ -14,6 +14,7 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+from ..cli_run import positive_seconds
 from ..errors import UserError
 
 __all__ = ["register", "CONNECT_TIMEOUT"]
@@ -51,10 +52,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--save-runs", action="store_true",
                    help="also write each run's full result (DIR/runs/<key>/result.csv)")
     p.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
+    p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
+                   help="wall-clock limit per point: a point over it is a failed row "
+                   "'timeout after X s' (its worker is replaced)")
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .. import watchdog
     from .sweep import load_sweep  # imported here so that `cosim --help` stays fast
 
     sweep = load_sweep(args.sweep)
@@ -65,9 +70,11 @@ def _run(args: argparse.Namespace) -> int:
     client = None
     if args.scheduler is not None:
         client = _connect(args.scheduler)
+    watchdog.EXIT_ON_HANG = True  # serial: a point stuck past --timeout ends the sweep
     try:
         result = sweep.run(out, workers=args.workers, client=client,
-                           progress=False if args.no_progress else None)
+                           progress=False if args.no_progress else None,
+                           timeout=args.timeout)
     finally:
         if client is not None:
             client.close()

@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import multiprocessing
 import os
 import time
 import traceback
@@ -29,6 +30,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from .. import watchdog
 from .config import MetricSpec
 from .metrics import METRICS, MetricError
 
@@ -114,6 +116,7 @@ class PointTask:
     payload: Any
     metrics: tuple[MetricSpec, ...]
     save_dir: str | None = None
+    timeout: float | None = None  #: wall-clock limit of the point in seconds
 
 
 def metrics_fingerprint(metrics: tuple[MetricSpec, ...]) -> str:
@@ -187,8 +190,18 @@ def compute_point(task: PointTask) -> dict:
     start = time.perf_counter()
     metrics: dict[str, float | None] = {m.name: None for m in task.metrics}
     diverged_time = None
+    timed_out = False
+    if multiprocessing.parent_process() is not None:  # a worker: a hung point ends it
+        watchdog.EXIT_ON_HANG = True
     try:
-        outcome = task.runner.run(task.payload, task.save_dir)
+        try:
+            with watchdog.Deadline(getattr(task, "timeout", None),
+                                   on_hang=watchdog.watchdog_policy()):
+                outcome = task.runner.run(task.payload, task.save_dir)
+        except watchdog.RunTimeout as exc:
+            partial = getattr(exc, "result", None)
+            outcome = RunOutcome(None, "failed", partial.message if partial else str(exc))
+            timed_out = True
         status, reason = outcome.status, outcome.message
         if status == "ok":
             for spec in task.metrics:
@@ -203,6 +216,8 @@ def compute_point(task: PointTask) -> dict:
                 dt = float(outcome.data["time"][-1])
             diverged_time = _clean(dt) if dt is not None else None
             reason = reason or "diverged"
+        elif status == "timeout":  # the scenario's own simulation.timeout
+            status, timed_out = "failed", True
         elif status != "failed":
             status, reason = "failed", f"unknown run status {status!r}"
     except Exception as exc:  # noqa: BLE001 - a failing point is a result, not a crash
@@ -210,9 +225,12 @@ def compute_point(task: PointTask) -> dict:
         reason = f"{type(exc).__name__}: {exc}".strip()
         if not str(exc):
             reason += " " + traceback.format_exc(limit=2).splitlines()[-1]
-    return {
+    record = {
         "key": task.key, "status": status, "reason": " ".join(str(reason).split()),
         "metrics": metrics, "diverged_time": diverged_time,
         "wall_time": time.perf_counter() - start, "pid": os.getpid(),
         "finished_at": time.time(), "fingerprint": metrics_fingerprint(task.metrics),
     }
+    if timed_out:
+        record["timed_out"] = True
+    return record

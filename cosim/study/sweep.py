@@ -161,7 +161,7 @@ class Sweep:
         return expand_grid(self.config)
 
     def run(self, out_dir: str | Path, *, workers: int | None = None, client: Any = None,
-            progress: bool | None = None) -> SweepResult:
+            progress: bool | None = None, timeout: float | None = None) -> SweepResult:
         """Run what is missing and write the outputs.
 
         Parameters
@@ -174,6 +174,10 @@ class Sweep:
             Run on this Dask cluster instead.
         progress : bool, optional
             Show the progress bar (default: on a terminal outside CI).
+        timeout : float, optional
+            Wall-clock limit per point in seconds: a point over it is a failed row
+            ``timeout after X s`` (not stored, so a rerun computes it again); a worker
+            stuck in an FMU call is ended and replaced.
 
         Returns
         -------
@@ -183,6 +187,7 @@ class Sweep:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         state = _RunState(self, PointStore(out / "points"), out / "runs.log", progress)
+        state.timeout = timeout
         with make_executor(workers, client) as executor:
             rows = state.run_grid(self.points(), executor)
             critical, refinement = state.run_critical(self.points(), rows, executor)
@@ -253,6 +258,7 @@ class _RunState:
         self.progress = progress
         self.n_computed = 0
         self.n_reused = 0
+        self.timeout: float | None = None
 
     # -- resolving and running -------------------------------------------------
     def _prepare(self, overrides: tuple) -> tuple[str, Any, str | None]:
@@ -279,7 +285,7 @@ class _RunState:
                     self.n_reused += 1
                 else:  # missing (or its full result is asked for and was not saved)
                     tasks[key] = PointTask(key, self.sweep.runner, payload,
-                                           self.config.metrics, save_dir)
+                                           self.config.metrics, save_dir, self.timeout)
         todo = list(tasks.values())
         if todo:
             bar = make_progress(len(todo), desc, self.progress, leave=desc == "sweep")
@@ -296,13 +302,19 @@ class _RunState:
         """Run ``todo``; store each record as it arrives; return the tasks lost to the
         infrastructure (recorded as failed rows, never stored, when ``final``)."""
         lost = []
+        started = time.perf_counter()
         for i, record, error in executor.imap_unordered(compute_point, todo):
             if error is not None:
                 lost.append(todo[i])
                 if not final:
                     continue
-                record = _failed_record(todo[i].key, f"worker error: {type(error).__name__}: "
-                                        f"{error}", self._fp)
+                reason = f"worker error: {type(error).__name__}: {error}"
+                if self.timeout is not None and time.perf_counter() - started >= self.timeout:
+                    reason = (f"timeout after {self.timeout:g} s (the FMU call did not "
+                              f"return; the worker was replaced)")
+                record = _failed_record(todo[i].key, reason, self._fp)
+            elif record.pop("timed_out", False):  # a failed row, computed again next time
+                pass
             else:
                 record["fingerprint"] = self._fp  # this process's metrics and code
                 self.store.put(record)

@@ -1,0 +1,362 @@
+"""Results streamed to disk while a run goes: ``result.csv`` grows in chunks.
+
+A :class:`ResultStream` owns ``<out_dir>/<stem>.csv`` and ``<out_dir>/<stem>.json``
+of one run.  When the run starts it writes the CSV header and a ``.json`` with
+``"status": "running"``; the :class:`~cosim.recording.Recorder` appends the recorded
+rows in chunks (one ``write`` each, whole lines only) about once a second, and the file
+is ``fsync``-ed at most once a second; :meth:`ResultStream.finish` writes the last rows
+and replaces the ``.json`` with the run's final metadata (written to a temporary file,
+then renamed: no partial ``.json`` is ever left).
+
+What a folder holds after a run that ended early (see ``docs/master.md``):
+
+* ``status`` ``"failed"`` / ``"diverged"`` / ``"interrupted"`` (SIGINT, SIGTERM) /
+  ``"timeout"`` (wall-clock limit): the CSV holds every row recorded;
+* ``status`` ``"running"`` with no process running: the process died (``kill -9``, a
+  crash inside an FMU, power loss); the CSV holds every complete row up to the last
+  chunk written (the rows of the last second or so are lost, and at least half of the
+  rows recorded since the start are on disk); after a power loss, the rows up to the
+  last ``fsync``.
+
+The CSV is always a valid file for :func:`fmpy.util.read_csv` or
+:func:`numpy.loadtxt`: a failed write (``ENOSPC``) is truncated back to the last
+complete line.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import logging
+import pathlib
+import shutil
+import threading
+import time
+import weakref
+from array import array
+from typing import Any, Callable
+
+import numpy as np
+
+from .errors import UserError
+
+__all__ = ["ResultStream", "ResultWriteError", "format_rows", "write_json_atomic",
+           "active_streams", "FLUSH_INTERVAL", "FSYNC_INTERVAL", "MAX_CHUNK_ROWS"]
+
+#: Seconds of computation between two chunks written (the chunk size adapts to it).
+FLUSH_INTERVAL = 1.0
+#: Minimum seconds between two ``fsync`` of the CSV.
+FSYNC_INTERVAL = 1.0
+#: Largest chunk, in rows: the recorder's buffer when the recording is not kept in memory.
+MAX_CHUNK_ROWS = 8192
+
+log = logging.getLogger(__name__)
+
+_ACTIVE: "weakref.WeakSet[ResultStream]" = weakref.WeakSet()
+
+
+def active_streams() -> list["ResultStream"]:
+    """The streams open in this process (the watchdog finishes them before exiting)."""
+    return list(_ACTIVE)
+
+
+class ResultWriteError(UserError):
+    """Writing a result file failed (a full disk, a lost mount, no permission).
+
+    The command line prints it on one line and exits with code 2; what was written
+    before is kept.
+
+    Parameters
+    ----------
+    path : path
+        The file.
+    error : OSError
+        The operating system's error.
+    rows : int
+        Rows on disk in the CSV.
+    """
+
+    def __init__(self, path: str | os.PathLike, error: OSError, rows: int | None = None) -> None:
+        self.path, self.errno, self.rows = str(path), error.errno, rows
+        reason = os.strerror(error.errno) if error.errno else str(error)
+        kept = "" if rows is None else f"; the {rows} rows written before are kept"
+        super().__init__(f"cannot write {path}: {reason} (errno {error.errno}"
+                         f"{' ' + errno.errorcode.get(error.errno, '') if error.errno else ''})"
+                         f"{kept}")
+
+
+def format_rows(block: np.ndarray) -> bytes:
+    """CSV lines of a 2-D float block: comma separated, 17 significant digits.
+
+    The same text as :func:`cosim.results.write_csv` (:func:`numpy.savetxt` with
+    ``fmt="%.17g"``), so a streamed file and a file written at the end are identical.
+    """
+    if not len(block):
+        return b""
+    line = ",".join(["%.17g"] * block.shape[1]) + "\n"
+    return ((line * len(block)) % tuple(block.ravel().tolist())).encode("ascii")
+
+
+def write_json_atomic(path: str | os.PathLike, data: dict) -> None:
+    """Write ``data`` as JSON to ``path`` through a temporary file and a rename.
+
+    Raises
+    ------
+    ResultWriteError
+        The write failed; the temporary file is removed and ``path`` is unchanged.
+    """
+    path = pathlib.Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "w") as fh:
+            json.dump(data, fh, indent=2, sort_keys=True, default=str)
+            fh.flush()
+        os.replace(tmp, path)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise ResultWriteError(path, exc) from exc
+
+
+class ResultStream:
+    """The streamed ``<stem>.csv`` and ``<stem>.json`` of one run.
+
+    Parameters
+    ----------
+    out_dir : path
+        The output folder (created).
+    stem : str
+        File name stem (``result``, ``result_<variant>``).
+    metadata : dict, optional
+        Written with ``"status": "running"`` when the stream opens (scenario, versions).
+
+    Notes
+    -----
+    The :class:`~cosim.recording.Recorder` given this stream calls :meth:`open`,
+    :meth:`append` and :meth:`rewind`; :meth:`finish` (the run's end) or
+    :meth:`abandon` (a watchdog about to end the process) close it.  ``append`` and
+    ``finish`` hold a lock, so a watchdog thread can finish a stream while the main
+    thread is stuck in an FMU call.
+    """
+
+    def __init__(self, out_dir: str | os.PathLike, stem: str = "result",
+                 metadata: dict | None = None) -> None:
+        self.dir = pathlib.Path(out_dir)
+        self.csv_path = self.dir / f"{stem}.csv"
+        self.json_path = self.dir / f"{stem}.json"
+        self.metadata = dict(metadata or {})
+        self.rows = 0                    # rows on disk
+        self.last_time: float | None = None
+        self.finished = False
+        self.lock = threading.RLock()
+        self._fd: int | None = None
+        self._size = 0                   # bytes on disk
+        self._chunk_rows = array("q")    # first row of each chunk written
+        self._chunk_offsets = array("q")  # its byte offset
+        self._last_fsync = time.monotonic()
+        self._pending: Callable[[], None] | None = None
+
+    # ---------------------------------------------------------------- writing
+    def open(self, names: list[str], flush_pending: Callable[[], None] | None = None) -> None:
+        """Create the CSV with its header (``time`` and ``names``) and the ``running`` JSON.
+
+        Parameters
+        ----------
+        names : list of str
+            Column names after ``time``.
+        flush_pending : callable, optional
+            Writes the rows recorded but not yet appended (the recorder's); called by
+            :meth:`finish` and :meth:`abandon`.
+        """
+        self._pending = flush_pending
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            self._fd = os.open(self.csv_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        except OSError as exc:
+            raise ResultWriteError(self.csv_path, exc) from exc
+        header = (",".join(f'"{n}"' for n in ["time", *names]) + "\n").encode()
+        self._write(header)
+        self._header_size = self._size
+        self.metadata.update(status="running", pid=os.getpid(), started_at=time.time(),
+                             csv=self.csv_path.name)
+        write_json_atomic(self.json_path, self.metadata)
+        _ACTIVE.add(self)
+
+    def append(self, first_row: int, block: np.ndarray) -> None:
+        """Append rows ``first_row ..`` (a 2-D block, ``time`` first) as one chunk.
+
+        Raises
+        ------
+        ResultWriteError
+            The write failed (``ENOSPC``...): the file is truncated back to the rows
+            written before, which are kept.
+        """
+        if not len(block):
+            return
+        with self.lock:
+            if self.finished or self._fd is None:
+                return
+            if first_row != self.rows:
+                raise ValueError(f"rows {first_row}.. appended after {self.rows} rows")
+            self._chunk_rows.append(self.rows)
+            self._chunk_offsets.append(self._size)
+            try:
+                self._write(format_rows(block))
+            except ResultWriteError:
+                self._chunk_rows.pop()
+                self._chunk_offsets.pop()
+                raise
+            self.rows += len(block)
+            self.last_time = float(block[-1, 0])
+            now = time.monotonic()
+            if now - self._last_fsync >= FSYNC_INTERVAL:
+                os.fsync(self._fd)
+                self._last_fsync = now
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        start = self._size
+        try:
+            while view:
+                n = os.write(self._fd, view)
+                view = view[n:]
+                self._size += n
+        except OSError as exc:
+            try:  # keep whole lines only
+                os.ftruncate(self._fd, start)
+                self._size = start
+            except OSError:
+                pass
+            raise ResultWriteError(self.csv_path, exc, self.rows) from exc
+
+    def rewind(self, rows: int, read_back: bool) -> tuple[int, np.ndarray | None]:
+        """Cut the CSV back before row ``rows`` (a rollback of the run).
+
+        The file is truncated at the start of the chunk holding row ``rows``.
+
+        Parameters
+        ----------
+        rows : int
+            Rows to keep.
+        read_back : bool
+            Return the rows between that chunk's start and ``rows`` (the caller does
+            not hold them in memory).
+
+        Returns
+        -------
+        (int, numpy.ndarray or None)
+            The rows now on disk, and the rows read back.
+        """
+        with self.lock:
+            if rows >= self.rows:
+                return self.rows, None
+            k = int(np.searchsorted(np.frombuffer(self._chunk_rows, dtype=np.int64), rows,
+                                    side="right")) - 1
+            start_row, offset = self._chunk_rows[k], self._chunk_offsets[k]
+            block = None
+            if read_back and rows > start_row:
+                text = os.pread(self._fd, self._size - offset, offset).decode("ascii")
+                lines = text.splitlines()[: rows - start_row]
+                block = np.array([[float(x) for x in ln.split(",")] for ln in lines])
+            os.ftruncate(self._fd, offset)
+            self._size = offset
+            del self._chunk_rows[k:]
+            del self._chunk_offsets[k:]
+            self.rows = start_row
+            return start_row, block
+
+    def check_room(self, rows: int, columns: int) -> None:
+        """Warn when the CSV of ``rows x columns`` values (about 24 bytes each) will not
+        fit in the free space of the output folder's file system."""
+        need = rows * columns * 24
+        try:
+            free = shutil.disk_usage(self.dir).free
+        except OSError:
+            return
+        if need > free:
+            log.warning("the result will need about %.3g GB in %s (%d rows x %d columns), "
+                        "more than the %.3g GB free: the run will stop with 'disk full' "
+                        "(record fewer points with recording.every or fewer signals)",
+                        need / 1e9, self.csv_path, rows, columns, free / 1e9)
+
+    # ---------------------------------------------------------------- closing
+    def finish(self, metadata: dict) -> None:
+        """Write the pending rows, ``fsync`` and close the CSV, write the final JSON.
+
+        Parameters
+        ----------
+        metadata : dict
+            The run's metadata (``status`` ...); ``rows`` and ``csv`` are added.
+
+        Raises
+        ------
+        ResultWriteError
+            A write failed (the CSV keeps the rows written before).
+        """
+        with self.lock:
+            if self.finished:
+                return
+            try:
+                if self._pending is not None:
+                    self._pending()
+            finally:
+                self._close()
+            self.metadata.update(metadata)
+            self.metadata.update(rows=self.rows, csv=self.csv_path.name,
+                                 time_reached=self.last_time)
+            self.metadata.pop("pid", None)
+            write_json_atomic(self.json_path, self.metadata)
+
+    def abandon(self, status: str, message: str, timeout: float = 2.0) -> bool:
+        """Finish from another thread before the process ends (watchdog).
+
+        Parameters
+        ----------
+        status, message : str
+            The run's status (``"timeout"``, ``"interrupted"``) and why.
+        timeout : float
+            Seconds to wait for the main thread's write in progress.
+
+        Returns
+        -------
+        bool
+            True if the stream was finished here.
+        """
+        if not self.lock.acquire(timeout=timeout):
+            return False
+        try:
+            if self.finished:
+                return False
+            try:
+                self.finish({"status": status, "message": message})
+            except ResultWriteError:
+                return False
+            return True
+        finally:
+            self.lock.release()
+
+    def _close(self) -> None:
+        self.finished = True
+        _ACTIVE.discard(self)
+        if self._fd is not None:
+            fd, self._fd = self._fd, None
+            try:
+                os.fsync(fd)
+            except OSError:
+                pass
+            os.close(fd)
+
+    def __del__(self) -> None:  # a stream dropped without finish: close the descriptor
+        fd = getattr(self, "_fd", None)
+        if fd is not None:
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def describe(self) -> dict[str, Any]:
+        """``{"csv": path, "rows": n}`` of what is on disk."""
+        return {"csv": str(self.csv_path), "rows": self.rows}

@@ -1,0 +1,29 @@
+/* Test model: from t_fail on, the derivative evaluation inside doStep crashes the
+ * process (mode 1: NULL dereference, 2: abort(), 3: exit(3)) or never returns (mode 4:
+ * sleeps forever), so that the master's handling of a dying or hanging FMU can be
+ * tested. */
+#define _POSIX_C_SOURCE 200809L
+#include <stdlib.h>
+#include <time.h>
+#include "model_api.h"
+
+int model_check(const Variables *v, char *msg, size_t len) { (void)v; (void)msg; (void)len; return 0; }
+void model_initialize(Variables *v) { v->x = 0.0; }
+
+static void crash(int mode) {
+    volatile int *volatile null_pointer = NULL;
+    struct timespec second = {1, 0};
+    switch (mode) {
+    case 1: *null_pointer = 1; break;
+    case 2: abort();
+    case 3: exit(3);
+    case 4: for (;;) nanosleep(&second, NULL);
+    default: break;
+    }
+}
+
+void model_calculate(Variables *v) {
+    if (v->time >= v->t_fail) crash((int)v->mode);
+    v->der_x = v->u;
+}
+void model_event_update(Variables *v, ModelEventInfo *info) { (void)v; (void)info; }
