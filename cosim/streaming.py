@@ -174,7 +174,8 @@ class ResultStream:
         self._pending = flush_pending
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
-            self._fd = os.open(self.csv_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+            self._fd = os.open(self.csv_path, os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_TRUNC,
+                               0o644)
         except OSError as exc:
             raise ResultWriteError(self.csv_path, exc) from exc
         header = (",".join(f'"{n}"' for n in ["time", *names]) + "\n").encode()
@@ -299,16 +300,26 @@ class ResultStream:
         with self.lock:
             if self.finished:
                 return
+            failure = None
             try:
                 if self._pending is not None:
                     self._pending()
+            except ResultWriteError as exc:  # the disk is full: say so in the JSON
+                failure = exc
+                metadata = {**metadata, "status": "failed", "message": str(exc)}
             finally:
                 self._close()
             self.metadata.update(metadata)
             self.metadata.update(rows=self.rows, csv=self.csv_path.name,
                                  time_reached=self.last_time)
             self.metadata.pop("pid", None)
-            write_json_atomic(self.json_path, self.metadata)
+            try:
+                write_json_atomic(self.json_path, self.metadata)
+            except ResultWriteError:
+                if failure is None:
+                    raise
+            if failure is not None:
+                raise failure
 
     def abandon(self, status: str, message: str, timeout: float = 2.0) -> bool:
         """Finish from another thread before the process ends (watchdog).

@@ -1,0 +1,142 @@
+"""``cosim run`` in a subprocess (issue 12): an FMU that crashes in doStep (NULL
+dereference, abort(), exit(3)), SIGINT and SIGTERM, a wall-clock limit, an FMU call
+that never returns.  In every case the rows computed before are in result.csv, on the
+exact time grid and equal to the analytic solution x = 2 t, and result.json says how
+the run ended ("running" when the process itself died)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from cosim.watchdog import TIMEOUT_EXIT
+
+H = 1e-3
+T_FAIL = 0.5
+SCENARIO = """
+connections = ["src.y -> plant.u"]
+[simulation]
+stop = {stop}
+step = 0.001
+[components.src]
+source = "constant"
+value = 2.0
+[components.plant]
+fmu = "{fmu}"
+parameters = {{ mode = {mode}, t_fail = {t_fail} }}
+"""
+CRASHES = {1: -signal.SIGSEGV, 2: -signal.SIGABRT, 3: 3}  # mode -> return code
+HANG = 4
+
+
+@pytest.fixture
+def start_run(build_test_fmu, tmp_path):
+    """``start_run(mode, stop, *args) -> (Popen, out)``: ``cosim run`` of StepCrash."""
+    fmu = build_test_fmu("StepCrash", 2)
+
+    def start(mode, stop=1.0, *args):
+        sc = tmp_path / f"s{mode}.toml"
+        sc.write_text(SCENARIO.format(fmu=fmu, mode=mode, stop=stop, t_fail=T_FAIL))
+        out = tmp_path / f"out{mode}"
+        env = {**os.environ, "PYTHONFAULTHANDLER": ""}
+        proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out",
+                                 str(out), "--no-plots", *args], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env)
+        return proc, out
+
+    return start
+
+
+def check_rows(out):
+    """The CSV's rows: exact grid from 0, x = 2 t (dx/dt = 2: exact up to round-off)."""
+    data = read_csv(out / "result.csv")
+    t = np.arange(len(data)) * H
+    np.testing.assert_array_equal(data["time"], t)
+    np.testing.assert_allclose(data["plant.x"], 2 * t, rtol=1e-12, atol=1e-14)
+    np.testing.assert_array_equal(data["src.y"], 2.0)
+    return data
+
+
+def wait_for_rows(proc, out, rows, limit=60.0):
+    csv = out / "result.csv"
+    end = time.monotonic() + limit
+    while time.monotonic() < end:
+        if csv.exists() and csv.read_bytes().count(b"\n") > rows:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError(f"no {rows} rows in {csv} after {limit} s")
+
+
+@pytest.mark.parametrize("mode", sorted(CRASHES))
+def test_fmu_crash_in_dostep_leaves_the_rows_before_it(start_run, mode):
+    proc, out = start_run(mode)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == CRASHES[mode]
+    data = check_rows(out)
+    # chunks of 1, 2, 4, ... rows: at least half of the 500 rows before t = 0.5 are on disk
+    assert 250 <= len(data) <= 500 and data["time"][-1] < T_FAIL
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["status"] == "running" and meta["pid"] == proc.pid  # the process died
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_writes_the_partial_result(start_run, sig, code):
+    proc, out = start_run(0, 1e4)  # 1e7 points
+    wait_for_rows(proc, out, 100)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == code
+    data = check_rows(out)
+    meta = json.loads((out / "result.json").read_text())
+    name = signal.Signals(sig).name
+    assert meta["status"] == "interrupted" and meta["rows"] == len(data) > 100
+    assert meta["message"] == f"interrupted by {name} at t = {data['time'][-1]:g} s"
+    assert err == f"cosim: {meta['message']}; partial result ({len(data)} points) " \
+                  f"written to {out}\n"
+
+
+def test_timeout_of_a_long_run(start_run):
+    proc, out = start_run(0, 1e4, "--timeout", "1")
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == TIMEOUT_EXIT
+    data = check_rows(out)
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["status"] == "timeout" and meta["rows"] == len(data) > 10
+    assert meta["message"] == f"timeout after 1 s at t = {data['time'][-1]:g} s"
+    assert err.count("\n") == 1 and err.startswith("cosim: timeout after 1 s at t = ")
+
+
+def test_fmu_call_that_never_returns_is_ended_by_the_timeout(start_run):
+    """doStep sleeps forever from t = 0.5: 1 s limit, 2 s grace, then the watchdog
+    writes every row recorded (all 500 before t = 0.5) and exits 124."""
+    proc, out = start_run(HANG, 1.0, "--timeout", "1")
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == TIMEOUT_EXIT
+    data = check_rows(out)
+    assert len(data) == 500
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["status"] == "timeout" and meta["rows"] == 500
+    assert meta["message"] == "timeout after 1 s; the FMU call did not return, process ended"
+    assert err == f"cosim: {meta['message']}; partial result: 500 rows in " \
+                  f"{out / 'result.csv'}\n"
+
+
+def test_sigterm_while_an_fmu_call_never_returns(start_run):
+    proc, out = start_run(HANG)
+    wait_for_rows(proc, out, 255)  # the chunks of 1 + 2 + ... + 128 rows
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143
+    assert len(check_rows(out)) == 500
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["status"] == "interrupted" and meta["rows"] == 500
+    assert err.count("\n") == 1 and "interrupted by SIGTERM" in err
