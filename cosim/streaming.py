@@ -57,7 +57,12 @@ _ACTIVE: "weakref.WeakSet[ResultStream]" = weakref.WeakSet()
 
 
 def active_streams() -> list["ResultStream"]:
-    """The streams open in this process (the watchdog finishes them before exiting)."""
+    """The streams open in this process (the watchdog finishes them before exiting).
+
+    Returns
+    -------
+    list of ResultStream
+    """
     return list(_ACTIVE)
 
 
@@ -91,6 +96,15 @@ def format_rows(block: np.ndarray) -> bytes:
 
     The same text as :func:`cosim.results.write_csv` (:func:`numpy.savetxt` with
     ``fmt="%.17g"``), so a streamed file and a file written at the end are identical.
+
+    Parameters
+    ----------
+    block : numpy.ndarray
+        Rows x columns of floats.
+
+    Returns
+    -------
+    bytes
     """
     if not len(block):
         return b""
@@ -100,6 +114,13 @@ def format_rows(block: np.ndarray) -> bytes:
 
 def write_json_atomic(path: str | os.PathLike, data: dict) -> None:
     """Write ``data`` as JSON to ``path`` through a temporary file and a rename.
+
+    Parameters
+    ----------
+    path : path
+        The file written.
+    data : dict
+        JSON-able (other values are written as ``str``).
 
     Raises
     ------

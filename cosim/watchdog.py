@@ -185,12 +185,31 @@ EXIT_ON_HANG = False
 
 
 def watchdog_policy() -> Callable[[str], None] | None:
-    """The ``on_hang`` action of this process (see :data:`EXIT_ON_HANG`)."""
+    """The ``on_hang`` action of this process (see :data:`EXIT_ON_HANG`).
+
+    Returns
+    -------
+    callable or None
+        :func:`hang_exit` ``("timeout", TIMEOUT_EXIT)`` when :data:`EXIT_ON_HANG`.
+    """
     return hang_exit("timeout", TIMEOUT_EXIT) if EXIT_ON_HANG else None
 
 
 def hang_exit(status: str, code: int) -> Callable[[str], None]:
-    """An ``on_hang`` action: :func:`exit_process` with ``status`` and ``code``."""
+    """An ``on_hang`` action: :func:`exit_process` with ``status`` and ``code``.
+
+    Parameters
+    ----------
+    status : str
+        The status written to the streamed results.
+    code : int
+        The exit code.
+
+    Returns
+    -------
+    callable
+        ``act(message)``.
+    """
     def act(message: str) -> None:
         exit_process(status, f"{message}; the FMU call did not return, process ended",
                      code)
@@ -205,6 +224,11 @@ def interruptible(grace: float = GRACE) -> Iterator[None]:
     (stuck in an FMU call), a watchdog thread finishes the streamed results with
     status ``"interrupted"`` and ends the process with ``128 + signal``.  Only in the
     main thread (elsewhere, a no-op).
+
+    Parameters
+    ----------
+    grace : float
+        Seconds given to the main thread after a signal.
     """
     if threading.current_thread() is not threading.main_thread():
         yield

@@ -13,7 +13,7 @@ MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosi
            "cosim.recording", "cosim.results", "cosim.plotting", "cosim.fmu_description",
            "cosim.fmu_component", "cosim.fmu_me", "cosim.scenario", "cosim.scenario.schema",
            "cosim.scenario.overrides", "cosim.scenario.build", "cosim.scenario.scenario",
-           "cosim.cli_run"]
+           "cosim.cli_run", "cosim.streaming", "cosim.watchdog"]
 
 
 @pytest.mark.parametrize("name", MODULES)
