@@ -176,7 +176,10 @@ class Deadline:
             if self.fired and not isinstance(exc, self._exc):
                 _raise_in_thread(self._thread_id, None)  # not delivered yet: drop it
         if isinstance(exc, self._exc):
-            raise RunTimeout(self.message).with_traceback(tb) from None
+            timeout = RunTimeout(self.message)
+            if hasattr(exc, "result"):  # the partial result attached on the way out
+                timeout.result = exc.result
+            raise timeout.with_traceback(tb) from None
 
 
 #: Whether a run stuck past its limit ends the process (:func:`exit_process`): set by
