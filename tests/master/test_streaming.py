@@ -188,3 +188,11 @@ def test_timeout_key_checked_and_not_part_of_the_key(ramp):
     for bad in (0, -1, "soon", True):
         with pytest.raises(ConfigError, match="simulation.timeout"):
             ramp(timeout=bad)
+
+
+def test_docs_show_the_refusal_message_as_raised():
+    """docs/master.md quotes the message for stop = 1e6 s at H = 1 ms, 9 signals."""
+    import pathlib
+    docs = (pathlib.Path(__file__).parents[2] / "docs" / "master.md").read_text()
+    exc = RecordingTooLarge(10**9 + 1, 10, recording.MEMORY_LIMIT)
+    assert f"\n{exc}\n" in docs and "74.5 GiB" in str(exc)
