@@ -1,10 +1,12 @@
 """``cosim run`` and ``cosim info``.
 
 ``cosim run SCENARIO.toml [--out DIR] [--set key=value ...] [--variant NAME | --all]``
-runs a scenario, writes ``DIR/result.csv``, ``DIR/result.json`` (metadata) and the
-scenario's plots, and prints a one-line summary.  When the scenario has variants,
-``--all`` (the default then) runs the base scenario and every variant, writing
-``DIR/result_<variant>.csv`` too and overlaying the runs in the plots.
+runs a scenario, writes ``DIR/result.csv``, ``DIR/result.json`` (metadata), the
+scenario's plots and ``DIR/report.html`` (one self-contained page: status, figures,
+signals, configuration, versions), and prints one summary line per run.  When the
+scenario has variants, the base scenario and every variant run (unless ``--base`` or
+``--variant``), writing ``DIR/result_<variant>.csv`` too and overlaying the runs in
+the plots.  A run of more than a second shows a progress bar on a terminal.
 
 Exit codes: 0 ok, 1 the run failed or diverged (partial results written), 2 user
 mistake (bad scenario, bad option; one-line message) or a result file that cannot be
@@ -48,6 +50,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     group.add_argument("--base", action="store_true",
                        help="run only the base scenario (ignore variants)")
     p.add_argument("--no-plots", action="store_true", help="do not draw the plots")
+    p.add_argument("--no-report", action="store_true", help="do not write report.html")
+    p.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
     p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
                    help="wall-clock limit per run (overrides simulation.timeout); the "
                    "partial result is written and the exit code is 124")
@@ -73,7 +77,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 if every run is ``ok``, else 1.
+        0 if every run is ``ok``, 1 if one failed, 124 / 130 / 143 if the wall-clock
+        limit, SIGINT or SIGTERM stopped it.
     """
     from . import watchdog
     from .scenario import load_scenario, parse_assignment
@@ -84,11 +89,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, overrides)
     out = pathlib.Path(args.out) if args.out else pathlib.Path("out") / pathlib.Path(
         args.scenario).stem
-    plots = not args.no_plots
+    opts = dict(plots=not args.no_plots, progress=False if args.no_progress else None)
+    single = args.variant if args.variant is not None else (
+        "base" if args.base or not scenario.variants else None)
+    results, error = {}, None
     watchdog.EXIT_ON_HANG = True  # a run stuck in an FMU call past its limit ends cosim
     try:
         with watchdog.interruptible():
-            results = _run(scenario, args, out, plots)
+            if single is None:
+                results = scenario.run_all(out, report=not args.no_report, **opts)
+            else:
+                results = {single: scenario.run(out, variant=args.variant, **opts)}
     except UserError:
         raise
     except watchdog.RunInterrupted as exc:
@@ -99,9 +110,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"cosim: {text}", file=sys.stderr)
         return exc.exit_code
     except CosimError as exc:
-        partial = getattr(exc, "result", None)
-        n = partial.rows if partial is not None else 0
-        print(f"cosim: run failed: {exc}", file=sys.stderr)
+        error = exc
+        results = dict(getattr(exc, "results", {}))
+        if getattr(exc, "result", None) is not None and single is not None:
+            results[single] = exc.result
+    if single is not None and not args.no_report:
+        scenario.write_report(results, out, run=single, error=str(error or ""))
+    if error is not None:
+        n = sum(r.rows for r in results.values()) + (
+            error.result.rows if single is None and getattr(error, "result", None)
+            is not None else 0)
+        print(f"cosim: run failed: {error}", file=sys.stderr)
         print(f"failed: {n} points written to {out}", file=sys.stdout)
         return 1
     worst = 0
@@ -122,14 +141,6 @@ def positive_seconds(text: str) -> float:
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
     return value
-
-
-def _run(scenario, args: argparse.Namespace, out: pathlib.Path, plots: bool) -> dict:
-    if args.variant is not None:
-        return {args.variant: scenario.run(out, variant=args.variant, plots=plots)}
-    if args.base or not scenario.variants:
-        return {"base": scenario.run(out, plots=plots)}
-    return scenario.run_all(out, plots=plots)
 
 
 def cmd_info(args: argparse.Namespace) -> int:

@@ -2,8 +2,9 @@
 
 ``cosim sweep SWEEP.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--save-runs]``
 runs a sample-rate sweep (see ``docs/study.md``): it writes the summary table, the
-critical sample periods and the plots to ``DIR`` (default: ``out/<sweep file
-stem>`` in the current directory) and prints a one-line summary.  Rerunning the same
+critical sample periods, the plots and ``report.html`` (one self-contained page) to
+``DIR`` (default: ``out/<sweep file stem>`` in the current directory) and prints a
+one-line summary.  Rerunning the same
 command after an interruption computes only the grid points that are missing from
 ``DIR/points``.
 """
@@ -55,6 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
                    help="wall-clock limit per point: a point over it is a failed row "
                    "'timeout after X s' (its worker is replaced)")
+    p.add_argument("--no-report", action="store_true", help="do not write report.html")
     p.set_defaults(func=_run)
 
 
@@ -78,6 +80,10 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if client is not None:
             client.close()
+    if not args.no_report:
+        from ..report import write_sweep_report
+
+        write_sweep_report(result)
     print(result.summary_line())
     return 0
 
