@@ -290,6 +290,12 @@ class ResultStream:
             self.rows = start_row
             return start_row, block
 
+    def write_pending(self) -> None:
+        """Append the rows recorded but not written yet (the recorder's)."""
+        with self.lock:
+            if self._pending is not None and not self.finished:
+                self._pending()
+
     def check_room(self, rows: int, columns: int) -> None:
         """Warn when the CSV of ``rows x columns`` values (about 24 bytes each) will not
         fit in the free space of the output folder's file system."""

@@ -140,3 +140,29 @@ def test_sigterm_while_an_fmu_call_never_returns(start_run):
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "interrupted" and meta["rows"] == 500
     assert err.count("\n") == 1 and "interrupted by SIGTERM" in err
+
+
+WRAPPER = ("import resource, subprocess, sys; rc = subprocess.run(sys.argv[1:]).returncode; "
+           "print(rc, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+
+
+@pytest.mark.parametrize("stop", [1e6, 1e15])
+def test_huge_run_streams_in_bounded_memory(build_test_fmu, tmp_path, stop):
+    """stop = 1e6 s at H = 1 ms (1e9 points: 22 GiB in memory) and 1e15 s: the rows
+    stream to the CSV with a warning; the process stays under 300 MB."""
+    sc = tmp_path / "huge.toml"
+    sc.write_text(SCENARIO.format(fmu=build_test_fmu("StepCrash", 2), mode=0, stop=stop,
+                                  t_fail=1e300))
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-c", WRAPPER, sys.executable, "-m", "cosim.cli",
+                           "run", str(sc), "--out", str(out), "--no-plots", "--timeout", "1"],
+                          capture_output=True, text=True, timeout=60)
+    rc, maxrss_kb = map(int, proc.stdout.split()[-2:])
+    assert rc == TIMEOUT_EXIT
+    assert maxrss_kb < 300 * 1024
+    rows = int(stop / H) + 1
+    assert f"{rows} points x 3 columns) is streamed to {out / 'result.csv'} and not kept " \
+           f"in memory" in proc.stderr
+    assert proc.stderr.splitlines()[-1].startswith("cosim: timeout after 1 s at t = ")
+    data = check_rows(out)
+    assert len(data) > 10 and json.loads((out / "result.json").read_text())["rows"] == len(data)
