@@ -9,7 +9,10 @@ scenario has variants, the base scenario and every variant run (unless ``--base`
 the plots.  A run of more than a second shows a progress bar on a terminal.
 
 Exit codes: 0 ok, 1 the run failed or diverged (partial results written), 2 user
-mistake (bad scenario, bad option; one-line message).
+mistake (bad scenario, bad option; one-line message) or a result file that cannot be
+written (disk full), 124 the wall-clock limit (``--timeout``, ``simulation.timeout``)
+was reached, 130 / 143 SIGINT (Ctrl-C) / SIGTERM; in the last three cases the partial
+result is written with status ``timeout`` / ``interrupted`` (see ``docs/master.md``).
 
 ``cosim info FMU_OR_MODEL_NAME`` lists an FMU's variables (causality, type, unit,
 start, description).
@@ -47,8 +50,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     group.add_argument("--base", action="store_true",
                        help="run only the base scenario (ignore variants)")
     p.add_argument("--no-plots", action="store_true", help="do not draw the plots")
+    p.add_argument("--figure-format", choices=("png", "pdf", "svg"), default=None,
+                   help="write the scenario's figures in this format (default: as the "
+                   "scenario's [[plots]] file names say, usually PNG)")
     p.add_argument("--no-report", action="store_true", help="do not write report.html")
     p.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
+    p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
+                   help="wall-clock limit per run (overrides simulation.timeout); the "
+                   "partial result is written and the exit code is 124")
     p.set_defaults(func=cmd_run)
 
     q = subparsers.add_parser("info", help="describe an FMU's variables",
@@ -71,25 +80,42 @@ def cmd_run(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 if every run is ``ok``, else 1.
+        0 if every run is ``ok``, 1 if one failed, 124 / 130 / 143 if the wall-clock
+        limit, SIGINT or SIGTERM stopped it.
     """
+    from . import watchdog
     from .scenario import load_scenario, parse_assignment
 
     overrides = dict(parse_assignment(a) for a in args.overrides)
+    if args.timeout is not None:
+        overrides["simulation.timeout"] = args.timeout
     scenario = load_scenario(args.scenario, overrides)
+    if args.figure_format:
+        plots = [{**p, "file": str(pathlib.PurePath(p["file"]).with_suffix(
+            f".{args.figure_format}"))} for p in scenario.document.get("plots", [])]
+        scenario = load_scenario(args.scenario, {**overrides, "plots": plots})
     out = pathlib.Path(args.out) if args.out else pathlib.Path("out") / pathlib.Path(
         args.scenario).stem
     opts = dict(plots=not args.no_plots, progress=False if args.no_progress else None)
     single = args.variant if args.variant is not None else (
         "base" if args.base or not scenario.variants else None)
     results, error = {}, None
+    watchdog.EXIT_ON_HANG = True  # a run stuck in an FMU call past its limit ends cosim
     try:
-        if single is None:
-            results = scenario.run_all(out, report=not args.no_report, **opts)
-        else:
-            results = {single: scenario.run(out, variant=args.variant, **opts)}
+        with watchdog.interruptible():
+            if single is None:
+                results = scenario.run_all(out, report=not args.no_report, **opts)
+            else:
+                results = {single: scenario.run(out, variant=args.variant, **opts)}
     except UserError:
         raise
+    except watchdog.RunInterrupted as exc:
+        partial = getattr(exc, "result", None)
+        text = partial.message if partial is not None else str(exc)
+        if partial is not None:
+            text += f"; partial result ({partial.rows} points) written to {out}"
+        print(f"cosim: {text}", file=sys.stderr)
+        return exc.exit_code
     except CosimError as exc:
         error = exc
         results = dict(getattr(exc, "results", {}))
@@ -98,8 +124,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if single is not None and not args.no_report:
         scenario.write_report(results, out, run=single, error=str(error or ""))
     if error is not None:
-        n = sum(len(r.data) for r in results.values()) + (
-            len(error.result.data) if single is None and getattr(error, "result", None)
+        n = sum(r.rows for r in results.values()) + (
+            error.result.rows if single is None and getattr(error, "result", None)
             is not None else 0)
         print(f"cosim: run failed: {error}", file=sys.stderr)
         print(f"failed: {n} points written to {out}", file=sys.stdout)
@@ -111,6 +137,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         if r.status != "ok":
             worst = 1
     return worst
+
+
+def positive_seconds(text: str) -> float:
+    """``--timeout`` value: a number of seconds > 0 (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
+    return value
 
 
 def cmd_info(args: argparse.Namespace) -> int:

@@ -20,6 +20,7 @@ import fmpy
 from fmpy.model_description import ModelDescription, read_model_description
 
 from .errors import FMULoadError
+from .fmu_signals import element_names, port_type
 
 __all__ = ["FMUInfo", "load_fmu_info", "describe_fmu", "REAL_TYPES"]
 
@@ -44,10 +45,16 @@ class FMUInfo:
     fmi_version : int
         2 or 3.
     inputs, outputs : tuple of str
-        Real-typed input and output names, in model-description order.
+        Input and output port names, in model-description order: the variables of a
+        numeric type (Real, Integer, Enumeration, Boolean; FMI 3: Float32/64, Int8 ..
+        UInt64, Boolean), carried as float64 signals (:mod:`cosim.fmu_signals`); the
+        elements of a fixed-size FMI 3 array as ``name[i,j]``.
     feedthrough : dict of str to frozenset of str
         Output -> inputs it depends on directly (from ModelStructure; an output
         without a ``dependencies`` attribute depends on every input).
+    ports : dict of str to (str, int)
+        Port name -> (variable name, element index): a scalar is its own port, a
+        fixed-size FMI 3 array has one port ``name[i,j]`` per element.
     """
 
     path: pathlib.Path
@@ -56,6 +63,7 @@ class FMUInfo:
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
     feedthrough: dict
+    ports: dict = None  # type: ignore[assignment]
 
     @property
     def variables(self) -> dict:
@@ -84,16 +92,21 @@ def _cleanup() -> None:  # pragma: no cover - process exit
         shutil.rmtree(d, ignore_errors=True)
 
 
-def _feedthrough(md: ModelDescription, inputs: tuple[str, ...],
-                 outputs: tuple[str, ...]) -> dict:
+def _feedthrough(md: ModelDescription, inputs: tuple[str, ...], outputs: tuple[str, ...],
+                 ports: dict) -> dict:
+    """Output port -> input ports it depends on (an array's elements all depend on what
+    the array variable depends on)."""
     declared = {u.variable.name: u for u in md.outputs}
+    elements: dict[str, list[str]] = {}
+    for n in inputs:
+        elements.setdefault(ports[n][0], []).append(n)
     ft = {}
     for o in outputs:
-        unknown = declared.get(o)
+        unknown = declared.get(ports[o][0])
         if unknown is None or unknown.dependencies is None:
             deps = frozenset(inputs)
         else:
-            deps = frozenset(d.name for d in unknown.dependencies if d.name in inputs)
+            deps = frozenset(e for d in unknown.dependencies for e in elements.get(d.name, ()))
         if deps:
             ft[o] = deps
     return ft
@@ -173,6 +186,10 @@ def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
     if md.fmiVersion not in ("2.0",) and not md.fmiVersion.startswith("3."):
         raise FMULoadError(f"{p}: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 only)")
     if md.coSimulation is None and md.modelExchange is None:
+        if getattr(md, "scheduledExecution", None) is not None:
+            raise FMULoadError(f"{p}: the FMU offers Scheduled Execution only; Scheduled "
+                               f"Execution is not supported (Co-Simulation and Model "
+                               f"Exchange are)")
         raise FMULoadError(f"{p}: the FMU offers neither Co-Simulation nor Model Exchange")
     try:
         platforms = fmpy.supported_platforms(str(p))
@@ -183,12 +200,17 @@ def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
                            f"it has: {', '.join(platforms) or 'none'}")
     _check_binaries(p, md)
     _check_input_references(p, md)
-    inputs = tuple(v.name for v in md.modelVariables
-                   if v.causality == "input" and v.type in REAL_TYPES)
-    outputs = tuple(v.name for v in md.modelVariables
-                    if v.causality == "output" and v.type in REAL_TYPES)
-    info = FMUInfo(p, md, 2 if md.fmiVersion == "2.0" else 3, inputs, outputs,
-                   _feedthrough(md, inputs, outputs))
+    fmi_version = 2 if md.fmiVersion == "2.0" else 3
+    ports: dict[str, tuple[str, int]] = {}
+    for v in md.modelVariables:
+        if v.causality in ("input", "output") and port_type(fmi_version, v) is not None:
+            for k, element in enumerate(element_names(v)):
+                ports[element] = (v.name, k)
+    kind = {v.name: v.causality for v in md.modelVariables}
+    inputs = tuple(n for n, (v, _) in ports.items() if kind[v] == "input")
+    outputs = tuple(n for n, (v, _) in ports.items() if kind[v] == "output")
+    info = FMUInfo(p, md, fmi_version, inputs, outputs,
+                   _feedthrough(md, inputs, outputs, ports), ports)
     with _lock:
         _cache[key] = info
     return info

@@ -10,6 +10,7 @@ from ..fmu_description import load_fmu_info
 from ..master import Connection, Master
 from ..references import resolve
 from ..sources import SOURCE_TYPES
+from .matching import check_matched_parameters
 from .schema import ComponentSpec, ScenarioSpec
 
 __all__ = ["build_component", "build_master", "resolve_fmu", "import_class"]
@@ -144,8 +145,11 @@ def build_component(spec: ComponentSpec) -> Component:
         elif not k.startswith("components."):
             k = f"components.{k}"
         raise ConfigError(exc.reason, key=k, value=exc.value) from None
+    variables = getattr(getattr(comp, "info", None), "variables", {})
     for port in spec.start:
-        if port not in comp.input_names:
+        # an FMU also takes start values of its input variables that are not ports
+        # (an array's list, a String), checked by the component
+        if port not in comp.input_names and port not in variables:
             raise ConfigError(f"{spec.name!r} has no input {port!r}; its inputs: "
                               f"{', '.join(comp.input_names) or '(none)'}",
                               key=f"{key}.start.{port}", value=spec.start[port])
@@ -163,9 +167,13 @@ def build_master(spec: ScenarioSpec) -> Master:
     Returns
     -------
     Master
-        The master with fresh components, its recorded signals checked.
+        The master with fresh components, its recorded signals checked, the
+        components' matched parameters compared with the connected FMUs'
+        (:mod:`cosim.scenario.matching`).
     """
-    components = [_isolated(build_component(c), c) for c in spec.components]
+    components = [build_component(c) for c in spec.components]
+    check_matched_parameters(spec, components)
+    components = [_isolated(comp, c) for comp, c in zip(components, spec.components)]
     connections = [Connection(c.src, c.src_port, c.dst, c.dst_port, c.effects, c.key,
                               break_loop=c.break_loop) for c in spec.connections]
     input_start = {f"{c.name}.{p}": x for c in spec.components for p, x in c.start.items()}

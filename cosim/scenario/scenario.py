@@ -16,6 +16,8 @@ from typing import Any
 
 from ..errors import ConfigError, CosimError, UserError
 from ..results import RunResult
+from ..streaming import ResultStream, ResultWriteError
+from ..watchdog import Deadline, watchdog_policy
 from ..toml_errors import integer_too_long
 from .build import build_master
 from .overrides import apply_overrides
@@ -189,6 +191,7 @@ class Scenario:
         """Stable hash (SHA-256 hex) of the resolved configuration."""
         spec = asdict(self.spec)
         spec.pop("label")  # presentation only: keys stay those of scenarios without one
+        spec.pop("timeout")  # a wall-clock limit does not change what is computed
         for conn in spec["connections"]:  # keys stay those of scenarios before break_loop
             if not conn["break_loop"]:
                 del conn["break_loop"]
@@ -250,14 +253,29 @@ class Scenario:
 
         master = self.build_master()
         self._log_start(master)
+        stream = None
+        if out_dir is not None:
+            stream = ResultStream(out_dir, self._stem, self._run_metadata())
+            master.stream_results(stream)
         try:
-            result = run_master(master, progress, desc=self.label)
+            with Deadline(self.spec.timeout, on_hang=watchdog_policy()):
+                result = run_master(master, progress, desc=self.label)
         except CosimError as exc:
             result = getattr(exc, "result", None)
             if result is not None:
-                self._finish(result, master, out_dir, plots)
+                self._finish(result, master, out_dir, plots, stream)
+            elif stream is not None:
+                _give_up(stream, "failed", str(exc))
             raise
-        return self._finish(result, master, out_dir, plots)
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, the wall-clock limit
+            result = _interrupted(master, exc, stream)
+            if result is not None:
+                self._finish(result, master, out_dir, False, stream)
+                exc.result = result
+            elif stream is not None:
+                _give_up(stream, getattr(exc, "status", "interrupted"), str(exc))
+            raise
+        return self._finish(result, master, out_dir, plots, stream)
 
     def run_all(self, out_dir: str | pathlib.Path | None = None, *,
                 plots: bool = True, progress: bool | None = False,
@@ -343,23 +361,38 @@ class Scenario:
                            + ")" for c in self.spec.components))
         log.debug("%s: evaluation order %s", self.label, master.evaluation_order)
 
-    def _finish(self, result: RunResult, master, out_dir, plots: bool) -> RunResult:
-        from ..signals import signal_info_of
+    @property
+    def _stem(self) -> str:
+        return "result" if self.variant is None else f"result_{self.variant}"
 
-        result.metadata.update({
+    def _run_metadata(self) -> dict:
+        return {
             "scenario": self.file, "title": self.title, "variant": self.variant,
             "label": self.label,
             "key": self.key(), "overrides": _jsonable(self._overrides),
             "parameters": {c.name: _jsonable(dict(c.parameters)) for c in self.spec.components},
             "config": _jsonable(asdict(self.spec)), "versions": versions(),
-            "signals": {col: i.to_dict()
-                        for col, i in signal_info_of(master.components, result.names).items()},
-        })
+        }
+
+    def _finish(self, result: RunResult, master, out_dir, plots: bool,
+                stream: ResultStream | None = None) -> RunResult:
+        from ..signals import signal_info_of
+
+        result.metadata.update(self._run_metadata())
+        result.metadata["signals"] = {
+            col: i.to_dict() for col, i in signal_info_of(master.components, result.names).items()}
         if out_dir is not None:
-            stem = "result" if self.variant is None else f"result_{self.variant}"
-            csv_path = result.write(out_dir, stem)
+            if stream is not None:
+                try:
+                    stream.finish(result.metadata)
+                except ResultWriteError as exc:
+                    _give_up(stream, "failed", str(exc))
+                    raise
+                csv_path = stream.csv_path
+            else:
+                csv_path = result.write(out_dir, self._stem)
             log.info("%s: %s; wrote %s and %s.json", self.label, result.summary(), csv_path,
-                     stem)
+                     self._stem)
             if plots and self.spec.plots and len(result.data):
                 from ..plotting import plot_scenario
 
@@ -368,6 +401,33 @@ class Scenario:
                               suffix=f"_{self.variant or 'base'}" if single else "",
                               title_suffix=f" [{self.label} only]" if single else "")
         return result
+
+
+def _interrupted(master, exc: BaseException, stream: ResultStream | None) -> RunResult | None:
+    """The partial result of a run stopped by ``exc`` (status ``interrupted``/``timeout``)."""
+    try:
+        result = master.result()
+    except CosimError:  # not initialized yet
+        return None
+    status = getattr(exc, "status", "interrupted")
+    reached = float(result.time[-1]) if len(result.data) else None
+    if reached is None and stream is not None and result.rows:  # rows not kept in memory
+        stream.write_pending()
+        reached = stream.last_time
+    message = str(exc) or status
+    if reached is not None:
+        message += f" at t = {reached:g} s"
+    result.status, result.message = status, message
+    result.metadata.update(status=status, message=message, failure_time=reached)
+    return result
+
+
+def _give_up(stream: ResultStream, status: str, message: str) -> None:
+    """Finish ``stream`` after a failure, keeping what it has (best effort)."""
+    try:
+        stream.finish({"status": status, "message": message})
+    except ResultWriteError:
+        pass
 
 
 def _restore(doc: dict, file: str | None, base_dir: str, variant: str | None) -> Scenario:

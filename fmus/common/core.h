@@ -36,6 +36,7 @@ typedef struct {
     double z_prev[NZ > 0 ? NZ : 1];
     int z_valid;
     double start_time;
+    int terminated;              /* the model asked to terminate (ModelEventInfo.terminate) */
     unsigned long n_steps, n_rejected, n_events;
     /* Co-Simulation input derivatives (FMI 2 fmi2SetRealInputDerivatives), per continuous
      * Real input (MODEL_U_VR): over a step the input is u_ref + u_der (t - u_tref), where
@@ -98,6 +99,23 @@ Status core_set_real(Instance *inst, const char *fn, const unsigned int vr[], si
 Status core_set_int(Instance *inst, const char *fn, const unsigned int vr[], size_t n, const int value[]);
 Status core_set_bool(Instance *inst, const char *fn, const unsigned int vr[], size_t n, const int value[]);
 
+/* Typed access (FMI 3 numeric types and arrays): values holds nvalues elements of the
+ * C type of `type`, the variables' elements in order (an array's count of them). */
+Status core_get_typed(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
+                      VarType type, void *values, size_t nvalues);
+Status core_set_typed(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
+                      VarType type, const void *values, size_t nvalues);
+/* Strings (pointers into the instance, valid until the next call) and binaries. */
+Status core_get_string(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const char *values[]);
+Status core_set_string(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const char *const values[]);
+Status core_get_binary(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       size_t sizes[], const unsigned char *values[]);
+Status core_set_binary(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                       const size_t sizes[], const unsigned char *const values[]);
+
+
 /* Bounded work of one Co-Simulation doStep: at most CORE_STEP_BUDGET internal solver
  * steps (accepted + rejected) and as many events, plus CORE_STEPS_PER_MAX_STEP per
  * max_step the communication step covers; a communication step needing more than
@@ -114,7 +132,9 @@ Status core_enter_init(Instance *inst, double start_time, int tolerance_defined,
 Status core_exit_init(Instance *inst);   /* checks parameters; CS: -> MODE_STEP, ME: -> MODE_EVENT */
 
 /* Co-Simulation step over [tc, tc + h]; the inputs are held, or follow their first
- * derivatives (core_set_input_derivatives). */
+ * derivatives (core_set_input_derivatives).  If the model asks to terminate at an event
+ * (ModelEventInfo.terminate), the step ends there: the instance holds the values at that
+ * time, s.terminated is set, ST_DISCARD is returned and further steps are refused. */
 Status core_do_step(Instance *inst, double tc, double h);
 
 /* First derivatives of continuous Real inputs (order[i] must be 1), with respect to the

@@ -1,0 +1,197 @@
+"""Conformance: variable types at the component level (issue 9's breakages, each
+reproduced here): typed ports as exact float64 signals, integer start values, String
+parameters, FMI 3 arrays, Float32 ports, FMU-requested termination."""
+
+from __future__ import annotations
+
+import re
+import zipfile
+
+import numpy as np
+import pytest
+
+from cosim.errors import ConfigError, FMUTerminated, InitializationRejected, SignalConversionError
+from cosim.fmu_component import FMUComponent
+from cosim.fmu_me import MEComponent
+from cosim.fmu_signals import port_refusal
+from cosim.master import Connection, Master, MasterOptions
+from cosim.sources import Ramp, Step
+
+
+def _edit_description(src, dst, edit):
+    """Copy the FMU ``src`` to ``dst`` with ``edit(text) -> text`` applied to its model
+    description (the binary is unchanged: what it refuses shows which calls were made)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode()).encode()
+            zout.writestr(item, data)
+    return dst
+
+
+@pytest.mark.parametrize("interface", [FMUComponent, MEComponent])
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_integer_and_boolean_ports_are_connected_and_recorded(conformance_fmu, fmi_version,
+                                                              interface):
+    """Integer and Boolean inputs and outputs are ports (they were neither connectable
+    nor recordable); Model Exchange sets the discrete inputs in event mode (it failed:
+    'can only be set ... in event mode')."""
+    fmu = interface("f", conformance_fmu("AllTypes", fmi_version),
+                    parameters={"k_int": 3, "invert": True}, start={"u_int": 2})
+    assert fmu.input_names == ("u_real", "u_int", "u_bool")
+    assert fmu.output_names == ("y_real", "y_int", "y_bool", "y_count", "label_length")
+    assert fmu.input_start == {"u_real": 0.5, "u_int": 2.0, "u_bool": 0.0}
+    comps = [Ramp("r", slope=1.0), Step("n", time=0.45, initial=-4.0, final=7.0),
+             Step("b", time=0.25, initial=0.0, final=1.0), fmu]
+    conns = [Connection("r", "y", "f", "u_real"), Connection("n", "y", "f", "u_int"),
+             Connection("b", "y", "f", "u_bool")]
+    r = Master(comps, conns, MasterOptions(stop=1.0, step=0.1)).run()
+    t = r["time"]
+    u_int = np.where(t >= 0.45, 7.0, -4.0)
+    u_bool = (t >= 0.25).astype(float)
+    np.testing.assert_array_equal(r["f.y_real"], 2.0 * t)
+    np.testing.assert_array_equal(r["f.y_int"], 3 * u_int)
+    np.testing.assert_array_equal(r["f.y_bool"], 1.0 - u_bool)
+    np.testing.assert_array_equal(r["f.y_count"], u_int + u_bool)
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_a_value_an_integer_input_cannot_hold_is_a_one_line_error(conformance_fmu,
+                                                                  fmi_version):
+    fmu = FMUComponent("f", conformance_fmu("AllTypes", fmi_version))
+    comps = [Ramp("r", slope=1.0), fmu]
+    with pytest.raises(SignalConversionError) as exc:
+        Master(comps, [Connection("r", "y", "f", "u_int")],
+               MasterOptions(stop=1.0, step=0.25)).run()
+    kind = "Integer" if fmi_version == 2 else "Int32"
+    assert str(exc.value) == (f"f.u_int = 0.25 at t = 0.25: expected an integer in "
+                              f"[-2147483648, 2147483647] (an exact {kind})")
+    np.testing.assert_array_equal(exc.value.result["time"], [0.0])
+
+
+def test_integer_start_value_from_a_scenario(conformance_fmu, tmp_path):
+    """``u_int = 2`` in a scenario file is an Integer start value (it was rejected as
+    2.0); ``2.5`` is a one-line error naming the file, the key and the value."""
+    import cosim
+
+    fmu = conformance_fmu("AllTypes", 2)
+    text = ('[simulation]\nstop = 0.2\nstep = 0.1\n[components.f]\nfmu = "{fmu}"\n'
+            '[components.f.start]\nu_int = {v}\n[components.f.parameters]\nk_int = 4\n')
+    good = tmp_path / "good.toml"
+    good.write_text(text.format(fmu=fmu, v="2"))
+    r = cosim.load_scenario(good).run()
+    np.testing.assert_array_equal(r["f.y_int"], [8.0, 8.0, 8.0])
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.format(fmu=fmu, v="2.5"))
+    with pytest.raises(ConfigError) as exc:
+        cosim.load_scenario(bad).build_master()
+    assert str(exc.value) == (f"{bad}: components.f.start.u_int: 'u_int' is of type Integer: "
+                              f"expected an integer (got 2.5)")
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_string_parameter_is_encoded_once(conformance_fmu, fmi_version):
+    """A String parameter reaches fmi2SetString/fmi3SetString (FMI 2 failed in Python:
+    'bytes' object has no attribute 'encode'); AllTypes reports its length, and its
+    String output (not a port) is readable through fmpy."""
+    plant = FMUComponent("p", conformance_fmu("AllTypes", fmi_version),
+                         parameters={"label": "euler-1"})
+    plant.setup(0.0)
+    out = dict(zip(plant.output_names, plant.evaluate()))
+    vr = plant.info.variables["label_out"].valueReference
+    assert out["label_length"] == 7.0
+    assert [bytes(x).decode() if isinstance(x, bytes) else x
+            for x in plant._fmu.getString([vr])] == ["euler-1"]
+    plant.terminate()
+    assert "label_out" not in plant.output_names
+    with pytest.raises(ConfigError, match=r"'label' is of type String: expected a string"):
+        FMUComponent("p", conformance_fmu("AllTypes", fmi_version), parameters={"label": 3})
+
+
+def test_fmi3_arrays_are_ports_element_by_element(conformance_fmu):
+    """Arrays (y = A u + b, A 2x3, u 3, b 2): the start value "1 2 3" of u gives the
+    ports' start values (it was 'could not convert string to float: 1 2 3'); u[1..3]
+    and y[1..2] are ports with y's declared dependency on u; parameters are lists."""
+    A = np.array([[1.0, -2.0, 0.5], [3.0, 0.0, -1.0]])
+    b = np.array([0.25, -4.0])
+    plant = FMUComponent("p", conformance_fmu("Arrays", 3),
+                         parameters={"A": A.ravel().tolist(), "b": b.tolist()})
+    assert plant.input_names == ("u[1]", "u[2]", "u[3]")
+    assert plant.output_names == ("y[1]", "y[2]")
+    assert plant.input_start == {"u[1]": 1.0, "u[2]": 2.0, "u[3]": 3.0}
+    assert plant.direct_feedthrough["y[2]"] == {"u[1]", "u[2]", "u[3]"}
+    comps = [Ramp("r", slope=2.0), Step("s", time=0.35, final=-3.0), plant]
+    conns = [Connection("r", "y", "p", "u[1]"), Connection("s", "y", "p", "u[3]")]
+    r = Master(comps, conns, MasterOptions(stop=1.0, step=0.25)).run()
+    t = r["time"]
+    u = np.column_stack([2.0 * t, np.full_like(t, 2.0), np.where(t >= 0.35, -3.0, 0.0)])
+    y = u @ A.T + b
+    np.testing.assert_array_equal(r["p.y[1]"], y[:, 0])
+    np.testing.assert_array_equal(r["p.y[2]"], y[:, 1])
+    with pytest.raises(ConfigError, match=r"'b' is of type Float64 \(an array\): expected a "
+                                          r"list of 2 values \(got 3.0\)"):
+        FMUComponent("p", conformance_fmu("Arrays", 3), parameters={"b": 3.0})
+
+
+def test_array_sized_by_a_structural_parameter_is_refused(conformance_fmu, tmp_path):
+    def edit(text):
+        text = re.sub(r'(name="u".*?)<Dimension start="3" />',
+                      r'\1<Dimension valueReference="90" />', text, count=1, flags=re.S)
+        return text.replace("</ModelVariables>", '<UInt64 name="n" valueReference="90" '
+                            'causality="structuralParameter" variability="fixed" start="3"/>'
+                            '</ModelVariables>')
+
+    fmu = _edit_description(conformance_fmu("Arrays", 3), tmp_path / "sp.fmu", edit)
+    plant = FMUComponent("p", fmu)
+    assert plant.input_names == ()
+    assert port_refusal(3, plant.info.variables["u"]) == (
+        "'u' is an array whose size is a structural parameter; the master carries numeric "
+        "signals (Float64, Float32, Int8, UInt8, Int16, UInt16, Int32, UInt32, Int64, UInt64, "
+        "Enumeration, Boolean; fixed-size arrays element by element) only")
+
+
+def test_fmi3_types_are_exact_signals(conformance_fmu):
+    """AllTypes3 (y = u + 1 in each FMI 3 type, with C wrap-around): Float32 through
+    fmi3Get/SetFloat32 (Set Float64 was refused for a Float32), every integer type
+    exact, Int64 up to 2**53; a UInt64 output of 2**53 + 1 is a one-line error."""
+    plant = FMUComponent("p", conformance_fmu("AllTypes3", 3), start={"u_u64": 41})
+    assert plant.input_names == ("u_f32", "u_i8", "u_u8", "u_i16", "u_u16", "u_u32", "u_i64",
+                                 "u_u64")
+    plant.setup(0.0)
+    u = np.array([0.1, -128, 255, 7, 65535, 2 ** 32 - 1, -2 ** 53, 2 ** 53 - 1], dtype=float)
+    plant.set_inputs(u)
+    y = plant.evaluate()
+    expected = [float(np.float32(np.float32(0.1) + np.float32(1.0))), -127, 0, 8, 0, 0,
+                -2 ** 53 + 1, 2 ** 53]
+    np.testing.assert_array_equal(y, expected)
+    u[-1] = 2 ** 53
+    plant.set_inputs(u)
+    with pytest.raises(SignalConversionError) as exc:
+        plant.evaluate()
+    assert str(exc.value) == ("p.y_u64 = 9007199254740993 at t = 0: expected an integer in "
+                              "[0, 9007199254740992] (an exact UInt64)")
+    u[1] = 128
+    with pytest.raises(SignalConversionError, match=r"p.u_i8 = 128.0 at t = 0: expected an "
+                                                    r"integer in \[-128, 127\]"):
+        plant.set_inputs(u)
+    plant.terminate()
+
+
+@pytest.mark.parametrize("interface", [FMUComponent, MEComponent])
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_fmu_requested_termination(conformance_fmu, fmi_version, interface):
+    """EarlyStop asks to terminate when x = u t reaches x_stop = 0.35: FMUTerminated at
+    that time (within the event location's 1e-12 s), with the outputs there; the FMU
+    terminates cleanly afterwards."""
+    plant = interface("p", conformance_fmu("EarlyStop", fmi_version),
+                      **({"integrator": {"rtol": 1e-10, "atol": 1e-12}}
+                         if interface is MEComponent else {}))
+    plant.setup(0.0)
+    with pytest.raises(FMUTerminated) as exc:
+        for k in range(10):
+            plant.step(0.1 * k, 0.1)
+    assert k == 3 and exc.value.status == "terminateSimulation"
+    assert abs(exc.value.time - 0.35) < 1e-12
+    assert abs(plant.evaluate()[0] - 0.35) < 1e-12
+    plant.terminate()
