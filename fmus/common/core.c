@@ -853,17 +853,6 @@ Status core_set_states(Instance *inst, const double x[], size_t nx)
     return ST_OK;
 }
 
-Status core_get_states(Instance *inst, double x[], size_t nx)
-{
-    size_t i;
-    if (core_bad_mode(inst, "GetContinuousStates", GET_MODES)) return ST_ERROR;
-    if (check_nx(inst, "GetContinuousStates", "nx", nx, NX)) return ST_ERROR;
-    if (core_null_arg(inst, "GetContinuousStates", "x", x, nx)) return ST_ERROR;
-    core_update(inst);
-    for (i = 0; i < nx; i++) x[i] = *state_ptr(&inst->s.v, (int)i);
-    return ST_OK;
-}
-
 /* Values computed at states the model cannot evaluate: Discard (FMI 2.0, 2.1.3: the
  * importer may retry with a smaller step; FMI 3.0, 2.2.3 alike). */
 static Status discard_non_finite(Instance *inst, const char *fn, const char *what,
@@ -873,13 +862,25 @@ static Status discard_non_finite(Instance *inst, const char *fn, const char *wha
     for (i = 0; i < n; i++) {
         if (isnan(y[i]) || isinf(y[i])) {
             core_log(inst, ST_DISCARD, "logStatusDiscard",
-                     "%s: %s %lu = %.16g is not finite at t = %.16g: the states are outside the "
-                     "range the model can evaluate.", fn, what, (unsigned long)i, y[i],
+                     "%s: %s %lu = %.16g is not finite at t = %.16g: the parameters, start "
+                     "values or states are outside what the model can evaluate.", fn, what,
+                     (unsigned long)i, y[i],
                      inst->s.v.time);
             return ST_DISCARD;
         }
     }
     return ST_OK;
+}
+
+Status core_get_states(Instance *inst, double x[], size_t nx)
+{
+    size_t i;
+    if (core_bad_mode(inst, "GetContinuousStates", GET_MODES)) return ST_ERROR;
+    if (check_nx(inst, "GetContinuousStates", "nx", nx, NX)) return ST_ERROR;
+    if (core_null_arg(inst, "GetContinuousStates", "x", x, nx)) return ST_ERROR;
+    core_update(inst);
+    for (i = 0; i < nx; i++) x[i] = *state_ptr(&inst->s.v, (int)i);
+    return discard_non_finite(inst, "GetContinuousStates", "state", x, nx);
 }
 
 Status core_get_derivatives(Instance *inst, double dx[], size_t nx)

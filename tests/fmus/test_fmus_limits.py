@@ -238,3 +238,22 @@ def test_get_in_step_mode_never_returns_non_finite_with_ok(plant):
     plant.set(u=1.7e308, w1=1.7e308)
     msg = _fails(plant, plant.get, "der(v1)")
     assert "variable der(v1) (value reference 52) = inf is not finite" in msg
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_model_exchange_non_finite_states_are_not_ok(version):
+    """Found by the fuzz campaign on ConstrainedArm: in Initialization Mode the states
+    follow the start values before the model's check (theta = asin(q2_0 / r) is NaN for
+    |q2_0| > r); GetContinuousStates returned them with OK."""
+    from fmus.build import locate
+
+    d = Driver(locate("ConstrainedArm", version), kind="ME")
+    try:
+        d.init(r=1.0, q2_0=2.0)
+        x = np.zeros(d.md.numberOfContinuousStates)
+        get_x = d.fmu.fmi2GetContinuousStates if version == 2 else d.fmu.fmi3GetContinuousStates
+        msg = _fails(d, get_x, d.fmu.component,
+                     x.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), len(x))
+        assert "GetContinuousStates: state 0 = " in msg and "is not finite" in msg
+    finally:
+        d.close()
