@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 import io
-import json
 import pathlib
 from dataclasses import dataclass, field
 
@@ -174,13 +173,22 @@ class RunResult:
         """Write ``out_dir/<stem>.csv`` and ``out_dir/<stem>.json`` (metadata).
 
         Returns the CSV path.
+
+        Raises
+        ------
+        cosim.streaming.ResultWriteError
+            A file cannot be written (disk full...): a one-line user error naming it.
         """
+        from .streaming import ResultWriteError, write_json_atomic
+
         out = pathlib.Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
         csv_path = out / f"{stem}.csv"
-        write_csv(csv_path, self.data)
-        with open(out / f"{stem}.json", "w") as fh:
-            json.dump(self.metadata, fh, indent=2, sort_keys=True, default=str)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            write_csv(csv_path, self.data)
+        except OSError as exc:
+            raise ResultWriteError(csv_path, exc) from exc
+        write_json_atomic(out / f"{stem}.json", self.metadata)
         return csv_path
 
     def summary(self) -> str:

@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import errno
 import json
-import os
 import logging
+import os
 import pathlib
 import shutil
 import threading

@@ -196,3 +196,18 @@ def test_docs_show_the_refusal_message_as_raised():
     docs = (pathlib.Path(__file__).parents[2] / "docs" / "master.md").read_text()
     exc = RecordingTooLarge(10**9 + 1, 10, recording.MEMORY_LIMIT)
     assert f"\n{exc}\n" in docs and "74.5 GiB" in str(exc)
+
+
+def test_writing_a_result_in_memory_on_a_full_disk(ramp, tmp_path, monkeypatch):
+    """RunResult.write: a one-line ResultWriteError naming the file, no .tmp left."""
+    r = ramp().run()
+
+    def savetxt(*a, **k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(np, "savetxt", savetxt)
+    with pytest.raises(streaming.ResultWriteError) as exc:
+        r.write(tmp_path / "out")
+    assert str(exc.value) == (f"cannot write {tmp_path / 'out' / 'result.csv'}: No space "
+                              f"left on device (errno 28 ENOSPC)")
+    assert [p for p in os.listdir(tmp_path / "out") if "tmp" in p] == []
