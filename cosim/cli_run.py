@@ -93,9 +93,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     single = args.variant if args.variant is not None else (
         "base" if args.base or not scenario.variants else None)
     results, error = {}, None
-    watchdog.EXIT_ON_HANG = True  # a run stuck in an FMU call past its limit ends cosim
-    try:
-        with watchdog.interruptible():
+    try:  # a run stuck in an FMU call past its limit or a signal ends cosim
+        with watchdog.exit_on_hang(), watchdog.interruptible():
             if single is None:
                 results = scenario.run_all(out, report=not args.no_report, **opts)
             else:

@@ -185,7 +185,8 @@ class Recorder:
         self.flush()
         self._last_flush = now
         # the next chunk: about FLUSH_INTERVAL of computation, at most twice this one
-        self._chunk = int(min(max(rate * streaming.FLUSH_INTERVAL, 1), 2 * self._chunk, streaming.MAX_CHUNK_ROWS))
+        self._chunk = int(min(max(rate * streaming.FLUSH_INTERVAL, 1), 2 * self._chunk,
+                              streaming.MAX_CHUNK_ROWS))
         if not self.kept:
             self._base += self._pos
             self._pos = 0

@@ -32,7 +32,8 @@ from collections.abc import Callable, Iterator
 from .streaming import active_streams
 
 __all__ = ["RunInterrupted", "RunTimeout", "Deadline", "interruptible", "exit_process",
-           "hang_exit", "watchdog_policy", "EXIT_ON_HANG", "TIMEOUT_EXIT", "GRACE"]
+           "hang_exit", "watchdog_policy", "exit_on_hang", "EXIT_ON_HANG", "TIMEOUT_EXIT",
+           "GRACE"]
 
 log = logging.getLogger(__name__)
 
@@ -185,6 +186,18 @@ class Deadline:
 #: Whether a run stuck past its limit ends the process (:func:`exit_process`): set by
 #: ``cosim run`` and in sweep worker processes; a library default of ``False`` only warns.
 EXIT_ON_HANG = False
+
+
+@contextlib.contextmanager
+def exit_on_hang() -> Iterator[None]:
+    """Within the block, a run stuck past its limit ends the process
+    (:data:`EXIT_ON_HANG`); the command line's setting."""
+    global EXIT_ON_HANG
+    old, EXIT_ON_HANG = EXIT_ON_HANG, True
+    try:
+        yield
+    finally:
+        EXIT_ON_HANG = old
 
 
 def watchdog_policy() -> Callable[[str], None] | None:

@@ -72,11 +72,11 @@ def _run(args: argparse.Namespace) -> int:
     client = None
     if args.scheduler is not None:
         client = _connect(args.scheduler)
-    watchdog.EXIT_ON_HANG = True  # serial: a point stuck past --timeout ends the sweep
     try:
-        result = sweep.run(out, workers=args.workers, client=client,
-                           progress=False if args.no_progress else None,
-                           timeout=args.timeout)
+        with watchdog.exit_on_hang():  # serial: a point stuck past --timeout ends the sweep
+            result = sweep.run(out, workers=args.workers, client=client,
+                               progress=False if args.no_progress else None,
+                               timeout=args.timeout)
     finally:
         if client is not None:
             client.close()

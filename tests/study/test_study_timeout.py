@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim.study import load_sweep
+from cosim import watchdog
+from cosim.cli import main
 from fmus.build import build_fmu
 
 MODELS = Path(__file__).resolve().parents[1] / "master" / "models"
@@ -48,12 +49,14 @@ def sweep_file(tmp_path_factory, tmp_path):
     return tmp_path / "sweep.toml"
 
 
-def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path):
+def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path, capsys):
     """mode 0, stop 0.2: ok, x(0.2) = 0.4; mode 0, stop 1e4 (1e7 points): over the
     limit while stepping; mode 4 (doStep sleeps forever from t = 0.1): the worker is
     ended and replaced."""
     out = tmp_path / "out"
-    result = load_sweep(sweep_file).run(out, workers=2, timeout=1.0, progress=False)
+    assert main(["sweep", str(sweep_file), "--out", str(out), "--workers", "2", "--timeout",
+                 "1", "--no-progress", "--no-report"]) == 0
+    assert watchdog.EXIT_ON_HANG is False  # restored after the command
     rows = {(int(float(r["components.plant.parameters.mode"])),
              float(r["simulation.stop"])): r
             for r in csv.DictReader(open(out / "summary.csv"))}
@@ -68,4 +71,4 @@ def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path):
                                   "was replaced)")
     stored = [json.loads(p.read_text())["status"] for p in (out / "points").glob("*.json")]
     assert stored == ["ok"]  # timeouts are not stored: a rerun computes them again
-    assert result.n_computed == 1
+    assert "4 points (1 ok, 0 diverged, 3 failed), 1 computed, 0 reused" in capsys.readouterr().out
