@@ -30,7 +30,7 @@ SIMULATION_KEYS = ("start", "stop", "step", "ordering", "loop_solver", "on_failu
 LOOP_KEYS = ("enabled", "tolerance", "max_iterations", "method")
 COMMON_KEYS = ("sample_period", "computation_delay", "start", "jitter", "jitter_seed")
 FMU_KEYS = ("fmu", "fmi_version", "parameters", "input_extrapolation", "logging", "feedthrough",
-            "interface", "integrator")
+            "interface", "integrator", "isolation")
 INTERFACES = ("auto", "co-simulation", "model-exchange")
 CLASS_KEYS = ("class", "parameters")
 CONNECTION_KEYS = ("from", "to", "delay", "delay_steps", "delay_samples", "noise_std",
@@ -74,6 +74,7 @@ class ComponentSpec:
     feedthrough: Mapping[str, tuple[str, ...]] | None = None
     interface: str = "auto"
     integrator: Mapping[str, Any] | None = None
+    isolation: str = "none"
     base_dir: str = ""
     source_digest: str = ""
 
@@ -273,7 +274,12 @@ def _component(v: _V, name: str, raw: Any, base_dir: pathlib.Path, step: float) 
                         f"({step!r})", f"{where}.jitter", t["jitter"])
     jitter_seed = v.integer(t.get("jitter_seed", 0), f"{where}.jitter_seed")
     start = v.table(t.get("start", {}), f"{where}.start")
-    start = {k: v.number(x, f"{where}.start.{k}") for k, x in start.items()}
+    # an integer stays an integer (an Integer/Enumeration input takes 2, not 2.0), a
+    # Boolean input takes true/false, an FMI 3 array a list, a String a string; the
+    # component checks the value against the variable's type
+    typed = (bool, int, str, list) if "fmu" in t else (int,)
+    start = {k: x if isinstance(x, typed) and not (isinstance(x, bool) and "fmu" not in t)
+             else v.number(x, f"{where}.start.{k}") for k, x in start.items()}
     params = v.table(t.get("parameters", {}), f"{where}.parameters")
     common = dict(sample_period=sp, computation_delay=delay, start=start,
                   jitter_steps=jitter_steps, jitter_seed=jitter_seed)
@@ -308,6 +314,8 @@ def _component(v: _V, name: str, raw: Any, base_dir: pathlib.Path, step: float) 
                                  t.get("input_extrapolation", "hold"),
                                  f"{where}.input_extrapolation", ("hold", "linear")),
                              logging=v.boolean(t.get("logging", False), f"{where}.logging"),
+                             isolation=v.string(t.get("isolation", "none"),
+                                                f"{where}.isolation", ("none", "process")),
                              **common)
     if kind == "class":
         v.keys(t, CLASS_KEYS + COMMON_KEYS, where)
