@@ -54,6 +54,30 @@ def sampled(h, stop, law="sgn", path=FIG, **extra):
     return cosim.load_scenario(path, overrides=over)
 
 
+# -- the solvable loop ----------------------------------------------------------------
+
+@pytest.mark.parametrize("law", ["sgn", "boundary_layer", "linear"])
+def test_solvable_loop_converges_in_one_or_two_newton_iterations(law, monkeypatch):
+    import cosim.master.loop as master_loop
+
+    iterations = []
+
+    def recording(*args, **kwargs):
+        x, it = master_loop_solve(*args, **kwargs)
+        iterations.append(it)
+        return x, it
+
+    master_loop_solve = master_loop.solve_loop
+    monkeypatch.setattr(master_loop, "solve_loop", recording)
+    r = sampled(1e-3, 1.0, law).run(plots=False)
+    assert r.status == "ok"
+    assert len(iterations) == 1001                 # one solve per sample
+    # the loop is linear: one Newton step solves it up to the error of the
+    # forward-difference Jacobian; a second one when the torque jumps (sgn switching)
+    # (measured means: sgn 1.89, boundary_layer 1.08, linear 1.73)
+    assert max(iterations) <= 2, np.bincount(iterations)
+
+
 # -- finding 1 -----------------------------------------------------------------------
 
 def test_literal_law_stops_at_t0_with_the_loop_failure():
