@@ -79,9 +79,18 @@ def resolve_fmu(target: str, fmi_version: int | None, key: str) -> pathlib.Path:
         path = pathlib.Path(locate(target, fmi_version or 2))
         _located[(target, fmi_version or 2)] = path
         return path
-    except (KeyError, FileNotFoundError, LookupError) as exc:
+    except (KeyError, FileNotFoundError, LookupError, FMULoadError) as exc:
         raise ConfigError(f"unknown FMU model name ({exc}); give a model of fmus/ or a .fmu "
                           f"path", key=key, value=target) from None
+
+
+def _isolated(component: Component, spec: ComponentSpec) -> Component:
+    """``isolation = "process"``: the component runs in a child process."""
+    if getattr(spec, "isolation", "none") != "process":
+        return component
+    from ..isolation import ProcessIsolated
+
+    return ProcessIsolated(component)
 
 
 def build_component(spec: ComponentSpec) -> Component:
@@ -136,8 +145,11 @@ def build_component(spec: ComponentSpec) -> Component:
         elif not k.startswith("components."):
             k = f"components.{k}"
         raise ConfigError(exc.reason, key=k, value=exc.value) from None
+    variables = getattr(getattr(comp, "info", None), "variables", {})
     for port in spec.start:
-        if port not in comp.input_names:
+        # an FMU also takes start values of its input variables that are not ports
+        # (an array's list, a String), checked by the component
+        if port not in comp.input_names and port not in variables:
             raise ConfigError(f"{spec.name!r} has no input {port!r}; its inputs: "
                               f"{', '.join(comp.input_names) or '(none)'}",
                               key=f"{key}.start.{port}", value=spec.start[port])
@@ -161,6 +173,7 @@ def build_master(spec: ScenarioSpec) -> Master:
     """
     components = [build_component(c) for c in spec.components]
     check_matched_parameters(spec, components)
+    components = [_isolated(comp, c) for comp, c in zip(components, spec.components)]
     connections = [Connection(c.src, c.src_port, c.dst, c.dst_port, c.effects, c.key,
                               break_loop=c.break_loop) for c in spec.connections]
     input_start = {f"{c.name}.{p}": x for c in spec.components for p, x in c.start.items()}
@@ -168,9 +181,7 @@ def build_master(spec: ScenarioSpec) -> Master:
     jitter = {c.name: (c.jitter_steps, c.jitter_seed) for c in spec.components
               if c.jitter_steps}
     for comp in components:
-        info = getattr(comp, "info", None)
-        if comp.name in jitter and info is not None and not getattr(
-                info.md.coSimulation, "canHandleVariableCommunicationStepSize", False):
+        if comp.name in jitter and not getattr(comp, "handles_variable_steps", True):
             raise ConfigError("jitter needs variable communication steps, which this FMU "
                               "does not support (canHandleVariableCommunicationStepSize "
                               "is false)", key=f"components.{comp.name}.jitter",

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import logging
 import math
 import os
 import time
@@ -43,8 +44,13 @@ from .grid import GridPoint, expand_grid, resolve_overrides
 from .outputs import write_outputs
 from .points import FunctionRunner, PointTask, compute_point, metrics_fingerprint, overrides_key
 from .provenance import code_fingerprint
+from .runners import is_point_runner
 from .progress import make_progress
+from .lock import acquire as acquire_lock
+from .lock import release as release_lock
 from .store import PointStore
+
+_logger = logging.getLogger("cosim.study")
 
 __all__ = ["Sweep", "SweepResult", "load_sweep"]
 
@@ -70,6 +76,9 @@ class SweepResult:
     out_dir : Path
     n_computed, n_reused : int
         Runs computed in this call, records found in the store.
+    n_corrupt : int
+        Stored records found corrupt (edited, damaged, incomplete) and recomputed; each
+        is listed in ``runs.log``.
     executor : str
     wall_time : float
     """
@@ -84,6 +93,7 @@ class SweepResult:
     n_reused: int = 0
     executor: str = ""
     wall_time: float = 0.0
+    n_corrupt: int = 0
 
     @property
     def table(self) -> np.ndarray:
@@ -127,10 +137,12 @@ class SweepResult:
                 name = f"[{c['criterion_name']}] " if several else ""
                 parts.append(f"{name}{c['line']}: {value}")
             crit = "; critical " + ", ".join(parts)
+        corrupt = (f" ({self.n_corrupt} corrupt stored points recomputed, see runs.log)"
+                   if self.n_corrupt else "")
         return (f"sweep {self.config.name}: {len(self.rows)} points "
                 f"({self.count('ok')} ok, {self.count('diverged')} diverged, "
                 f"{self.count('failed')} failed), {self.n_computed} computed, "
-                f"{self.n_reused} reused, {self.executor}, {self.wall_time:.1f} s{crit}; "
+                f"{self.n_reused} reused{corrupt}, {self.executor}, {self.wall_time:.1f} s{crit}; "
                 f"results in {self.out_dir}")
 
 
@@ -160,7 +172,7 @@ class Sweep:
         return expand_grid(self.config)
 
     def run(self, out_dir: str | Path, *, workers: int | None = None, client: Any = None,
-            progress: bool | None = None) -> SweepResult:
+            progress: bool | None = None, timeout: float | None = None) -> SweepResult:
         """Run what is missing and write the outputs.
 
         Parameters
@@ -173,6 +185,10 @@ class Sweep:
             Run on this Dask cluster instead.
         progress : bool, optional
             Show the progress bar (default: on a terminal outside CI).
+        timeout : float, optional
+            Wall-clock limit per point in seconds: a point over it is a failed row
+            ``timeout after X s`` (not stored, so a rerun computes it again); a worker
+            stuck in an FMU call is ended and replaced.
 
         Returns
         -------
@@ -181,14 +197,20 @@ class Sweep:
         start = time.perf_counter()
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        state = _RunState(self, PointStore(out / "points"), out / "runs.log", progress)
-        with make_executor(workers, client) as executor:
-            rows = state.run_grid(self.points(), executor)
-            critical, refinement = state.run_critical(self.points(), rows, executor)
-        result = SweepResult(self.config, _columns(self.config), rows, critical, refinement,
-                             out, state.n_computed, state.n_reused, executor.description,
-                             time.perf_counter() - start)
-        write_outputs(result)
+        lock = acquire_lock(out)   # one sweep per folder (OutputLocked names the holder)
+        try:
+            state = _RunState(self, PointStore(out / "points"), out / "runs.log", progress)
+            state.timeout = timeout
+            with make_executor(workers, client) as executor:
+                rows = state.run_grid(self.points(), executor)
+                critical, refinement = state.run_critical(self.points(), rows, executor)
+            result = SweepResult(self.config, _columns(self.config), rows, critical,
+                                 refinement, out, state.n_computed, state.n_reused,
+                                 executor.description, time.perf_counter() - start,
+                                 n_corrupt=len(state.corrupt))
+            write_outputs(result)
+        finally:
+            release_lock(lock)
         return result
 
 
@@ -198,7 +220,7 @@ def load_sweep(path: str | Path) -> Sweep:
     A ``runner = "module:function"`` sweep runs ``function(overrides: dict)``, which
     returns a structured array (``time`` and signal columns) or a
     :class:`~cosim.study.points.RunOutcome`; the module must be importable by the
-    workers.
+    workers and the function declared with :func:`cosim.study.point_runner`.
 
     Parameters
     ----------
@@ -238,6 +260,10 @@ def _import_function(config: SweepConfig):
         raise ConfigError(f"cannot import the point function: {exc.reason}",
                           file=str(config.file), key="runner",
                           value=config.runner) from None
+    if not is_point_runner(ref.obj):
+        raise ConfigError("not a declared point runner: a sweep file may name only functions "
+                          "decorated with @cosim.study.point_runner (docs/study.md)",
+                          file=str(config.file), key="runner", value=config.runner)
     return LocalFunction(config.runner, str(base_dir)) if ref.file else ref.obj
 
 
@@ -258,6 +284,8 @@ class _RunState:
         self.progress = progress
         self.n_computed = 0
         self.n_reused = 0
+        self.corrupt: dict[str, str] = {}
+        self.timeout: float | None = None
 
     # -- resolving and running -------------------------------------------------
     def _prepare(self, overrides: tuple) -> tuple[str, Any, str | None]:
@@ -278,13 +306,15 @@ class _RunState:
                 records[key] = _failed_record(key, " ".join(error.split()), self._fp)
             elif key not in records and key not in tasks:
                 stored = self.store.get(key, self._fp)
+                if key in self.store.corrupt and key not in self.corrupt:
+                    self._log_corrupt(key, self.store.corrupt[key])
                 save_dir = str(self.store.root.parent / "runs" / key) if save else None
                 if stored is not None and (save_dir is None or os.path.isdir(save_dir)):
                     records[key] = stored
                     self.n_reused += 1
                 else:  # missing (or its full result is asked for and was not saved)
                     tasks[key] = PointTask(key, self.sweep.runner, payload,
-                                           self.config.metrics, save_dir)
+                                           self.config.metrics, save_dir, self.timeout)
         todo = list(tasks.values())
         if todo:
             bar = make_progress(len(todo), desc, self.progress, leave=desc == "sweep")
@@ -301,13 +331,19 @@ class _RunState:
         """Run ``todo``; store each record as it arrives; return the tasks lost to the
         infrastructure (recorded as failed rows, never stored, when ``final``)."""
         lost = []
+        started = time.perf_counter()
         for i, record, error in executor.imap_unordered(compute_point, todo):
             if error is not None:
                 lost.append(todo[i])
                 if not final:
                     continue
-                record = _failed_record(todo[i].key, f"worker error: {type(error).__name__}: "
-                                        f"{error}", self._fp)
+                reason = f"worker error: {type(error).__name__}: {error}"
+                if self.timeout is not None and time.perf_counter() - started >= self.timeout:
+                    reason = (f"timeout after {self.timeout:g} s (the FMU call did not "
+                              f"return; the worker was replaced)")
+                record = _failed_record(todo[i].key, reason, self._fp)
+            elif record.pop("timed_out", False):  # a failed row, computed again next time
+                pass
             else:
                 record["fingerprint"] = self._fp  # this process's metrics and code
                 self.store.put(record)
@@ -320,6 +356,12 @@ class _RunState:
     @property
     def _fp(self) -> str:
         return self.sweep._fingerprint
+
+    def _log_corrupt(self, key: str, reason: str) -> None:
+        self.corrupt[key] = reason
+        _logger.warning("stored point %s is corrupt (%s): recomputed", key, reason)
+        with open(self.log, "a", encoding="utf-8") as f:
+            f.write(f"{time.time():.6f} corrupt {key} {reason}: recomputed\n")
 
     def _log(self, record: dict) -> None:
         with open(self.log, "a", encoding="utf-8") as f:
