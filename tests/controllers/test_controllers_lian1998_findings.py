@@ -31,20 +31,6 @@ LITERAL = SCENARIOS / "lian1998_literal.toml"
 CAUSAL = SCENARIOS / "lian1998_causal.toml"
 
 
-def _has_loop_break() -> bool:
-    try:
-        cosim.load_scenario(CAUSAL)
-    except cosim.errors.ConfigError as exc:
-        return "break_loop" not in str(exc)
-    return True
-
-
-needs_loop_break = pytest.mark.xfail(
-    not _has_loop_break(), strict=False,
-    reason="the master's loop break on a connection (break_loop = true, branch "
-           "master-restructure) is not merged yet")
-
-
 def sampled(h, stop, law="sgn", path=FIG, **extra):
     over = {"simulation.stop": stop, "simulation.step": h, "components.ctrl.sample_period": h,
             "components.ctrl.parameters.switching": law, "plots": []}
@@ -108,7 +94,6 @@ def causal_gain(q1, q2, m1=1.0, m2=1.0):
     return 1.0 + big * q1 ** 2 / (q1 ** 2 + big / m2 * q2 ** 2)
 
 
-@needs_loop_break
 @pytest.mark.parametrize("law", ["sgn", "boundary_layer", "linear"])
 @pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2, 1e-1])
 def test_causal_implementation_diverges_at_the_derived_rate(law, h):
