@@ -50,7 +50,7 @@ class SourceTables:
     def __init__(self, components: Sequence[Component], plan: Plan,
                  options: MasterOptions) -> None:
         N = options.n_steps
-        times = None  # only made when a table is: a run of 1e9 points needs none
+        times = None  # the grid, made only when a component is tabulated (a long run has none)
         tables: dict[int, np.ndarray] = {}
         for i, c in enumerate(components):
             on_grid = getattr(c, "outputs_on_grid", None)
