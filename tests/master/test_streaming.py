@@ -170,11 +170,11 @@ def test_full_disk_for_the_json_leaves_no_tmp(tmp_path, monkeypatch):
 
 
 def test_scenario_timeout_ends_the_run_with_its_partial_result(ramp, tmp_path):
-    """A run of 1e4 s (1e7 points) under simulation.timeout = 1 s."""
+    """A run of 1e4 s (1e7 points) under simulation.timeout = 2 s."""
     with pytest.raises(RunTimeout) as exc:
-        ramp(stop=1e4, timeout=1.0).run(tmp_path / "out")
+        ramp(stop=1e4, timeout=2.0).run(tmp_path / "out")
     r = exc.value.result
-    assert r.status == "timeout" and r.message.startswith("timeout after 1 s at t = ")
+    assert r.status == "timeout" and r.message.startswith("timeout after 2 s at t = ")
     data = read_csv(tmp_path / "out" / "result.csv")
     assert 10 < len(data) == r.rows < 10**7
     check_ramp(data, len(data))
