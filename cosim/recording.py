@@ -197,11 +197,11 @@ class Recorder:
         stream = self._stream
         if stream is None:
             return
-        with stream.lock:
-            start = self._flushed - self._base
-            if self._pos > start:
-                stream.append(self._flushed, self._buf[start:self._pos])
-                self._flushed = self.rows
+        with stream.lock:  # the stream's rows are the truth (an append may be interrupted)
+            done = stream.committed_rows()
+            if self.rows > done:
+                stream.append(done, self._buf[done - self._base:self._pos])
+            self._flushed = stream.rows
 
     @property
     def rows(self) -> int:

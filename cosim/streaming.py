@@ -169,16 +169,28 @@ class ResultStream:
         self.csv_path = self.dir / f"{stem}.csv"
         self.json_path = self.dir / f"{stem}.json"
         self.metadata = dict(metadata or {})
-        self.rows = 0                    # rows on disk
-        self.last_time: float | None = None
         self.finished = False
         self.lock = threading.RLock()
         self._fd: int | None = None
-        self._size = 0                   # bytes on disk
+        # (rows on disk, bytes on disk, time of the last row, chunk in flight): replaced
+        # as a whole, so that an exception raised asynchronously (a signal handler, the
+        # watchdog's RunTimeout) between two statements never leaves it half updated;
+        # a chunk in flight is settled from the file's size (_settle)
+        self._state: tuple[int, int, float | None, tuple | None] = (0, 0, None, None)
         self._chunk_rows = array("q")    # first row of each chunk written
         self._chunk_offsets = array("q")  # its byte offset
         self._last_fsync = time.monotonic()
         self._pending: Callable[[], None] | None = None
+
+    @property
+    def rows(self) -> int:
+        """Rows in the CSV (after the last complete chunk)."""
+        return self._state[0]
+
+    @property
+    def last_time(self) -> float | None:
+        """Time of the last row in the CSV."""
+        return self._state[2]
 
     # ---------------------------------------------------------------- writing
     def open(self, names: list[str], flush_pending: Callable[[], None] | None = None) -> None:
@@ -193,19 +205,25 @@ class ResultStream:
             :meth:`finish` and :meth:`abandon`.
         """
         self._pending = flush_pending
+        header = (",".join(f'"{n}"' for n in ["time", *names]) + "\n").encode()
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
             self._fd = os.open(self.csv_path, os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_TRUNC,
                                0o644)
+            self._write_all(header)
         except OSError as exc:
             raise ResultWriteError(self.csv_path, exc) from exc
-        header = (",".join(f'"{n}"' for n in ["time", *names]) + "\n").encode()
-        self._write(header)
-        self._header_size = self._size
+        self._state = (0, len(header), None, None)
         self.metadata.update(status="running", pid=os.getpid(), started_at=time.time(),
                              csv=self.csv_path.name)
         write_json_atomic(self.json_path, self.metadata)
         _ACTIVE.add(self)
+
+    def committed_rows(self) -> int:
+        """Rows in the CSV, a chunk interrupted in flight settled first."""
+        with self.lock:
+            self._settle()
+            return self.rows
 
     def append(self, first_row: int, block: np.ndarray) -> None:
         """Append rows ``first_row ..`` (a 2-D block, ``time`` first) as one chunk.
@@ -221,38 +239,55 @@ class ResultStream:
         with self.lock:
             if self.finished or self._fd is None:
                 return
-            if first_row != self.rows:
-                raise ValueError(f"rows {first_row}.. appended after {self.rows} rows")
-            self._chunk_rows.append(self.rows)
-            self._chunk_offsets.append(self._size)
+            self._settle()
+            rows, size, last, _ = self._state
+            if first_row != rows:
+                raise ValueError(f"rows {first_row}.. appended after {rows} rows")
+            data = format_rows(block)
+            t_last = float(block[-1, 0])
+            self._state = (rows, size, last, (rows, len(block), size, size + len(data), t_last))
             try:
-                self._write(format_rows(block))
-            except ResultWriteError:
-                self._chunk_rows.pop()
-                self._chunk_offsets.pop()
-                raise
-            self.rows += len(block)
-            self.last_time = float(block[-1, 0])
+                self._write_all(data)
+            except OSError as exc:
+                try:  # keep whole lines only
+                    os.ftruncate(self._fd, size)
+                except OSError:
+                    pass
+                self._state = (rows, size, last, None)
+                raise ResultWriteError(self.csv_path, exc, rows) from exc
+            self._chunk_rows.append(rows)
+            self._chunk_offsets.append(size)
+            self._state = (rows + len(block), size + len(data), t_last, None)
             now = time.monotonic()
             if now - self._last_fsync >= FSYNC_INTERVAL:
                 os.fsync(self._fd)
                 self._last_fsync = now
 
-    def _write(self, data: bytes) -> None:
+    def _write_all(self, data: bytes) -> None:
         view = memoryview(data)
-        start = self._size
-        try:
-            while view:
-                n = os.write(self._fd, view)
-                view = view[n:]
-                self._size += n
-        except OSError as exc:
-            try:  # keep whole lines only
-                os.ftruncate(self._fd, start)
-                self._size = start
-            except OSError:
-                pass
-            raise ResultWriteError(self.csv_path, exc, self.rows) from exc
+        while view:
+            view = view[os.write(self._fd, view):]
+
+    def _settle(self) -> None:
+        """Complete the bookkeeping of a chunk whose ``append`` was interrupted after
+        (or while) writing it: kept if the file holds all of it, else cut off."""
+        rows, size, last, inflight = self._state
+        if inflight is None or self._fd is None:
+            return
+        first, n, start, end, t_last = inflight
+        actual = os.fstat(self._fd).st_size
+        if actual == end:
+            if not self._chunk_rows or self._chunk_rows[-1] != first:
+                self._chunk_rows.append(first)
+                self._chunk_offsets.append(start)
+            self._state = (first + n, end, t_last, None)
+            return
+        if actual != start:
+            os.ftruncate(self._fd, start)
+        if self._chunk_rows and self._chunk_rows[-1] == first:
+            self._chunk_rows.pop()
+            self._chunk_offsets.pop()
+        self._state = (rows, start, last, None)
 
     def rewind(self, rows: int, read_back: bool) -> tuple[int, np.ndarray | None]:
         """Cut the CSV back before row ``rows`` (a rollback of the run).
@@ -273,21 +308,22 @@ class ResultStream:
             The rows now on disk, and the rows read back.
         """
         with self.lock:
-            if rows >= self.rows:
-                return self.rows, None
+            self._settle()
+            on_disk, size, _, _ = self._state
+            if rows >= on_disk:
+                return on_disk, None
             k = int(np.searchsorted(np.frombuffer(self._chunk_rows, dtype=np.int64), rows,
                                     side="right")) - 1
             start_row, offset = self._chunk_rows[k], self._chunk_offsets[k]
             block = None
             if read_back and rows > start_row:
-                text = os.pread(self._fd, self._size - offset, offset).decode("ascii")
+                text = os.pread(self._fd, size - offset, offset).decode("ascii")
                 lines = text.splitlines()[: rows - start_row]
                 block = np.array([[float(x) for x in ln.split(",")] for ln in lines])
             os.ftruncate(self._fd, offset)
-            self._size = offset
             del self._chunk_rows[k:]
             del self._chunk_offsets[k:]
-            self.rows = start_row
+            self._state = (start_row, offset, None, None)  # last_time: set by the next chunk
             return start_row, block
 
     def write_pending(self) -> None:
@@ -329,6 +365,7 @@ class ResultStream:
                 return
             failure = None
             try:
+                self._settle()
                 if self._pending is not None:
                     self._pending()
             except ResultWriteError as exc:  # the disk is full: say so in the JSON

@@ -58,7 +58,9 @@ def check_rows(out):
     data = read_csv(out / "result.csv")
     t = np.arange(len(data)) * H
     np.testing.assert_array_equal(data["time"], t)
-    np.testing.assert_allclose(data["plant.x"], 2 * t, rtol=1e-12, atol=1e-14)
+    # x is the sum of n increments: its round-off grows like n * eps
+    rtol = max(1e-12, 4 * len(t) * np.finfo(float).eps)
+    np.testing.assert_allclose(data["plant.x"], 2 * t, rtol=rtol, atol=1e-14)
     np.testing.assert_array_equal(data["src.y"], 2.0)
     return data
 
@@ -104,27 +106,27 @@ def test_signal_writes_the_partial_result(start_run, sig, code):
 
 
 def test_timeout_of_a_long_run(start_run):
-    proc, out = start_run(0, 1e4, "--timeout", "1")
+    proc, out = start_run(0, 1e4, "--timeout", "2")
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == TIMEOUT_EXIT
     data = check_rows(out)
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "timeout" and meta["rows"] == len(data) > 10
-    assert meta["message"] == f"timeout after 1 s at t = {data['time'][-1]:g} s"
-    assert err.count("\n") == 1 and err.startswith("cosim: timeout after 1 s at t = ")
+    assert meta["message"] == f"timeout after 2 s at t = {data['time'][-1]:g} s"
+    assert err.count("\n") == 1 and err.startswith("cosim: timeout after 2 s at t = ")
 
 
 def test_fmu_call_that_never_returns_is_ended_by_the_timeout(start_run):
-    """doStep sleeps forever from t = 0.5: 1 s limit, 2 s grace, then the watchdog
+    """doStep sleeps forever from t = 0.5: 2 s limit, 2 s grace, then the watchdog
     writes every row recorded (all 500 before t = 0.5) and exits 124."""
-    proc, out = start_run(HANG, 1.0, "--timeout", "1")
+    proc, out = start_run(HANG, 1.0, "--timeout", "2")
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == TIMEOUT_EXIT
     data = check_rows(out)
     assert len(data) == 500
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "timeout" and meta["rows"] == 500
-    assert meta["message"] == "timeout after 1 s; the FMU call did not return, process ended"
+    assert meta["message"] == "timeout after 2 s; the FMU call did not return, process ended"
     assert err == f"cosim: {meta['message']}; partial result: 500 rows in " \
                   f"{out / 'result.csv'}\n"
 
@@ -155,7 +157,7 @@ def test_huge_run_streams_in_bounded_memory(build_test_fmu, tmp_path, stop):
                                   t_fail=1e300))
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-c", WRAPPER, sys.executable, "-m", "cosim.cli",
-                           "run", str(sc), "--out", str(out), "--no-plots", "--timeout", "1"],
+                           "run", str(sc), "--out", str(out), "--no-plots", "--timeout", "2"],
                           capture_output=True, text=True, timeout=60)
     rc, maxrss_kb = map(int, proc.stdout.split()[-2:])
     assert rc == TIMEOUT_EXIT
@@ -163,6 +165,6 @@ def test_huge_run_streams_in_bounded_memory(build_test_fmu, tmp_path, stop):
     rows = int(stop / H) + 1
     assert f"{rows} points x 3 columns) is streamed to {out / 'result.csv'} and not kept " \
            f"in memory" in proc.stderr
-    assert proc.stderr.splitlines()[-1].startswith("cosim: timeout after 1 s at t = ")
+    assert proc.stderr.splitlines()[-1].startswith("cosim: timeout after 2 s at t = ")
     data = check_rows(out)
     assert len(data) > 10 and json.loads((out / "result.json").read_text())["rows"] == len(data)

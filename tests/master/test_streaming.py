@@ -45,7 +45,9 @@ def ramp(build_test_fmu, tmp_path):
 def check_ramp(data, n):
     t = np.arange(n) * H
     np.testing.assert_array_equal(data["time"], t)
-    np.testing.assert_allclose(data["plant.x"], 2 * t, rtol=1e-12, atol=1e-14)
+    # x is the sum of n increments: its round-off grows like n * eps
+    rtol = max(1e-12, 4 * len(t) * np.finfo(float).eps)
+    np.testing.assert_allclose(data["plant.x"], 2 * t, rtol=rtol, atol=1e-14)
     np.testing.assert_allclose(data["w.y"], np.sin(3 * t), rtol=0, atol=1e-15)
 
 
@@ -211,3 +213,31 @@ def test_writing_a_result_in_memory_on_a_full_disk(ramp, tmp_path, monkeypatch):
     assert str(exc.value) == (f"cannot write {tmp_path / 'out' / 'result.csv'}: No space "
                               f"left on device (errno 28 ENOSPC)")
     assert [p for p in os.listdir(tmp_path / "out") if "tmp" in p] == []
+
+
+@pytest.mark.parametrize("written", [True, False])
+def test_an_append_interrupted_around_its_write_is_settled(tmp_path, written):
+    """A signal (KeyboardInterrupt) arriving just after, or instead of, a chunk's
+    write: the next append and finish neither repeat nor lose a row."""
+    stream = ResultStream(tmp_path)
+    stream.open(["x"])
+    block = np.column_stack([np.arange(6) * H, np.arange(6) * 2.0])
+    stream.append(0, block[:2])
+    real = stream._write_all
+
+    def interrupted(data):
+        if written:
+            real(data)
+        raise KeyboardInterrupt
+
+    stream._write_all = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        stream.append(2, block[2:4])
+    stream._write_all = real
+    done = stream.committed_rows()
+    assert done == (4 if written else 2)
+    stream.append(done, block[done:])
+    stream.finish({"status": "interrupted"})
+    data = read_csv(tmp_path / "result.csv")
+    np.testing.assert_array_equal(data["time"], block[:, 0])
+    np.testing.assert_array_equal(data["x"], block[:, 1])
