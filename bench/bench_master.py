@@ -562,7 +562,8 @@ def fig6_profile(repeat: int = 3, top: int = 14) -> tuple[float, str]:
     """
     import cosim
 
-    scenario = cosim.load_scenario(FIG6)
+    own = pathlib.Path(cosim.__file__).resolve().parents[1] / "scenarios" / FIG6.name
+    scenario = cosim.load_scenario(own if own.exists() else FIG6)  # the revision's own file
     n = scenario.build_master().options.n_steps
     best = min(_advance_fig6(scenario) for _ in range(repeat))
     prof = cProfile.Profile()

@@ -20,8 +20,9 @@ whole communication grid), bit-identical to evaluating it at each time: ``+ - * 
 on float vectors are numpy's (the same IEEE operations as Python's floats), the
 functions are ``math``'s applied to each element (numpy's own ``exp``, ``tan``,
 ``sinh`` ... may differ from the C library in the last bit), and anything whose
-Python semantics numpy does not share (``** // %``, comparisons, integers, an error
-at some time) is evaluated element by element with Python's own operators.
+Python semantics numpy does not share (``// %``, ``**`` as ``float_pow``, comparisons,
+integers, an error at some time) is evaluated element by element with Python's own
+operators and functions.
 """
 
 from __future__ import annotations

@@ -151,6 +151,10 @@ class Stepper:
         self.step = [c.step for c in components]
         self.check_limit = math.isfinite(options.divergence_limit)
         self.H, self.N = options.step, options.n_steps
+        # the run state's vectors and lists, by name (changed in place, never replaced)
+        self.inputs, self.input_effects = state.inputs, state.effects
+        self.outputs, self.component_outputs = state.outputs, state.component_outputs
+        self.output_slices, self.sources = state.output_slices, plan.sources
 
     # ------------------------------------------------------------------ the loop
     def run(self, first: int, last: int) -> None:
@@ -228,7 +232,7 @@ class Stepper:
             ``t_n``.
         """
         state = self.state
-        self.tables.write(state.outputs, state.due, n)
+        self.tables.write(self.outputs, state.due, n)
         for i, set_time in self.time_driven:
             if state.due[i]:
                 try:
@@ -306,14 +310,14 @@ class Stepper:
         numpy.ndarray
             ``state.inputs[i]``, filled in.
         """
-        u = self.state.inputs[i]
+        u = self.inputs[i]
         if values is None:  # Jacobi at t0; break_loop connections deliver y(t0^-) still
             u[:] = self.plan.input_start[i]
             for j, slot in self.plan.break_inputs[i]:
                 u[j] = self.state.values[slot]
         else:
-            values.take(self.plan.sources[i], out=u)
-        for e in self.state.effects[i]:
+            values.take(self.sources[i], out=u)
+        for e in self.input_effects[i]:
             u[e.input] = e.chain.value(n, u[e.input])
         return u
 
@@ -347,12 +351,12 @@ class Stepper:
         into = self.evaluate_into[i]
         try:
             if into is not None:
-                into(self.state.component_outputs[i])
+                into(self.component_outputs[i])
                 return
             y = self.evaluate[i]()
         except Exception as exc:
             raise component_failure(exc, self.components[i], "evaluate", t) from exc
-        self.state.outputs[self.state.output_slices[i]] = y
+        self.outputs[self.output_slices[i]] = y
 
     def exchange_gauss_seidel(self, due: list[int], n: int, t: float) -> None:
         """Evaluate the plan's stages in order: a due component gets its inputs from
@@ -407,7 +411,7 @@ class Stepper:
         t : float
             ``t_n``.
         """
-        Y = self.state.outputs
+        Y = self.outputs
         if not math.isfinite(Y.sum()):
             bad = np.flatnonzero(~np.isfinite(Y))
             if len(bad):  # (a finite vector may still overflow in the quick sum check)

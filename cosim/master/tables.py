@@ -50,13 +50,15 @@ class SourceTables:
     def __init__(self, components: Sequence[Component], plan: Plan,
                  options: MasterOptions) -> None:
         N = options.n_steps
-        times = options.start + np.arange(N + 1) * options.step  # t0 + n*H, as the loop
+        times = None
         tables: dict[int, np.ndarray] = {}
         for i, c in enumerate(components):
             on_grid = getattr(c, "outputs_on_grid", None)
             if (not callable(on_grid) or c.input_names or i in plan.computation_delay
                     or (N + 1) * len(c.output_names) > MAX_TABLE_VALUES):
-                continue
+                continue  # (a long run's sources are evaluated point by point)
+            if times is None:
+                times = options.start + np.arange(N + 1) * options.step  # t0 + n*H
             table = on_grid(times)
             if table is None:
                 continue  # it raises at some point: evaluated point by point

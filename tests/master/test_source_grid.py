@@ -144,3 +144,15 @@ def test_a_source_failing_mid_run_still_fails_at_its_point():
     e = info.value
     assert (e.component, e.call, e.status, e.time) == ("src", "evaluate", "ValueError", 0.005)
     assert len(e.result.data) == 5
+
+
+def test_a_long_run_is_not_tabulated():
+    """Above MAX_TABLE_VALUES points a source is evaluated point by point (no grid is
+    allocated: a 1e10-point run must not ask for 80 GB)."""
+    from cosim.master.tables import MAX_TABLE_VALUES, SourceTables
+
+    src, b = Expression("src", expression="sin(t)"), MockComponent("b")
+    m = Master([src, b], [Connection("src", "y", "b", "u")],
+               MasterOptions(stop=1e10, step=1.0))
+    assert m.options.n_steps + 1 > MAX_TABLE_VALUES
+    assert SourceTables(m.components, m._plan, m.options).tabulated == frozenset()
