@@ -204,6 +204,7 @@ PROFILE_DRIVER = r"""
 import cProfile, io, pstats, sys, time
 import cosim
 GROUPS = (("/controllers/", "controllers"), ("/cosim/master.py", "master (its own code)"),
+          ("/cosim/master/", "master (its own code)"),
           ("/cosim/sources.py", "sources"), ("/cosim/expression.py", "sources"),
           ("<expression", "sources"), ("/cosim/fmu_component.py", "FMU component + FMU"),
           ("/cosim/recording.py", "recording"))
@@ -244,8 +245,9 @@ def profile(case: Case, top: int, tree: pathlib.Path = ROOT) -> str:
     import subprocess
 
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    proc = subprocess.run([sys.executable, "-c", PROFILE_DRIVER, str(case.scenario.file),
-                           str(top)], cwd=tree, env=env, capture_output=True, text=True)
+    file = pathlib.Path(case.scenario.file).relative_to(ROOT)  # the tree's own copy
+    proc = subprocess.run([sys.executable, "-c", PROFILE_DRIVER, str(file), str(top)],
+                          cwd=tree, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         return f"profile failed:\n{proc.stderr[-2000:]}"
     return proc.stdout

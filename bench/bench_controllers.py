@@ -2,7 +2,7 @@
 
 Run ``python bench/bench_controllers.py [--samples N] [--period H] [--repeat R]
 [--against REV] [--scenarios]``.
-Prints the time per sample (median of ``--repeat`` runs) and the extrapolated controller
+Prints the CPU time per sample (median of ``--repeat`` runs) and the extrapolated controller
 cost of a 25 s run at the given period (default 1e-4 s: 250,000 samples); with
 ``--against REV`` (e.g. a commit before a change), the same for the controllers of that
 git revision, imported side by side in the same process (``bench/old_code.py``), the
@@ -40,18 +40,19 @@ VARIANTS = [
 
 
 def time_per_sample(ctrl, samples: int, h: float) -> float:
-    """Mean wall time [s] of set_inputs + evaluate + step over ``samples`` samples."""
+    """Mean CPU time [s] of set_inputs + evaluate + step over ``samples`` samples (CPU
+    time: on a shared machine other processes' load does not count)."""
     rng = np.random.default_rng(0)
     inputs = np.zeros((samples, len(ctrl.input_names)))
     inputs[:, 0] = ctrl.xd1 + 0.01 * rng.standard_normal(samples)
     inputs[:, 3] = ctrl.xd2 + 0.01 * rng.standard_normal(samples)
     ctrl.setup(0.0)
-    start = time.perf_counter()
+    start = time.process_time()
     for k in range(samples):
         ctrl.set_inputs(inputs[k])
         ctrl.evaluate()
         ctrl.step(k * h, h)
-    return (time.perf_counter() - start) / samples
+    return (time.process_time() - start) / samples
 
 
 def time_scenarios(period: float) -> None:
@@ -101,13 +102,13 @@ def main() -> None:
                 ctrl = cls("ctrl", sample_period=args.period, **kw)
                 dt = time_per_sample(ctrl, args.samples, args.period)
                 times.setdefault((version, label), []).append(dt)
-    head = f"{'controller':32s} {'us/sample':>10s} {'25 s run [s]':>13s}"
+    head = f"{'controller':32s} {'cpu us/sample':>13s} {'25 s run [s]':>13s}"
     if args.against:
         head += f" {'old us':>8s} {'old/new':>8s}   (old = {args.against})"
     print(head + f"  ({total} samples, median of {args.repeat})")
     for label, *_ in VARIANTS:
         dt = statistics.median(times["new", label])
-        line = f"{label:32s} {dt * 1e6:10.1f} {dt * total:13.2f}"
+        line = f"{label:32s} {dt * 1e6:13.1f} {dt * total:13.2f}"
         if args.against:
             old = statistics.median(times["old", label])
             line += f" {old * 1e6:8.1f} {old / dt:8.2f}"
