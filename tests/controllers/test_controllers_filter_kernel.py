@@ -170,3 +170,36 @@ def test_a_failing_compilation_warns_and_falls_back(monkeypatch):
     with pytest.warns(RuntimeWarning, match="no LLVM here.*numpy path"):
         ctrl = SMCHinfController("c", sample_period=1e-3)
     assert ctrl._kernel is None
+
+
+def _study_run(contact_model, x1_0=None):
+    """One run of the sample-rate study: SMC + H-infinity output feedback (RK4 filter),
+    h = 0.1 s, undisturbed; max |q6| over the last 5 s."""
+    import cosim
+
+    over = {"components.ctrl.sample_period": 0.1, "simulation.step": 0.1,
+            "components.plant.parameters.contact_model": contact_model,
+            "components.w1.expression": "0", "components.w2.expression": "0",
+            "components.w3.expression": "0",
+            "components.ctrl.class": "controllers.smc_hinf:SMCHinfController",
+            "components.ctrl.parameters.feedback": "output"}
+    if x1_0 is not None:
+        over["components.plant.parameters.x1_0"] = x1_0
+    r = cosim.load_scenario(ROOT / "scenarios" / "rascon2012_fig6.toml", overrides=over).run()
+    t, q6 = np.asarray(r.time), np.asarray(r["ctrl.q6"])
+    return float(np.abs(q6[t >= t[-1] - 5.0]).max())
+
+
+@needs_numba
+def test_exact_contact_at_long_periods_is_sensitive_to_rounding(monkeypatch):
+    # docs/rascon2012.md, "Speed": with the exact contact at h = 0.1 s a 1e-15 m move of
+    # the initial position changes max |q6| (last 5 s) visibly, and the two filter paths
+    # differ by as much; with the smooth contact both agree to 1e-12
+    fast = {m: _study_run(m) for m in (1, 2)}
+    monkeypatch.setenv("COSIM_NUMBA", "0")
+    monkeypatch.setattr(fk, "_COMPILED", [])
+    slow = {m: _study_run(m) for m in (1, 2)}
+    moved = _study_run(1, x1_0=0.00762 + 1e-15)
+    assert abs(moved - slow[1]) > 1e-3 * slow[1]           # 1e-15 m: a visible change
+    assert abs(fast[1] - slow[1]) < 0.5 * slow[1]           # the paths: the same spread
+    assert abs(fast[2] - slow[2]) <= 1e-12 * slow[2]
