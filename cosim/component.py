@@ -38,6 +38,13 @@ Optional: ``evaluate_into(out)`` writes the outputs into the float vector ``out`
 it when a class overrides it (FMU components do: the C call writes straight into
 ``out``).  It must give exactly what ``evaluate`` returns.
 
+Optional, for a component without inputs whose outputs depend on time alone (every
+:class:`~cosim.sources.Source`): ``outputs_on_grid(times)`` returns its outputs at all
+communication times at once (shape ``(len(times), n_outputs)``, exactly what
+``set_time(t); evaluate()`` gives at each), or ``None``.  The master calls it when a
+run starts and then copies row ``n`` at each due point instead of calling
+``set_time``, ``evaluate`` and ``step`` (see :mod:`cosim.master.tables`).
+
 Optional: ``get_state``/``set_state`` save and restore the full state (rollback);
 components that cannot do it raise :class:`~cosim.errors.RollbackNotSupported`.
 ``free_state(state)`` releases a saved state's resources (FMU states; idempotent);
@@ -78,6 +85,11 @@ class Component(abc.ABC):
         Class attribute: the constructor parameters that are file paths.  A scenario
         resolves a relative path given for one of them (a non-empty string) against
         the scenario file's folder, as it does ``fmu`` paths.
+    matched_parameters : tuple of str
+        Class attribute: parameters (values in ``self.params``) that must equal the
+        parameter of the same name of every FMU connected to the component; a
+        scenario that sets different values is rejected when it is loaded
+        (:mod:`cosim.scenario.matching`).  Empty by default.
     signal_info : dict of str to SignalInfo or dict
         Optional: the quantity, symbol and unit of ports (``{"u": SignalInfo("control
         force", "u", "N")}``, or dicts with those keys), used for axis labels and
@@ -92,6 +104,7 @@ class Component(abc.ABC):
     direct_feedthrough: Mapping[str, frozenset[str]] = {}
     sample_period: float | None = None
     path_parameters: tuple[str, ...] = ()
+    matched_parameters: tuple[str, ...] = ()
     signal_info: Mapping[str, object] = {}
 
     @abc.abstractmethod

@@ -13,12 +13,14 @@ import pathlib
 import shutil
 import threading
 import zipfile
+import zlib
 from dataclasses import dataclass
 
 import fmpy
 from fmpy.model_description import ModelDescription, read_model_description
 
 from .errors import FMULoadError
+from .fmu_signals import element_names, port_type
 
 __all__ = ["FMUInfo", "load_fmu_info", "describe_fmu", "REAL_TYPES"]
 
@@ -43,10 +45,16 @@ class FMUInfo:
     fmi_version : int
         2 or 3.
     inputs, outputs : tuple of str
-        Real-typed input and output names, in model-description order.
+        Input and output port names, in model-description order: the variables of a
+        numeric type (Real, Integer, Enumeration, Boolean; FMI 3: Float32/64, Int8 ..
+        UInt64, Boolean), carried as float64 signals (:mod:`cosim.fmu_signals`); the
+        elements of a fixed-size FMI 3 array as ``name[i,j]``.
     feedthrough : dict of str to frozenset of str
         Output -> inputs it depends on directly (from ModelStructure; an output
         without a ``dependencies`` attribute depends on every input).
+    ports : dict of str to (str, int)
+        Port name -> (variable name, element index): a scalar is its own port, a
+        fixed-size FMI 3 array has one port ``name[i,j]`` per element.
     """
 
     path: pathlib.Path
@@ -55,6 +63,7 @@ class FMUInfo:
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
     feedthrough: dict
+    ports: dict = None  # type: ignore[assignment]
 
     @property
     def variables(self) -> dict:
@@ -68,8 +77,10 @@ class FMUInfo:
             if d is None or not os.path.isdir(d):
                 try:
                     d = fmpy.extract(str(self.path))
-                except (zipfile.BadZipFile, OSError) as exc:
-                    raise FMULoadError(f"{self.path}: cannot extract the FMU ({exc})") from None
+                except (zipfile.BadZipFile, OSError, zlib.error, EOFError) as exc:
+                    # zlib.error, EOFError: a damaged member of a valid archive
+                    raise FMULoadError(f"{self.path}: cannot extract the FMU: the archive is "
+                                       f"damaged ({exc})") from None
                 _unzipped.append(d)
                 object.__setattr__(self, "_dir", d)
             return d
@@ -81,19 +92,60 @@ def _cleanup() -> None:  # pragma: no cover - process exit
         shutil.rmtree(d, ignore_errors=True)
 
 
-def _feedthrough(md: ModelDescription, inputs: tuple[str, ...],
-                 outputs: tuple[str, ...]) -> dict:
+def _feedthrough(md: ModelDescription, inputs: tuple[str, ...], outputs: tuple[str, ...],
+                 ports: dict) -> dict:
+    """Output port -> input ports it depends on (an array's elements all depend on what
+    the array variable depends on)."""
     declared = {u.variable.name: u for u in md.outputs}
+    elements: dict[str, list[str]] = {}
+    for n in inputs:
+        elements.setdefault(ports[n][0], []).append(n)
     ft = {}
     for o in outputs:
-        unknown = declared.get(o)
+        unknown = declared.get(ports[o][0])
         if unknown is None or unknown.dependencies is None:
             deps = frozenset(inputs)
         else:
-            deps = frozenset(d.name for d in unknown.dependencies if d.name in inputs)
+            deps = frozenset(e for d in unknown.dependencies for e in elements.get(d.name, ()))
         if deps:
             ft[o] = deps
     return ft
+
+
+def _check_binaries(p: pathlib.Path, md: ModelDescription) -> None:
+    """Each interface's model identifier must name a binary of this platform."""
+    with zipfile.ZipFile(p) as z:
+        names = set(z.namelist())
+    folder = f"binaries/{fmpy.platform if md.fmiVersion == '2.0' else fmpy.platform_tuple}/"
+    present = sorted(n for n in names if n.startswith(folder) and n != folder)
+    for kind, iface in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange)):
+        if iface is None:
+            continue
+        wanted = folder + iface.modelIdentifier + fmpy.sharedLibraryExtension
+        if wanted not in names:
+            raise FMULoadError(f"{p}: the {kind} model identifier {iface.modelIdentifier!r} "
+                               f"names no binary of this platform (expected {wanted}; the "
+                               f"FMU has: {', '.join(present) or 'none'})")
+
+
+_TYPE_CLASS = {"Float64": "Real", "Float32": "Real", "Int32": "Integer"}
+
+
+def _check_input_references(p: pathlib.Path, md: ModelDescription) -> None:
+    """An input must not share its value reference with another variable of its type:
+    a value set for one would overwrite the other (silently wrong results)."""
+    owners: dict[tuple[str, int], list] = {}
+    for v in md.modelVariables:
+        owners.setdefault((_TYPE_CLASS.get(v.type, v.type), v.valueReference), []).append(v)
+    for (kind, vr), group in owners.items():
+        inputs = [v for v in group if v.causality == "input"]
+        if inputs and len(group) > 1:
+            first = inputs[0]
+            other = next(v for v in group if v is not first)
+            raise FMULoadError(
+                f"{p}: {first.causality} {first.name!r} and {other.causality} {other.name!r} "
+                f"share the value reference {vr} ({kind}): a value set for one would "
+                f"overwrite the other; the FMU's model description is inconsistent")
 
 
 def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
@@ -134,6 +186,10 @@ def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
     if md.fmiVersion not in ("2.0",) and not md.fmiVersion.startswith("3."):
         raise FMULoadError(f"{p}: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 only)")
     if md.coSimulation is None and md.modelExchange is None:
+        if getattr(md, "scheduledExecution", None) is not None:
+            raise FMULoadError(f"{p}: the FMU offers Scheduled Execution only; Scheduled "
+                               f"Execution is not supported (Co-Simulation and Model "
+                               f"Exchange are)")
         raise FMULoadError(f"{p}: the FMU offers neither Co-Simulation nor Model Exchange")
     try:
         platforms = fmpy.supported_platforms(str(p))
@@ -142,12 +198,19 @@ def load_fmu_info(path: str | os.PathLike) -> FMUInfo:
     if fmpy.platform not in platforms:
         raise FMULoadError(f"{p}: the FMU has no binary for this platform ({fmpy.platform}); "
                            f"it has: {', '.join(platforms) or 'none'}")
-    inputs = tuple(v.name for v in md.modelVariables
-                   if v.causality == "input" and v.type in REAL_TYPES)
-    outputs = tuple(v.name for v in md.modelVariables
-                    if v.causality == "output" and v.type in REAL_TYPES)
-    info = FMUInfo(p, md, 2 if md.fmiVersion == "2.0" else 3, inputs, outputs,
-                   _feedthrough(md, inputs, outputs))
+    _check_binaries(p, md)
+    _check_input_references(p, md)
+    fmi_version = 2 if md.fmiVersion == "2.0" else 3
+    ports: dict[str, tuple[str, int]] = {}
+    for v in md.modelVariables:
+        if v.causality in ("input", "output") and port_type(fmi_version, v) is not None:
+            for k, element in enumerate(element_names(v)):
+                ports[element] = (v.name, k)
+    kind = {v.name: v.causality for v in md.modelVariables}
+    inputs = tuple(n for n, (v, _) in ports.items() if kind[v] == "input")
+    outputs = tuple(n for n, (v, _) in ports.items() if kind[v] == "output")
+    info = FMUInfo(p, md, fmi_version, inputs, outputs,
+                   _feedthrough(md, inputs, outputs, ports), ports)
     with _lock:
         _cache[key] = info
     return info

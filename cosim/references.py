@@ -12,6 +12,12 @@ up in this order:
    its submodule ``ctrl`` (relative imports inside the package work);
 3. an installed module: ``"controllers.smc:SlidingModeController"``.
 
+The bundle's own packages (``cosim``, ``controllers``, ``fmus``) are always the installed
+ones (a second copy would not share :class:`cosim.component.Component`).  A module
+beside the file is loaded by path even when that folder is also on ``sys.path`` (the
+working directory of ``python -c`` or of a notebook): the same key, and a reload after
+an edit, wherever the scenario is run from.
+
 A module found beside the file is loaded with :mod:`importlib` under a private name
 derived from its absolute path (``_cosim_local_<hash>_mypd``): ``sys.path`` is not
 changed and two scenarios in different folders may both have a ``mypd.py``.  It is
@@ -33,20 +39,26 @@ import inspect
 import pathlib
 import re
 import sys
+import threading
 from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
 
 from .errors import ConfigError
 
-__all__ = ["Reference", "parse_reference", "resolve", "LocalFunction", "is_reference"]
+__all__ = ["Reference", "parse_reference", "resolve", "LocalFunction", "is_reference",
+           "BUNDLE_PACKAGES"]
 
 _IDENT = r"[A-Za-z_]\w*"
 _MODULE_RE = re.compile(rf"^{_IDENT}(\.{_IDENT})*$")
 _NAME_RE = re.compile(rf"^{_IDENT}$")
 
+#: The bundle's own packages: always imported as installed, never from a scenario's folder.
+BUNDLE_PACKAGES = frozenset({"cosim", "controllers", "fmus"})
+
 #: absolute path of a loaded local module (file or package) -> (stamp, module)
 _loaded: dict[str, tuple[tuple, ModuleType]] = {}
+_lock = threading.RLock()  # Dask workers may resolve from several threads at once
 
 
 @dataclass(frozen=True)
@@ -150,6 +162,11 @@ def _forget(name: str) -> None:
 
 def _exec_local(target: pathlib.Path, key: str, value: str) -> ModuleType:
     """Load the file or package ``target`` under its private name (cached by mtime)."""
+    with _lock:
+        return _exec_local_locked(target, key, value)
+
+
+def _exec_local_locked(target: pathlib.Path, key: str, value: str) -> ModuleType:
     sources = _sources(target)
     stamp = _stamp(sources)
     cached = _loaded.get(str(target))
@@ -173,8 +190,13 @@ def _exec_local(target: pathlib.Path, key: str, value: str) -> ModuleType:
         where = ""
         if isinstance(exc, SyntaxError) and exc.lineno:
             where = f" line {exc.lineno}"
+        hint = ""
+        if isinstance(exc, ModuleNotFoundError) and exc.name and not target.is_dir() and \
+                (target.parent / f"{exc.name.split('.')[0]}.py").is_file():
+            hint = ("; a file beside a scenario is loaded alone: make the files a package "
+                    "folder (with __init__.py and relative imports) or install them")
         raise ConfigError(f"importing {target}{where} failed: {type(exc).__name__}: "
-                          f"{_first_line(exc)}", key=key, value=value) from None
+                          f"{_first_line(exc)}{hint}", key=key, value=value) from None
     _loaded[str(target)] = (stamp, module)
     return module
 
@@ -198,12 +220,13 @@ def _local_target(module: str, is_path: bool, base_dir: pathlib.Path | None, key
     if base_dir is None:
         return None
     first, _, rest = module.partition(".")
+    if first in BUNDLE_PACKAGES:  # a second copy of cosim would not share its Component
+        return None
     package = base_dir / first
     if (package / "__init__.py").is_file():
         return package.resolve(), rest
-    file = base_dir / f"{first}.py"
-    if not rest and file.is_file():
-        return file.resolve(), ""
+    if not rest and (base_dir / f"{first}.py").is_file():
+        return (base_dir / f"{first}.py").resolve(), ""
     return None
 
 
@@ -290,9 +313,11 @@ def resolve(text: str, base_dir: str | pathlib.Path | None, key: str, *,
 
 def _candidates(mod: ModuleType, base: type | None) -> str:
     if base is not None:
-        names = sorted(n for n, v in vars(mod).items()
-                       if not n.startswith("_") and isinstance(v, type) and issubclass(v, base)
-                       and not inspect.isabstract(v))
+        found = {n: v for n, v in vars(mod).items()
+                 if not n.startswith("_") and isinstance(v, type) and issubclass(v, base)
+                 and not inspect.isabstract(v)}
+        own = [n for n, v in found.items() if v.__module__ == mod.__name__]
+        names = sorted(own or found)  # those defined there (not imported) first
         return f"classes there: {', '.join(names)}" if names else \
             f"it defines no {base.__qualname__} subclass"
     names = sorted(n for n, v in vars(mod).items()

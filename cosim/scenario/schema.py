@@ -26,11 +26,11 @@ __all__ = ["ComponentSpec", "ConnectionSpec", "PlotSpec", "ScenarioSpec", "valid
 TOP_KEYS = ("title", "description", "label", "simulation", "components", "connections",
             "recording", "plots", "variants")
 SIMULATION_KEYS = ("start", "stop", "step", "ordering", "loop_solver", "on_failure",
-                   "divergence_limit")
+                   "divergence_limit", "timeout")
 LOOP_KEYS = ("enabled", "tolerance", "max_iterations", "method")
 COMMON_KEYS = ("sample_period", "computation_delay", "start", "jitter", "jitter_seed")
 FMU_KEYS = ("fmu", "fmi_version", "parameters", "input_extrapolation", "logging", "feedthrough",
-            "interface", "integrator")
+            "interface", "integrator", "isolation")
 INTERFACES = ("auto", "co-simulation", "model-exchange")
 CLASS_KEYS = ("class", "parameters")
 CONNECTION_KEYS = ("from", "to", "delay", "delay_steps", "delay_samples", "noise_std",
@@ -74,6 +74,7 @@ class ComponentSpec:
     feedthrough: Mapping[str, tuple[str, ...]] | None = None
     interface: str = "auto"
     integrator: Mapping[str, Any] | None = None
+    isolation: str = "none"
     base_dir: str = ""
     source_digest: str = ""
 
@@ -113,6 +114,7 @@ class ScenarioSpec:
     plots: tuple[PlotSpec, ...]
     variants: Mapping[str, Mapping[str, Any]]
     label: str = ""  # legend label of the run (not part of Scenario.key())
+    timeout: float | None = None  # wall-clock limit in seconds (not part of Scenario.key())
 
 
 class _V:
@@ -218,6 +220,8 @@ def _simulation(v: _V, doc: Mapping) -> dict[str, Any]:
                                      "simulation.divergence_limit", positive=True,
                                      allow_inf=True),
     }
+    if "timeout" in sim:
+        out["timeout"] = v.number(sim["timeout"], "simulation.timeout", positive=True)
     if not out["stop"] > out["start"]:
         raise v.err(f"stop must be greater than start ({out['start']!r})", "simulation.stop",
                     sim["stop"])
@@ -270,7 +274,12 @@ def _component(v: _V, name: str, raw: Any, base_dir: pathlib.Path, step: float) 
                         f"({step!r})", f"{where}.jitter", t["jitter"])
     jitter_seed = v.integer(t.get("jitter_seed", 0), f"{where}.jitter_seed")
     start = v.table(t.get("start", {}), f"{where}.start")
-    start = {k: v.number(x, f"{where}.start.{k}") for k, x in start.items()}
+    # an integer stays an integer (an Integer/Enumeration input takes 2, not 2.0), a
+    # Boolean input takes true/false, an FMI 3 array a list, a String a string; the
+    # component checks the value against the variable's type
+    typed = (bool, int, str, list) if "fmu" in t else (int,)
+    start = {k: x if isinstance(x, typed) and not (isinstance(x, bool) and "fmu" not in t)
+             else v.number(x, f"{where}.start.{k}") for k, x in start.items()}
     params = v.table(t.get("parameters", {}), f"{where}.parameters")
     common = dict(sample_period=sp, computation_delay=delay, start=start,
                   jitter_steps=jitter_steps, jitter_seed=jitter_seed)
@@ -305,6 +314,8 @@ def _component(v: _V, name: str, raw: Any, base_dir: pathlib.Path, step: float) 
                                  t.get("input_extrapolation", "hold"),
                                  f"{where}.input_extrapolation", ("hold", "linear")),
                              logging=v.boolean(t.get("logging", False), f"{where}.logging"),
+                             isolation=v.string(t.get("isolation", "none"),
+                                                f"{where}.isolation", ("none", "process")),
                              **common)
     if kind == "class":
         v.keys(t, CLASS_KEYS + COMMON_KEYS, where)
@@ -525,6 +536,7 @@ def validate(doc: Mapping, *, file: str | None = None, base_dir: str | pathlib.P
     _not_a_sweep(v, doc)
     v.keys(doc, TOP_KEYS, "")
     sim = _simulation(v, doc)
+    timeout = sim.pop("timeout", None)
     comps_raw = v.table(doc.get("components", {}), "components")
     if not comps_raw:
         raise v.err("a scenario needs at least one component", "components")
@@ -541,4 +553,5 @@ def validate(doc: Mapping, *, file: str | None = None, base_dir: str | pathlib.P
         plots=_plots(v, doc),
         variants=_variants(v, doc),
         label=v.string(doc.get("label", ""), "label"),
+        timeout=timeout,
     )

@@ -9,11 +9,14 @@ import pytest
 MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosim.sources",
            "cosim.mock", "cosim.effects", "cosim.graph", "cosim.loops", "cosim.master",
            "cosim.master.options", "cosim.master.plan", "cosim.master.snapshot",
-           "cosim.master.loop", "cosim.master.master",
+           "cosim.master.loop", "cosim.master.master", "cosim.master.tables",
            "cosim.recording", "cosim.results", "cosim.plotting", "cosim.fmu_description",
            "cosim.fmu_component", "cosim.fmu_me", "cosim.scenario", "cosim.scenario.schema",
            "cosim.scenario.overrides", "cosim.scenario.build", "cosim.scenario.scenario",
-           "cosim.cli_run", "cosim.cli_plot", "cosim.signals", "cosim.report",
+           "cosim.cli_run", "cosim.controller", "cosim.references", "cosim.scenario.skeleton",
+           "cosim.cli_scenario", "fmus.scaffold", "fmus.cli", "cosim.cli_plot", "cosim.signals",
+           "cosim.report",
+           "cosim.scenario.matching", "cosim.streaming", "cosim.watchdog",
            "cosim.run_progress", "cosim.gallery", "cosim.study.labels", "cosim.study.plots"]
 
 
