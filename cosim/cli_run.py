@@ -108,7 +108,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     for name, r in results.items():
         label = "" if name == "base" and len(results) == 1 else f"[{name}] "
         print(f"{label}{scenario.title}: {r.summary()} -> {out}")
-        if r.status != "ok":
+        if not r.ok:  # "terminated" (an FMU ended the run) is a normal end
             worst = 1
     return worst
 

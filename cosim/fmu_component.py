@@ -20,7 +20,10 @@ per-call Python wrappers.
   ``"linear"`` is refused there).
 * Rollback: :meth:`FMUComponent.get_state` / :meth:`FMUComponent.set_state` use
   ``getFMUstate``/``setFMUstate`` when ``canGetAndSetFMUstate`` is declared.
-* Model Exchange FMUs: see :mod:`cosim.fmu_me` (scipy integrator, models without events).
+* Model Exchange FMUs: see :mod:`cosim.fmu_me` (scipy integrator, with events).
+* Ports of every numeric type, FMI 3 arrays element by element: :mod:`cosim.fmu_signals`.
+* An FMU that asks to end the simulation raises :class:`~cosim.errors.FMUTerminated` at
+  the time it chose (the master ends the run there, status ``"terminated"``).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from .component import Component
 from .errors import (ConfigError, FMULoadError, FMUTerminated, InitializationRejected,
                      RollbackNotSupported, StepFailed)
 from .fmu_description import REAL_TYPES, FMUInfo, load_fmu_info
-from .fmu_signals import TypedPorts
+from .fmu_signals import TypedPorts, port_refusal
 
 __all__ = ["FMUComponent", "describe_fmu"]
 
@@ -244,8 +247,8 @@ class FMUComponent(Component):
         if md.coSimulation is None:
             raise FMULoadError(
                 f"{self.info.path}: {md.modelName} is a Model Exchange FMU only; run it with "
-                f"interface = \"model-exchange\" (cosim.fmu_me: integrated with scipy, models "
-                f"without events), or export it with Co-Simulation support")
+                f"interface = \"model-exchange\" (cosim.fmu_me: integrated with scipy, with "
+                f"events), or export it with Co-Simulation support")
 
     def _check(self, variables: dict, vname: str, value: Any, causalities: tuple[str, ...],
                key: str):
@@ -286,6 +289,32 @@ class FMUComponent(Component):
         if items is None or len(items) != size:
             raise ValueError(f"expected a list of {size} values")
         return [_value_of_type(var.type, x) for x in items]
+
+    def port_refusal(self, name: str) -> str | None:
+        """Why the FMU variable ``name`` is not a port (None if it is one or there is no
+        such variable): one line naming the FMU, the variable and what is supported.
+
+        Parameters
+        ----------
+        name : str
+            A variable name.
+
+        Returns
+        -------
+        str or None
+        """
+        var = self.info.variables.get(name)
+        reason = None if var is None else port_refusal(self.info.fmi_version, var)
+        return f"the FMU {self.info.path.name}: {reason}" if reason else None
+
+    @property
+    def signal_types(self) -> dict:
+        """The ports of a type other than Real/Float64, port -> FMI type name (the
+        master records them in ``metadata["signal_types"]``; plots draw them as
+        steps)."""
+        variables, ports = self.info.variables, self.info.ports
+        return {n: variables[ports[n][0]].type for n in self.input_names + self.output_names
+                if variables[ports[n][0]].type not in ("Real", "Float64", "Float32")}
 
     def describe(self) -> dict:
         """Metadata about the FMU (for results)."""
@@ -579,7 +608,7 @@ class FMUComponent(Component):
         """The FMU asked to end the simulation at ``t``: raise FMUTerminated (the FMU
         may still be terminated normally and its outputs read)."""
         self._failed = 0
-        self._t = t
+        self._t = t = float(t)
         raise FMUTerminated(self.name, t, call=call, log=self.recent_log())
 
     def _check_terminated2(self, time: float) -> None:

@@ -171,8 +171,13 @@ def _draw_panel(ax, results, signals, info, window, multi) -> None:
                 name = label if multi else sinfo.symbol
             else:
                 name = f"{sinfo.symbol}, {label}" if multi else sinfo.symbol
+            # integer and boolean signals (metadata["signal_types"]) are piecewise
+            # constant: drawn as steps held from each point to the next
+            types = r.metadata.get("signal_types", {}) if isinstance(r.metadata, Mapping) \
+                else {}
             ax.plot(r.data["time"][m], r.data[sig][m], label=name,
-                    color=colours[k % len(colours)], ls=LINE_STYLES[j % len(LINE_STYLES)])
+                    color=colours[k % len(colours)], ls=LINE_STYLES[j % len(LINE_STYLES)],
+                    drawstyle="steps-post" if sig in types else "default")
             k += 1
     ax.set_ylabel(_panel_label(infos))
 

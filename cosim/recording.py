@@ -84,6 +84,17 @@ class Recorder:
             row[col] = inputs[i][j]
         self._rows += 1
 
+    def sample_final(self, t: float, outputs: np.ndarray, inputs: list[np.ndarray]) -> None:
+        """Record a last row at ``t`` whatever the recording grid (the end of a run an
+        FMU terminated between two points)."""
+        if self._rows == len(self._buf):
+            self._buf = np.concatenate([self._buf, np.empty((1, self._buf.shape[1]))])
+        every, self.every = self.every, 1
+        try:
+            self.sample(0, t, outputs, inputs)
+        finally:
+            self.every = every
+
     @property
     def rows(self) -> int:
         """Number of rows recorded so far."""

@@ -17,8 +17,9 @@ import numpy as np
 
 __all__ = ["RunResult", "write_csv", "STATUSES"]
 
-#: Possible values of :attr:`RunResult.status`.
-STATUSES = ("ok", "diverged", "failed")
+#: Possible values of :attr:`RunResult.status`: ``"terminated"`` is a normal end at
+#: the time an FMU chose (FMI 2 ``fmi2Terminated``, FMI 3 ``terminateSimulation``).
+STATUSES = ("ok", "terminated", "diverged", "failed")
 
 
 def write_csv(path: str | pathlib.Path, data: np.ndarray) -> None:
@@ -65,12 +66,14 @@ class RunResult:
         for a failed or diverged run, the points recorded before the failure.
     metadata : dict
         Scenario, parameters, versions, wall time, status (JSON serialisable).
-    status : {"ok", "diverged", "failed"}
-        Outcome.
+    status : {"ok", "terminated", "diverged", "failed"}
+        Outcome: ``"terminated"`` is a normal end before the stop time, at the time an
+        FMU chose (``metadata["terminated_by"]``: component, time, call; the last row
+        is at that time).
     message : str
         Empty when ok, else what happened (component, variable, time, status).
     failure_time : float or None
-        Time of the failure or divergence.
+        Time of the failure, divergence or termination.
     """
 
     data: np.ndarray
@@ -81,8 +84,9 @@ class RunResult:
 
     @property
     def ok(self) -> bool:
-        """True if the run reached the stop time."""
-        return self.status == "ok"
+        """True if the run ended normally: it reached the stop time, or an FMU
+        terminated it."""
+        return self.status in ("ok", "terminated")
 
     @property
     def time(self) -> np.ndarray:

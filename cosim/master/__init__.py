@@ -5,7 +5,8 @@ Time
 Time is an integer count ``n`` of communication steps: ``t_n = t0 + n*H``, computed
 from ``n``, never accumulated.  A component with sample period ``T`` steps at the
 points ``n = 0, m, 2m, ...`` with ``m = T/H`` (which must be a whole number, else
-:class:`~cosim.errors.ConfigError`), with step size ``m*H``; between its instants its
+:class:`~cosim.errors.ConfigError`), with step size ``t_{n+m} - t_n`` (``m*H`` up to
+rounding; what fmpy's ``simulate_fmu`` passes on the same grid); between its instants its
 outputs are held (zero-order hold) and its inputs are not set.  A component is
 not stepped past the stop time (a last partial period is not simulated).  With
 sample-time jitter the instants are ``n_k = k*m + j_k`` (see :class:`Master`).

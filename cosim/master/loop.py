@@ -42,13 +42,13 @@ import math
 import numpy as np
 
 from ..component import Component
-from ..errors import CosimError, LoopNotConverged, SignalNotFinite, StepFailed
+from ..errors import CosimError, FMUTerminated, LoopNotConverged, SignalNotFinite, StepFailed
 from ..loops import solve_loop
 from .options import MasterOptions
 from .plan import Plan, SolveLoop
 from .snapshot import RunState
 
-__all__ = ["RunFailure", "Diverged", "Stepper", "component_failure"]
+__all__ = ["RunFailure", "RunTerminated", "Diverged", "Stepper", "component_failure"]
 
 
 class RunFailure(Exception):
@@ -73,6 +73,17 @@ class Diverged(SignalNotFinite):
 
     def __str__(self) -> str:
         return self.args[0]
+
+
+class RunTerminated(Exception):
+    """An FMU ended the run (:class:`~cosim.errors.FMUTerminated`, :attr:`error`) while
+    component :attr:`index` was stepped: a normal end at the FMU's time.  Internal to
+    the master."""
+
+    def __init__(self, error: FMUTerminated, index: int) -> None:
+        super().__init__(str(error))
+        self.error = error
+        self.index = index
 
 
 def component_failure(exc: Exception, component: Component, call: str,
@@ -458,19 +469,37 @@ class Stepper:
         t : float
             ``t_n``.
         """
-        H, N = self.options.step, self.options.n_steps
+        t0, H, N = self.options.start, self.options.step, self.options.n_steps
+        # h = t_next - t_n with both points computed as t0 + n*H: the FMU is asked to
+        # reach exactly the next point (fmpy's simulate_fmu does the same)
+        h_one = (t0 + (n + 1) * H) - t
         for i in due:
             if self.multirate:
                 n_next = self.next_instant(i)
                 if n_next > N:  # never step past the stop time
                     continue
-                h = (n_next - n) * H
+                h = (t0 + n_next * H) - t
             else:
-                h = H
+                h = h_one
             try:
                 self.step[i](t, h)
+            except FMUTerminated as exc:
+                raise RunTerminated(exc, i) from exc
             except Exception as exc:
                 raise component_failure(exc, self.components[i], "step", t) from exc
+
+    def record_termination(self, term: "RunTerminated") -> None:
+        """The last row of a run an FMU ended: at the FMU's time, its outputs there,
+        every other signal as exchanged at the last point.
+
+        Parameters
+        ----------
+        term : RunTerminated
+            The termination.
+        """
+        t = term.error.time
+        self.evaluate_component(term.index, t)
+        self.state.recorder.sample_final(t, self.state.outputs, self.state.inputs)
 
     def next_instant(self, i: int) -> int:
         """Count a sample of component ``i`` and return its next instant

@@ -19,7 +19,7 @@ from ..component import Component
 from ..errors import ConfigError, CosimError, RollbackNotSupported, StepFailed
 from ..recording import Recorder
 from ..results import RunResult
-from .loop import Diverged, RunFailure, Stepper
+from .loop import Diverged, RunFailure, RunTerminated, Stepper
 from .options import Connection, MasterOptions
 from .plan import Plan, make_plan
 from .snapshot import MasterSnapshot, RunState, free_states
@@ -244,6 +244,13 @@ class Master:
             error = f.error
             diverged = isinstance(error, Diverged) or self.options.on_failure == "diverged"
             rs.fail(error, "diverged" if diverged else "failed")
+        except RunTerminated as term:  # an FMU ended the run: a normal end at its time
+            try:
+                self._stepper.record_termination(term)
+            except RunFailure as f:
+                rs.fail(f.error, "failed")
+            else:
+                rs.fail(term.error, "terminated")
         finally:
             rs.wall += _time.perf_counter() - wall0
         if rs.status == "failed":
@@ -271,9 +278,13 @@ class Master:
     def result(self) -> RunResult:
         """The result so far: the points recorded, status, metadata."""
         rs = self._running(terminated_ok=True)
-        return RunResult(rs.recorder.data(),
-                         self._metadata(rs.status, rs.message, rs.failure_time, rs.wall),
-                         rs.status, rs.message, rs.failure_time)
+        metadata = self._metadata(rs.status, rs.message, rs.failure_time, rs.wall)
+        if rs.status == "terminated":
+            e = rs.error
+            metadata["terminated_by"] = {"component": e.component, "time": e.time,
+                                         "call": e.call}
+        return RunResult(rs.recorder.data(), metadata, rs.status, rs.message,
+                         rs.failure_time)
 
     def terminate(self) -> None:
         """Terminate every component set up (idempotent); frees their saved states."""
@@ -369,7 +380,12 @@ class Master:
             if callable(describe):
                 d.update(describe())
             comps[c.name] = d
+        signal_types = {}  # the non-Real signals (Integer, Boolean, ...), by column
+        for c in self.components:
+            for port, vtype in getattr(c, "signal_types", {}).items():
+                signal_types[f"{c.name}.{port}"] = vtype
         return {
+            "signal_types": signal_types,
             "status": status, "message": message, "failure_time": t_fail,
             "wall_time_s": wall, "start": o.start, "stop": o.stop, "step": o.step,
             "n_steps": o.n_steps, "ordering": o.ordering,

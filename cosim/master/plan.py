@@ -306,6 +306,11 @@ def _port(components: Sequence[Component], index: Mapping[str, int], conn: Conne
     names = c.output_names if end == "from" else c.input_names
     kind = "output" if end == "from" else "input"
     if port not in names:
+        refusal = getattr(c, "port_refusal", None)
+        reason = refusal(port) if callable(refusal) else None
+        if reason:  # an FMU variable that is no port (a String, an array sized at run time)
+            raise ConnectionError_(f"component {comp!r} in '{conn}': {reason}",
+                                   key=conn.key, value=str(conn))
         raise ConnectionError_(f"component {comp!r} has no {kind} {port!r} in '{conn}'; "
                                f"its {kind}s: {', '.join(names) or '(none)'}",
                                key=conn.key, value=str(conn))

@@ -1,8 +1,8 @@
 """Conformance: the suite's FMUs through the master and through ``fmpy.simulate_fmu``
 on the same FMU.
 
-* Co-Simulation: bit for bit on the same communication grid (the same calls in the
-  same order give the same numbers).
+* Co-Simulation: bit for bit on the same communication grid (the same calls with
+  the same arguments in the same order give the same numbers).
 * Model Exchange: the master's scipy integration (with state and time events) against
   fmpy's CVode run, and against the Co-Simulation interface, to the tolerances stated
   at each test (the integrators' tolerances are 1e-10 relative, 1e-12 absolute).
@@ -35,68 +35,20 @@ def _fmpy_run(path, fmi_type: str, stop: float, step: float, **kw):
                              output_interval=step, **kw)
 
 
-def _fmpy_loop(path, names, stop: float, step: float) -> dict:
-    """fmpy's FMU2Slave/FMU3Slave stepped by hand on the master's grid: ``t_n = n H``,
-    ``doStep(t_n, H)``; the outputs read after initialization and after every step."""
-    from fmpy.fmi2 import FMU2Slave
-    from fmpy.fmi3 import FMU3Slave
-
-    md = fmpy.read_model_description(str(path))
-    v2 = md.fmiVersion == "2.0"
-    cls = FMU2Slave if v2 else FMU3Slave
-    fmu = cls(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
-              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ref")
-    var = {v.name: v for v in md.modelVariables}
-    columns = [v for v in md.modelVariables if v.causality == "output"
-               and v.type not in ("String", "Binary")]
-
-    def outputs():
-        row = []
-        for v in columns:
-            getter = getattr(fmu, "get" + v.type)
-            n = int(np.prod(v.shape)) if v.shape else 1
-            values = getter([v.valueReference]) if v2 else getter([v.valueReference], n)
-            row += [float(x) for x in values]
-        return row
-
-    fmu.instantiate()
-    if v2:
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-    else:
-        fmu.enterInitializationMode(startTime=0.0)
-    fmu.exitInitializationMode()
-    rows = [outputs()]
-    n_steps = int(round(stop / step))
-    for n in range(n_steps):
-        fmu.doStep(n * step, step)
-        rows.append(outputs())
-    fmu.terminate()
-    fmu.freeInstance()
-    assert len(rows[0]) == len(names)  # the element order of the master's ports
-    return {"time": np.arange(n_steps + 1) * step, **dict(zip(names, np.array(rows).T))}
-
-
 @pytest.mark.parametrize("model,stop,step,fmi_version", CS_CASES)
 def test_co_simulation_is_bit_identical_to_fmpy(conformance_fmu, model, stop, step,
                                                 fmi_version):
-    """Bit for bit with fmpy stepped on the master's grid (``doStep(n H, H)``), and with
-    ``fmpy.simulate_fmu`` to 1e-12 absolute (the FMUs locate state events to 1e-12 s):
-    simulate_fmu passes ``h_n = t_{n+1} - t_n``, which differs from H in the last bits,
-    the master H (docs/master.md)."""
+    """Bit for bit with ``fmpy.simulate_fmu`` on the same grid: the same points
+    ``t_n = t0 + n H`` and steps ``t_{n+1} - t_n`` (arrays element by element)."""
     path = conformance_fmu(model, fmi_version)
     comp = FMUComponent("m", path)
     r = _master_run(comp, stop, step)
-    ref = _fmpy_loop(path, comp.output_names, stop, step)
     sim = _fmpy_run(path, "CoSimulation", stop, step)
-    np.testing.assert_array_equal(r["time"], ref["time"])
     np.testing.assert_array_equal(r["time"], sim["time"])
     for name in comp.output_names:
-        np.testing.assert_array_equal(r[f"m.{name}"], ref[name], err_msg=name)
         vname, element = comp.info.ports[name]
         column = sim[vname].reshape(len(sim), -1)[:, element]
-        np.testing.assert_allclose(r[f"m.{name}"], column.astype(float), rtol=0, atol=1e-12,
-                                   err_msg=name)
+        np.testing.assert_array_equal(r[f"m.{name}"], column.astype(float), err_msg=name)
 
 
 def _me_and_cs(conformance_fmu, model: str, fmi_version: int, stop: float, step: float):
@@ -153,18 +105,19 @@ def test_stair_model_exchange(conformance_fmu, fmi_version):
 @pytest.mark.parametrize("fmi_version", [2, 3])
 def test_two_mass_contact_model_exchange(two_mass_fmu, fmi_version):
     """The project's plant with its two contact event indicators (refused before) in
-    Model Exchange, open loop from its initial deflection: within 1e-7 m of its
-    Co-Simulation interface over 0.3 s, and the same number of contact switches."""
-    from cosim.master import Connection
-    from cosim.sources import Sine
-
+    Model Exchange under a constant force that drives the masses into contact (the
+    contact force is non-zero at most points): positions within 1e-8 m of the
+    Co-Simulation interface and of fmpy's CVode run (rtol 1e-10) over 1.5 s."""
     path = two_mass_fmu[fmi_version]
-    runs = {}
-    for kind, comp in (("me", MEComponent("p", path, integrator=TIGHT)),
-                       ("cs", FMUComponent("p", path))):
-        src = Sine("f", amplitude=3.0, frequency=2.0)
-        runs[kind] = Master([src, comp], [Connection("f", "y", "p", "u")],
-                            MasterOptions(stop=0.3, step=1e-3)).run()
-    for q in ("x1", "x2"):
-        np.testing.assert_allclose(runs["me"][f"p.{q}"], runs["cs"][f"p.{q}"], rtol=0,
-                                   atol=1e-7, err_msg=q)
+    opts = MasterOptions(stop=1.5, step=1e-2)
+    me = Master([MEComponent("p", path, start={"u": 2.0}, integrator=TIGHT)], [], opts).run()
+    cs = Master([FMUComponent("p", path, start={"u": 2.0})], [], opts).run()
+    cvode = _fmpy_run(path, "ModelExchange", 1.5, 1e-2, start_values={"u": 2.0},
+                      relative_tolerance=1e-10)
+    grid = np.isin(cvode["time"], me["time"]) & np.r_[np.diff(cvode["time"]) > 0, True]
+    ref = cvode[grid]
+    np.testing.assert_array_equal(ref["time"], me["time"])
+    assert np.count_nonzero(me["p.f"]) > 50
+    for q in ("x1", "x2", "delta"):
+        np.testing.assert_allclose(me[f"p.{q}"], cs[f"p.{q}"], rtol=0, atol=1e-8, err_msg=q)
+        np.testing.assert_allclose(me[f"p.{q}"], ref[q], rtol=0, atol=1e-8, err_msg=q)

@@ -54,6 +54,26 @@ def test_integer_and_boolean_ports_are_connected_and_recorded(conformance_fmu, f
     np.testing.assert_array_equal(r["f.y_int"], 3 * u_int)
     np.testing.assert_array_equal(r["f.y_bool"], 1.0 - u_bool)
     np.testing.assert_array_equal(r["f.y_count"], u_int + u_bool)
+    kind = "Integer" if fmi_version == 2 else "Int32"
+    assert r.metadata["signal_types"] == {
+        "f.u_int": kind, "f.u_bool": "Boolean", "f.y_int": kind, "f.y_bool": "Boolean",
+        "f.y_count": kind, "f.label_length": kind}
+
+
+def test_integer_signals_are_plotted_as_steps(conformance_fmu):
+    import matplotlib.pyplot as plt
+
+    from cosim.plotting import signal_figure
+
+    fmu = FMUComponent("f", conformance_fmu("AllTypes", 2))
+    comps = [Ramp("r", slope=1.0), Step("n", time=0.45, initial=-4.0, final=7.0), fmu]
+    conns = [Connection("r", "y", "f", "u_real"), Connection("n", "y", "f", "u_int")]
+    r = Master(comps, conns, MasterOptions(stop=1.0, step=0.1)).run()
+    fig = signal_figure({"run": r}, [["f.y_int"], ["f.y_real"]], title="types")
+    (step_line,), (real_line,) = (ax.get_lines() for ax in fig.axes[:2])
+    assert step_line.get_drawstyle() == "steps-post"
+    assert real_line.get_drawstyle() == "default"
+    plt.close(fig)
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])
@@ -134,6 +154,24 @@ def test_fmi3_arrays_are_ports_element_by_element(conformance_fmu):
         FMUComponent("p", conformance_fmu("Arrays", 3), parameters={"b": 3.0})
 
 
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_connecting_a_string_is_a_one_line_error(conformance_fmu, fmi_version):
+    from cosim.errors import ConnectionError_
+    from cosim.mock import MockComponent
+
+    fmu = FMUComponent("f", conformance_fmu("AllTypes", fmi_version))
+    kinds = "Real, Integer, Enumeration, Boolean" if fmi_version == 2 else (
+        "Float64, Float32, Int8, UInt8, Int16, UInt16, Int32, UInt32, Int64, UInt64, "
+        "Enumeration, Boolean")
+    with pytest.raises(ConnectionError_) as exc:
+        Master([fmu, MockComponent("k")], [Connection("f", "label_out", "k", "u")],
+               MasterOptions(stop=0.1, step=0.1))
+    assert str(exc.value) == (
+        "connections: component 'f' in 'f.label_out -> k.u': the FMU AllTypes.fmu: "
+        "'label_out' is of type String; the master carries numeric signals "
+        f"({kinds}; fixed-size arrays element by element) only (got 'f.label_out -> k.u')")
+
+
 def test_array_sized_by_a_structural_parameter_is_refused(conformance_fmu, tmp_path):
     def edit(text):
         text = re.sub(r'(name="u".*?)<Dimension start="3" />',
@@ -154,11 +192,16 @@ def test_array_sized_by_a_structural_parameter_is_refused(conformance_fmu, tmp_p
 def test_fmi3_types_are_exact_signals(conformance_fmu):
     """AllTypes3 (y = u + 1 in each FMI 3 type, with C wrap-around): Float32 through
     fmi3Get/SetFloat32 (Set Float64 was refused for a Float32), every integer type
-    exact, Int64 up to 2**53; a UInt64 output of 2**53 + 1 is a one-line error."""
-    plant = FMUComponent("p", conformance_fmu("AllTypes3", 3), start={"u_u64": 41})
+    exact, Int64 up to 2**53; a UInt64 output of 2**53 + 1 is a one-line error; Binary
+    (hex digits) and String parameters are set."""
+    plant = FMUComponent("p", conformance_fmu("AllTypes3", 3), start={"u_u64": 41},
+                         parameters={"blob": "01ff", "name": "abc"})
     assert plant.input_names == ("u_f32", "u_i8", "u_u8", "u_i16", "u_u16", "u_u32", "u_i64",
                                  "u_u64")
     plant.setup(0.0)
+    var = plant.info.variables  # Binary and String parameters (not ports) through fmpy
+    assert plant._fmu.getBinary([var["blob_out"].valueReference]) == [b"\x02\x00"]
+    assert plant._fmu.getString([var["name_out"].valueReference]) == ["cba"]
     u = np.array([0.1, -128, 255, 7, 65535, 2 ** 32 - 1, -2 ** 53, 2 ** 53 - 1], dtype=float)
     plant.set_inputs(u)
     y = plant.evaluate()

@@ -46,9 +46,12 @@ def test_decimation_call_sequence():
     slow = MockComponent("slow", sample_period=3 * H, a=10.0, b=1.0)
     conns = [Connection("src", "y", "fast", "u"), Connection("src", "y", "slow", "u")]
     r = Master([src, fast, slow], conns, MasterOptions(stop=10 * H, step=H)).run()
-    # fast: stepped at every point but the last; slow: at n = 0, 3, 6 (n = 9 + 3 > 10)
-    assert [c[1:] for c in fast.calls if c[0] == "step"] == [(n * H, H) for n in range(10)]
-    assert [c[1:] for c in slow.calls if c[0] == "step"] == [(n * H, 3 * H) for n in (0, 3, 6)]
+    # fast: stepped at every point but the last; slow: at n = 0, 3, 6 (n = 9 + 3 > 10);
+    # each step is t_next - t_n, both points computed as n*H (fmpy's step sizes)
+    assert [c[1:] for c in fast.calls if c[0] == "step"] == [
+        (n * H, (n + 1) * H - n * H) for n in range(10)]
+    assert [c[1:] for c in slow.calls if c[0] == "step"] == [
+        (n * H, (n + 3) * H - n * H) for n in (0, 3, 6)]
     # slow samples its input only at its own instants n = 0, 3, 6, 9
     assert [c[1] for c in slow.calls if c[0] == "set_inputs"] == [(n * H,) for n in (0, 3, 6, 9)]
     # full protocol order for slow
