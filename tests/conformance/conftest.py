@@ -1,27 +1,52 @@
-"""Fixtures of the conformance suite: the test FMUs of tests/conformance/models/, each
-built from source once per test run (per FMI version), with the project's toolchain."""
+"""Fixtures of the conformance suite: the test FMUs of tests/conformance/models/, built
+from source with the project's toolchain once per test run.
+
+The first request starts the builds of every model (and FMI version it supports) on two
+worker threads (the compiler runs as a subprocess, so they overlap with each other and
+with the tests); each request waits for its own FMU only.
+"""
 
 from __future__ import annotations
 
+import concurrent.futures
 import pathlib
 
 import pytest
 
 from fmus.build import build_fmu
+from fmus.spec import FMI3_ONLY_TYPES, load_spec
 
 MODELS = pathlib.Path(__file__).parent / "models"
 
 
+def _versions(model_dir: pathlib.Path) -> tuple[int, ...]:
+    """(2, 3), or (3,) for a model with an FMI 3.0 only type or an array."""
+    spec = load_spec(model_dir)
+    fmi3_only = any(v.type in FMI3_ONLY_TYPES or v.dimensions for v in spec.variables)
+    return (3,) if fmi3_only else (2, 3)
+
+
 @pytest.fixture(scope="session")
 def conformance_fmu(tmp_path_factory):
-    """``conformance_fmu(name, fmi_version) -> path``: built on first use, then reused."""
+    """``conformance_fmu(name, fmi_version) -> path`` of a built conformance FMU."""
     out = tmp_path_factory.mktemp("conformance_fmus")
-    cache: dict[tuple[str, int], pathlib.Path] = {}
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=2)
+    futures: dict[tuple[str, int], concurrent.futures.Future] = {}
+
+    def start_all() -> None:
+        for model_dir in sorted(p.parent for p in MODELS.glob("*/variables.toml")):
+            for v in _versions(model_dir):
+                futures[(model_dir.name, v)] = pool.submit(
+                    build_fmu, model_dir, out / f"fmi{v}", v)
 
     def build(name: str, fmi_version: int = 2) -> pathlib.Path:
+        if not futures:
+            start_all()
         key = (name, fmi_version)
-        if key not in cache:
-            cache[key] = build_fmu(MODELS / name, out / f"fmi{fmi_version}", fmi_version)
-        return cache[key]
+        if key not in futures:  # a model added to a test but not found above
+            futures[key] = pool.submit(build_fmu, MODELS / name, out / f"fmi{fmi_version}",
+                                       fmi_version)
+        return futures[key].result()
 
-    return build
+    yield build
+    pool.shutdown(wait=True, cancel_futures=True)
