@@ -276,6 +276,13 @@ class FMUComponent(Component):
                               f"{exc}", key=key, value=value) from None
         return var
 
+    @property
+    def handles_variable_steps(self) -> bool:
+        """Can the communication step vary from step to step (sample-time jitter)?
+        Co-Simulation: the FMU's ``canHandleVariableCommunicationStepSize``."""
+        return bool(getattr(self.info.md.coSimulation,
+                            "canHandleVariableCommunicationStepSize", False))
+
     def _array_value(self, var, value: Any) -> list:
         """The flat list of element values of an FMI 3 array variable (a list of the
         variable's size, or a single value for every element)."""
@@ -358,14 +365,24 @@ class FMUComponent(Component):
         except OSError as exc:
             raise FMULoadError(f"{info.path}: cannot load the FMU's binary ({exc})") from None
         self._prepare_fast_calls()
+        self._t = start_time   # failures before the first step name the start time
 
     def _setup2(self, unzip: str, md, start_time: float, logging_on: bool) -> None:
         from fmpy.fmi2 import FMU2Slave
 
-        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
-                              modelIdentifier=md.coSimulation.modelIdentifier,
-                              instanceName=self.name)
+        self._fmu = self._load_binary(FMU2Slave, md, unzip, md.coSimulation.modelIdentifier)
         self._instantiate2(start_time, logging_on)
+
+    def _load_binary(self, cls, md, unzip: str, ident: str):
+        """``cls(...)`` (an fmpy FMU class): loads the shared library.  fmpy raises a
+        bare ``Exception`` when it is missing or does not load: an FMULoadError."""
+        try:
+            return cls(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
+                       instanceName=self.name)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exceptions here
+            msg = " ".join(str(exc).split())
+            raise FMULoadError(f"{self.info.path}: cannot load the FMU's binary "
+                               f"({msg})") from None
 
     def _instantiate2(self, start_time: float, logging_on: bool) -> None:
         """Instantiate ``self._fmu`` (FMI 2.0, CS or ME) with the logger callback, set
@@ -404,9 +421,7 @@ class FMUComponent(Component):
     def _setup3(self, unzip: str, md, start_time: float, logging_on: bool) -> None:
         from fmpy.fmi3 import FMU3Slave
 
-        self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzip,
-                              modelIdentifier=md.coSimulation.modelIdentifier,
-                              instanceName=self.name)
+        self._fmu = self._load_binary(FMU3Slave, md, unzip, md.coSimulation.modelIdentifier)
         self._instantiate3("fmi3InstantiateCoSimulation", start_time, logging_on)
 
     def _instantiate3(self, call: str, start_time: float, logging_on: bool) -> None:

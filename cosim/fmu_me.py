@@ -110,6 +110,12 @@ class MEComponent(FMUComponent):
     def _capabilities(self):
         return self.info.md.modelExchange
 
+    @property
+    def handles_variable_steps(self) -> bool:
+        """Always: the wrapper's integrator takes any step (the Co-Simulation flag does
+        not apply)."""
+        return True
+
     def describe(self) -> dict:
         d = super().describe()
         d.update({"interface": "model-exchange", "integrator": dict(self.integrator)})
@@ -128,14 +134,12 @@ class MEComponent(FMUComponent):
         if info.fmi_version == 2:
             from fmpy.fmi2 import FMU2Model
 
-            self._fmu = FMU2Model(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
-                                  instanceName=self.name)
+            self._fmu = self._load_binary(FMU2Model, md, unzip, ident)
             self._instantiate2(start_time, logging_on)
         else:
             from fmpy.fmi3 import FMU3Model
 
-            self._fmu = FMU3Model(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
-                                  instanceName=self.name)
+            self._fmu = self._load_binary(FMU3Model, md, unzip, ident)
             self._instantiate3("fmi3InstantiateModelExchange", start_time, logging_on)
         nx, nz = self._nx, self._nz
         self._cx = (ctypes.c_double * max(nx, 1))()

@@ -19,7 +19,7 @@ __all__ = ["RunResult", "write_csv", "STATUSES"]
 
 #: Possible values of :attr:`RunResult.status`: ``"terminated"`` is a normal end at
 #: the time an FMU chose (FMI 2 ``fmi2Terminated``, FMI 3 ``terminateSimulation``).
-STATUSES = ("ok", "terminated", "diverged", "failed")
+STATUSES = ("ok", "terminated", "diverged", "failed", "interrupted", "timeout")
 
 
 def write_csv(path: str | pathlib.Path, data: np.ndarray) -> None:
@@ -66,14 +66,18 @@ class RunResult:
         for a failed or diverged run, the points recorded before the failure.
     metadata : dict
         Scenario, parameters, versions, wall time, status (JSON serialisable).
-    status : {"ok", "terminated", "diverged", "failed"}
+    status : {"ok", "terminated", "diverged", "failed", "interrupted", "timeout"}
         Outcome: ``"terminated"`` is a normal end before the stop time, at the time an
         FMU chose (``metadata["terminated_by"]``: component, time, call; the last row
-        is at that time).
+        is at that time); ``interrupted``: SIGINT or SIGTERM; ``timeout``: the
+        wall-clock limit.
     message : str
         Empty when ok, else what happened (component, variable, time, status).
     failure_time : float or None
         Time of the failure, divergence or termination.
+    n_rows : int or None
+        Rows recorded, when ``data`` holds fewer (a streamed recording too large to be
+        kept in memory: ``data`` is empty, the rows are in the CSV); else ``None``.
     """
 
     data: np.ndarray
@@ -81,6 +85,16 @@ class RunResult:
     status: str = "ok"
     message: str = ""
     failure_time: float | None = None
+    n_rows: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.n_rows == len(self.data):
+            self.n_rows = None
+
+    @property
+    def rows(self) -> int:
+        """Rows recorded (``len(data)``, or :attr:`n_rows` when ``data`` holds fewer)."""
+        return len(self.data) if self.n_rows is None else self.n_rows
 
     @property
     def ok(self) -> bool:
@@ -179,6 +193,8 @@ class RunResult:
         n = len(self.data)
         if n:
             text = f"{self.status}: {n} points, t = {self.time[0]:g} .. {self.time[-1]:g}"
+        elif self.rows:
+            text = f"{self.status}: {self.rows} points (in the CSV, not kept in memory)"
         elif self.failure_time is not None:
             text = (f"{self.status} at t = {self.failure_time:g}, the first point: "
                     f"nothing recorded")

@@ -66,6 +66,7 @@ def c_header(spec: ModelSpec) -> str:
         f"#define NX {nx}", f"#define NZ {nz}",
         f"#define NU {nu}  /* continuous Real inputs (input derivatives) */",
         f"#define MODEL_CAN_INTERPOLATE_INPUTS {int(spec.can_interpolate_inputs)}",
+        f"#define MODEL_PASS_NON_FINITE_OUTPUTS {int(spec.pass_non_finite_outputs)}",
         f"#define MODEL_HAS_ARRAYS {int(any(v.dimensions for v in spec.variables))}",
         f"#define TEXT_CAPACITY {TEXT_CAPACITY}  /* bytes of a String (with NUL) or Binary */",
         f"#define N_VARS {len(spec.variables)}",
