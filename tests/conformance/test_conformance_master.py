@@ -57,6 +57,10 @@ def test_termination_in_model_exchange_and_from_the_command_line(conformance_fmu
     out = capsys.readouterr().out
     assert "terminated: 5 points, t = 0 .. 0.35" in out
     assert "e: the FMU terminated the simulation at t = 0.35" in out
+    from fmpy.util import read_csv
+
+    written = read_csv(tmp_path / "out" / "result.csv")
+    assert len(written) == 5 and abs(written["time"][-1] - 0.35) < 1e-12
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])

@@ -45,7 +45,8 @@ sample_period = {T}
 
 
 def fmpy_pd_loop(fmu_path) -> tuple[np.ndarray, np.ndarray]:
-    """The reference: fmpy's FMU2Slave/FMU3Slave stepped by hand with t_n = n H, h = H;
+    """The reference: fmpy's FMU2Slave/FMU3Slave stepped by hand with t_n = n H,
+    h_n = t_{n+1} - t_n (the master's steps, as fmpy.simulate_fmu's);
     at every T = 5 H the PD reads x2, v2 at t_n and its u is held until the next sample.
     Returns (outputs at t_n, n = 0..N; u at t_n)."""
     md = fmpy.read_model_description(str(fmu_path))
@@ -79,7 +80,7 @@ def fmpy_pd_loop(fmu_path) -> tuple[np.ndarray, np.ndarray]:
             if n == n_steps:
                 break
             set_([vr["u"]], [u])
-            fmu.doStep(n * H, H)
+            fmu.doStep(n * H, (n + 1) * H - n * H)
         fmu.terminate()
         fmu.freeInstance()
         return ys, us
