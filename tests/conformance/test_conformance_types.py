@@ -238,3 +238,33 @@ def test_fmu_requested_termination(conformance_fmu, fmi_version, interface):
     assert abs(exc.value.time - 0.35) < 1e-12
     assert abs(plant.evaluate()[0] - 0.35) < 1e-12
     plant.terminate()
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_toolchain_fmus_refuse_discrete_inputs_in_continuous_time_mode(conformance_fmu,
+                                                                       fmi_version):
+    """The toolchain's FMUs follow the standard: a discrete input is set in Event Mode,
+    not in Continuous-Time Mode (what the Model Exchange wrapper now respects); after a
+    model-requested termination a further doStep is an Error."""
+    from fmpy.fmi1 import FMICallException
+
+    from cosim.errors import StepFailed
+
+    plant = MEComponent("p", conformance_fmu("AllTypes", fmi_version))
+    plant.setup(0.0)  # leaves the FMU in Continuous-Time Mode
+    vr = [plant.info.variables["u_int"].valueReference]
+    setter = plant._fmu.setInteger if fmi_version == 2 else plant._fmu.setInt32
+    with pytest.raises(FMICallException):
+        setter(vr, [5])
+    assert ("variable u_int (value reference 2) cannot be set in Continuous-Time Mode"
+            in plant.recent_log())
+    plant.terminate()
+    stop = FMUComponent("e", conformance_fmu("EarlyStop", fmi_version))
+    stop.setup(0.0)
+    with pytest.raises(FMUTerminated):
+        for k in range(10):
+            stop.step(0.1 * k, 0.1)
+    with pytest.raises(StepFailed) as exc:
+        stop.step(stop._t, 0.1)
+    assert "DoStep: the model terminated the simulation at t = 0.35" in exc.value.log
+    stop.terminate()
