@@ -497,8 +497,14 @@ class Stepper:
         # reach exactly the next point (fmpy's simulate_fmu does the same)
         if not self.multirate:
             h = (t0 + (n + 1) * H) - t
+            step = self.step
             for i in self.stepped:
-                self.step_component(i, t, h)
+                try:
+                    step[i](t, h)
+                except FMUTerminated as exc:
+                    raise RunTerminated(exc, i) from exc
+                except Exception as exc:
+                    raise component_failure(exc, self.components[i], "step", t) from exc
             return
         for i in due:
             n_next = self.next_instant(i)
