@@ -185,7 +185,8 @@ class Recorder:
         self.flush()
         self._last_flush = now
         # the next chunk: about FLUSH_INTERVAL of computation, at most twice this one
-        self._chunk = int(min(max(rate * streaming.FLUSH_INTERVAL, 1), 2 * self._chunk, streaming.MAX_CHUNK_ROWS))
+        self._chunk = int(min(max(rate * streaming.FLUSH_INTERVAL, 1), 2 * self._chunk,
+                              streaming.MAX_CHUNK_ROWS))
         if not self.kept:
             self._base += self._pos
             self._pos = 0
@@ -196,11 +197,11 @@ class Recorder:
         stream = self._stream
         if stream is None:
             return
-        with stream.lock:
-            start = self._flushed - self._base
-            if self._pos > start:
-                stream.append(self._flushed, self._buf[start:self._pos])
-                self._flushed = self.rows
+        with stream.lock:  # the stream's rows are the truth (an append may be interrupted)
+            done = stream.committed_rows()
+            if self.rows > done:
+                stream.append(done, self._buf[done - self._base:self._pos])
+            self._flushed = stream.rows
 
     def sample_final(self, t: float, outputs: np.ndarray, inputs: list[np.ndarray]) -> None:
         """Record a last row at ``t`` whatever the recording grid (the end of a run an
