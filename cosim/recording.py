@@ -203,6 +203,19 @@ class Recorder:
                 stream.append(done, self._buf[done - self._base:self._pos])
             self._flushed = stream.rows
 
+    def sample_final(self, t: float, outputs: np.ndarray, inputs: list[np.ndarray]) -> None:
+        """Record a last row at ``t`` whatever the recording grid (the end of a run an
+        FMU terminated between two points)."""
+        if self._pos == len(self._buf):
+            self._buf = np.concatenate([self._buf, np.empty((1, self._buf.shape[1]))])
+        self._limit = max(self._limit, self._pos + 1)
+        every, self.every = self.every, 1
+        try:
+            self.sample(0, t, outputs, inputs)
+        finally:
+            self.every = every
+        self.flush()
+
     @property
     def rows(self) -> int:
         """Number of rows recorded so far."""
