@@ -168,6 +168,10 @@ def test_pickled_scenario_runs_in_a_fresh_process(tmp_path):
 POINT_FN = '''
 import numpy as np
 
+from cosim.study import point_runner
+
+
+@point_runner
 def point(overrides):
     t = np.linspace(0.0, 1.0, 11)
     return np.array(list(zip(t, overrides["a"] * t)), dtype=[("time", float), ("y", float)])
