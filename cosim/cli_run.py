@@ -60,10 +60,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "partial result is written and the exit code is 124")
     p.set_defaults(func=cmd_run)
 
-    q = subparsers.add_parser("info", help="describe an FMU's variables",
-                              description="List the variables of an FMU file or of a "
-                              "model of fmus/ by name.")
-    q.add_argument("fmu", help="path of a .fmu file or model name (e.g. TwoMassContact)")
+    q = subparsers.add_parser("info", help="describe an FMU's variables (or a controller's "
+                              "ports)", description="List the variables of an FMU file or "
+                              "of a model of fmus/ by name; or the ports and parameters of "
+                              "a component class (module:Class, e.g. mypd:PD from mypd.py "
+                              "in the current folder).")
+    q.add_argument("fmu", help="path of a .fmu file, model name (e.g. TwoMassContact), or "
+                               "module:Class")
     q.add_argument("--fmi-version", type=int, choices=(2, 3), default=None,
                    help="FMI version when a model name is given (default 2)")
     q.set_defaults(func=cmd_info)
@@ -164,8 +167,17 @@ def cmd_info(args: argparse.Namespace) -> int:
         0.
     """
     from .fmu_component import describe_fmu
+    from .references import is_reference
     from .scenario.build import resolve_fmu
 
+    if is_reference(args.fmu) and not pathlib.Path(args.fmu).exists():
+        from .component import Component
+        from .controller import describe_class
+        from .references import resolve
+
+        print(describe_class(resolve(args.fmu, pathlib.Path.cwd(), "info",
+                                     base=Component).obj))
+        return 0
     path = resolve_fmu(args.fmu, args.fmi_version, "fmu")
     print(describe_fmu(path))
     return 0

@@ -45,7 +45,8 @@ import numpy as np
 
 from controllers.base import Parameter, SampledController
 
-__all__ = ["Controller", "sampled_controller", "SampledController", "Parameter", "Values"]
+__all__ = ["Controller", "sampled_controller", "SampledController", "Parameter", "Values",
+           "describe_class"]
 
 _KINDS = (bool, int, float, str)
 
@@ -417,3 +418,32 @@ def sampled_controller(inputs: Iterable[str], outputs: Iterable[str],
         return type(fn.__name__, (Controller,), namespace)
 
     return decorate
+
+
+def describe_class(cls: type) -> str:
+    """The ports and parameters of a component class, as text (``cosim info mypd:PD``).
+
+    Parameters
+    ----------
+    cls : type
+        A :class:`cosim.component.Component` subclass, constructible with its defaults.
+
+    Returns
+    -------
+    str
+        A :class:`Controller`'s :meth:`~Controller.interface`; for any other class, its
+        ports (from an instance with default parameters), their start values and
+        feedthrough, and its declared ``PARAMETERS``.
+    """
+    if isinstance(cls, type) and issubclass(cls, Controller):
+        return cls.interface()
+    comp = cls("c")
+    doc = (cls.__doc__ or "").strip().splitlines()
+    lines = [f"{cls.__name__}: {doc[0]}" if doc else cls.__name__]
+    lines += [f"  input  {n} (start {comp.input_start.get(n, 0.0):g})" for n in comp.input_names]
+    for n in comp.output_names:
+        deps = ", ".join(sorted(comp.direct_feedthrough.get(n, ()))) or "no input"
+        lines.append(f"  output {n} (depends on: {deps})")
+    for n, p in getattr(cls, "PARAMETERS", {}).items():
+        lines.append(f"  parameter {n} = {p.default!r}" + (f"  {p.doc}" if p.doc else ""))
+    return "\n".join(lines)

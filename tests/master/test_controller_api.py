@@ -176,3 +176,21 @@ def test_declaration_mistakes():
     c.setup(0.0)
     with pytest.raises(ValueError, match="returned 1 values; expected 2"):
         c.evaluate()
+
+
+def test_cosim_info_on_a_controller_class(tmp_path, monkeypatch, capsys):
+    from cosim.cli import main
+
+    (tmp_path / "mypd.py").write_text(PD_SOURCE)
+    monkeypatch.chdir(tmp_path)
+    assert main(["info", "mypd:PD"]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "PD", "  input  x2 [m] (start 0)", "  input  v2 [m/s] (start 0)",
+        "  output u [N] (depends on: v2, x2)", "  parameter kp [N/m] = 40.0",
+        "  parameter kd [N.s/m] = 8.0", "  parameter r [m] = 0.3"]
+    assert main(["info", "controllers.smc:SlidingModeController"]) == 0
+    out = capsys.readouterr().out
+    assert "  output u (depends on: Fd1, v1, v2, x1, x2)" in out and "parameter beta" in out
+    assert main(["info", "mypd:Nope"]) == 2
+    assert "info: module 'mypd' has no class 'Nope' (classes there: PD)" in \
+        capsys.readouterr().err
