@@ -194,3 +194,37 @@ def test_cosim_info_on_a_controller_class(tmp_path, monkeypatch, capsys):
     assert main(["info", "mypd:Nope"]) == 2
     assert "info: module 'mypd' has no class 'Nope' (classes there: PD)" in \
         capsys.readouterr().err
+
+
+INTEGRATOR = '''
+import cosim
+
+
+class Integrator(cosim.Controller):
+    inputs = ["e"]
+    outputs = ["u"]
+    parameters = {"ki": 2.0}
+    state = {"z": 0.0}
+    feedthrough = False
+
+    def law(self, t, y, p, x, h):
+        return p.ki * x.z, {"z": x.z + h * y.e}
+'''
+
+
+def test_state_advances_over_the_actual_interval_with_jitter(tmp_path):
+    """With sample-time jitter the law's h is the time to the next instant: integrating
+    e = 1 gives u = ki * t at every instant t_k (the nominal period would give ki k T)."""
+    (tmp_path / "integ.py").write_text(INTEGRATOR)
+    (tmp_path / "s.toml").write_text(
+        'connections = ["one.y -> c.e"]\n[simulation]\nstop = 1.0\nstep = 0.001\n'
+        '[components.one]\nsource = "constant"\nvalue = 1.0\n'
+        '[components.c]\nclass = "integ:Integrator"\nsample_period = 0.01\n'
+        'jitter = 0.004\njitter_seed = 3\n')
+    r = cosim.load_scenario(tmp_path / "s.toml").run()
+    t, u = r.time, r["c.u"]
+    instants = np.flatnonzero(np.diff(u) != 0) + 1
+    assert len(instants) > 90
+    gaps = np.diff(t[instants])
+    assert gaps.min() < 0.0095 and gaps.max() > 0.0105  # the jitter really varied h
+    np.testing.assert_allclose(u[instants], 2.0 * t[instants], rtol=1e-12, atol=0)
