@@ -167,7 +167,6 @@ def test_pickled_scenario_runs_in_a_fresh_process(tmp_path):
 
 POINT_FN = '''
 import numpy as np
-
 from cosim.study import point_runner
 
 
