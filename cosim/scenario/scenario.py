@@ -197,6 +197,10 @@ class Scenario:
                 del conn["break_loop"]
         for plot in spec["plots"]:
             plot.pop("signal_info")  # presentation only, as the label
+        for comp in spec["components"]:  # keys stay those of scenarios before local classes
+            for k in ("base_dir", "source_digest"):
+                if not comp[k]:
+                    del comp[k]
         payload = json.dumps(_jsonable(spec), sort_keys=True, default=str)
         return hashlib.sha256(payload.encode()).hexdigest()
 
