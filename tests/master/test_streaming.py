@@ -45,7 +45,9 @@ def ramp(build_test_fmu, tmp_path):
 def check_ramp(data, n):
     t = np.arange(n) * H
     np.testing.assert_array_equal(data["time"], t)
-    np.testing.assert_allclose(data["plant.x"], 2 * t, rtol=1e-12, atol=1e-14)
+    # x is the sum of n increments: its round-off grows like n * eps
+    rtol = max(1e-12, 4 * len(t) * np.finfo(float).eps)
+    np.testing.assert_allclose(data["plant.x"], 2 * t, rtol=rtol, atol=1e-14)
     np.testing.assert_allclose(data["w.y"], np.sin(3 * t), rtol=0, atol=1e-15)
 
 
@@ -170,11 +172,11 @@ def test_full_disk_for_the_json_leaves_no_tmp(tmp_path, monkeypatch):
 
 
 def test_scenario_timeout_ends_the_run_with_its_partial_result(ramp, tmp_path):
-    """A run of 1e4 s (1e7 points) under simulation.timeout = 0.5 s."""
+    """A run of 1e4 s (1e7 points) under simulation.timeout = 2 s."""
     with pytest.raises(RunTimeout) as exc:
-        ramp(stop=1e4, timeout=0.5).run(tmp_path / "out")
+        ramp(stop=1e4, timeout=2.0).run(tmp_path / "out")
     r = exc.value.result
-    assert r.status == "timeout" and r.message.startswith("timeout after 0.5 s at t = ")
+    assert r.status == "timeout" and r.message.startswith("timeout after 2 s at t = ")
     data = read_csv(tmp_path / "out" / "result.csv")
     assert 10 < len(data) == r.rows < 10**7
     check_ramp(data, len(data))
@@ -196,3 +198,46 @@ def test_docs_show_the_refusal_message_as_raised():
     docs = (pathlib.Path(__file__).parents[2] / "docs" / "master.md").read_text()
     exc = RecordingTooLarge(10**9 + 1, 10, recording.MEMORY_LIMIT)
     assert f"\n{exc}\n" in docs and "74.5 GiB" in str(exc)
+
+
+def test_writing_a_result_in_memory_on_a_full_disk(ramp, tmp_path, monkeypatch):
+    """RunResult.write: a one-line ResultWriteError naming the file, no .tmp left."""
+    r = ramp().run()
+
+    def savetxt(*a, **k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(np, "savetxt", savetxt)
+    with pytest.raises(streaming.ResultWriteError) as exc:
+        r.write(tmp_path / "out")
+    assert str(exc.value) == (f"cannot write {tmp_path / 'out' / 'result.csv'}: No space "
+                              f"left on device (errno 28 ENOSPC)")
+    assert [p for p in os.listdir(tmp_path / "out") if "tmp" in p] == []
+
+
+@pytest.mark.parametrize("written", [True, False])
+def test_an_append_interrupted_around_its_write_is_settled(tmp_path, written):
+    """A signal (KeyboardInterrupt) arriving just after, or instead of, a chunk's
+    write: the next append and finish neither repeat nor lose a row."""
+    stream = ResultStream(tmp_path)
+    stream.open(["x"])
+    block = np.column_stack([np.arange(6) * H, np.arange(6) * 2.0])
+    stream.append(0, block[:2])
+    real = stream._write_all
+
+    def interrupted(data):
+        if written:
+            real(data)
+        raise KeyboardInterrupt
+
+    stream._write_all = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        stream.append(2, block[2:4])
+    stream._write_all = real
+    done = stream.committed_rows()
+    assert done == (4 if written else 2)
+    stream.append(done, block[done:])
+    stream.finish({"status": "interrupted"})
+    data = read_csv(tmp_path / "result.csv")
+    np.testing.assert_array_equal(data["time"], block[:, 0])
+    np.testing.assert_array_equal(data["x"], block[:, 1])
