@@ -177,3 +177,55 @@ def test_declaration_mistakes():
     c.setup(0.0)
     with pytest.raises(ValueError, match="returned 1 values; expected 2"):
         c.evaluate()
+
+
+def test_cosim_info_on_a_controller_class(tmp_path, monkeypatch, capsys):
+    from cosim.cli import main
+
+    (tmp_path / "mypd.py").write_text(PD_SOURCE)
+    monkeypatch.chdir(tmp_path)
+    assert main(["info", "mypd:PD"]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "PD", "  input  x2 [m] (start 0)", "  input  v2 [m/s] (start 0)",
+        "  output u [N] (depends on: v2, x2)", "  parameter kp [N/m] = 40.0",
+        "  parameter kd [N.s/m] = 8.0", "  parameter r [m] = 0.3"]
+    assert main(["info", "controllers.smc:SlidingModeController"]) == 0
+    out = capsys.readouterr().out
+    assert "  output u (depends on: Fd1, v1, v2, x1, x2)" in out and "parameter beta" in out
+    assert main(["info", "mypd:Nope"]) == 2
+    assert "info: module 'mypd' has no class 'Nope' (classes there: PD)" in \
+        capsys.readouterr().err
+
+
+INTEGRATOR = '''
+import cosim
+
+
+class Integrator(cosim.Controller):
+    inputs = ["e"]
+    outputs = ["u"]
+    parameters = {"ki": 2.0}
+    state = {"z": 0.0}
+    feedthrough = False
+
+    def law(self, t, y, p, x, h):
+        return p.ki * x.z, {"z": x.z + h * y.e}
+'''
+
+
+def test_state_advances_over_the_actual_interval_with_jitter(tmp_path):
+    """With sample-time jitter the law's h is the time to the next instant: integrating
+    e = 1 gives u = ki * t at every instant t_k (the nominal period would give ki k T)."""
+    (tmp_path / "integ.py").write_text(INTEGRATOR)
+    (tmp_path / "s.toml").write_text(
+        'connections = ["one.y -> c.e"]\n[simulation]\nstop = 1.0\nstep = 0.001\n'
+        '[components.one]\nsource = "constant"\nvalue = 1.0\n'
+        '[components.c]\nclass = "integ:Integrator"\nsample_period = 0.01\n'
+        'jitter = 0.004\njitter_seed = 3\n')
+    r = cosim.load_scenario(tmp_path / "s.toml").run()
+    t, u = r.time, r["c.u"]
+    instants = np.flatnonzero(np.diff(u) != 0) + 1
+    assert len(instants) > 90
+    gaps = np.diff(t[instants])
+    assert gaps.min() < 0.0095 and gaps.max() > 0.0105  # the jitter really varied h
+    np.testing.assert_allclose(u[instants], 2.0 * t[instants], rtol=1e-12, atol=0)

@@ -169,6 +169,7 @@ POINT_FN = '''
 import numpy as np
 from cosim.study import point_runner
 
+
 @point_runner
 def point(overrides):
     t = np.linspace(0.0, 1.0, 11)
