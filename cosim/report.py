@@ -204,11 +204,17 @@ def write_run_report(scenario, results: Mapping[str, object], out_dir: str | pat
         ("Figures", figs or "<p>(no figures)</p>"),
         ("Signals", _signals_table(results)),
         ("Configuration", _file_text(scenario.file)
-         + f"<p>Overrides: {_esc(json.dumps(dict(scenario._overrides)) or '{}')}</p>"
+         + f"<p>Overrides (--set): {_esc(json.dumps(_overrides(results)))}</p>"
          + f"<p>Variants:</p><pre>{_esc(overrides)}</pre>"),
         ("Versions", _versions_table(versions())),
     ]
     return _write(out_dir, _page(scenario.title, sections))
+
+
+def _overrides(results: Mapping[str, object]) -> dict:
+    """The overrides of the base run (``result.json``'s ``overrides``)."""
+    base = results.get("base") or next(iter(results.values()), None)
+    return dict(base.metadata.get("overrides", {})) if base is not None else {}
 
 
 def _run_files(results: Mapping[str, object]) -> list[str]:

@@ -46,6 +46,9 @@ def test_fig5_report(tmp_path, capsys):
     assert checked == 3 * 2 * 9
     units = {c[0][1][0]: c[0][2][0] for c in [[r] for r in rows]}
     assert units["ctrl.q6"] == "m" and units["ctrl.u"] == "N" and units["plant.x1"] == "m"
+    text = (tmp_path / "report.html").read_text()
+    assert "Overrides (--set): {&quot;simulation.stop&quot;: 0.3}" in text
+    assert "[[plots]]" in text and "SMCHinfController" in text    # the scenario file
     versions = dict((r[0][0], r[1][0]) for r in report.table("versions")[1])
     assert set(versions) >= {"cosim", "fmpy", "numpy", "scipy", "python"}
 
