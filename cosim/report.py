@@ -31,6 +31,9 @@ __all__ = ["write_run_report", "write_sweep_report", "REPORT_FILE", "html_table"
 #: File name of the report in the output folder.
 REPORT_FILE = "report.html"
 
+#: The files of a sweep's folder the report links to.
+SWEEP_FILES = ("summary.csv", "critical.csv", "critical.json", "refinement.csv", "sweep.json")
+
 _CSS = """
 body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
 h1{font-size:1.4em} h2{font-size:1.15em;border-bottom:1px solid #ccc;padding-bottom:.2em}
@@ -257,7 +260,9 @@ def write_sweep_report(result, out_dir: str | pathlib.Path | None = None) -> pat
                             for r in bad], "failures") if bad else "<p>none</p>")
     figs = "\n".join(_image(out / p.file) for p in cfg.plots if (out / p.file).is_file())
     sections = [
-        ("Status", f"<p>{_esc(result.summary_line())}</p>"),
+        ("Status", f"<p>{_esc(result.summary_line())}</p><p>Files: "
+         + ", ".join(f'<a href="{n}">{n}</a>' for n in SWEEP_FILES if (out / n).is_file())
+         + "</p>"),
         ("Critical values", html_table(ccols, crows, "critical")),
         ("Figures", figs or "<p>(no plots)</p>"),
         ("Failed or diverged points", failures),

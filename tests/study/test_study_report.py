@@ -27,6 +27,10 @@ def check_sweep_report(out: pathlib.Path, n_plots: int) -> None:
                                "Failed or diverged points", "Summary table", "Configuration",
                                "Versions"]
     assert len(report.images) == n_plots
+    assert sorted(report.links) == sorted(["summary.csv", "critical.csv", "critical.json",
+                                           "refinement.csv", "sweep.json"])
+    for href in report.links:
+        assert (out / href).is_file(), href
     for src in report.images:
         mime, data = decode_data_uri(src)
         assert mime == "image/png" and data[:8] == b"\x89PNG\r\n\x1a\n"
