@@ -151,13 +151,8 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[])
 {
-    (void)vr;
-    (void)value;
     CHECK_C("GetString");
-    if (nvr == 0) return fmi2OK;
-    core_log(INST, ST_ERROR, "logStatusError", "fmi2GetString: unknown value reference %u.",
-             vr ? vr[0] : 0);
-    return fmi2Error;
+    return (fmi2Status)core_get_string(INST, "fmi2GetString", vr, nvr, value);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -184,12 +179,8 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[])
 {
-    (void)value;
     CHECK_C("SetString");
-    if (nvr == 0) return fmi2OK;
-    core_log(INST, ST_ERROR, "logStatusError", "fmi2SetString: unknown value reference %u.",
-             vr ? vr[0] : 0);
-    return fmi2Error;
+    return (fmi2Status)core_set_string(INST, "fmi2SetString", vr, nvr, value);
 }
 
 /* ---- FMU state */
@@ -420,9 +411,12 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    (void)s;
-    (void)value;
     CHECK_C("GetBooleanStatus");
+    if (core_null_arg(INST, "fmi2GetBooleanStatus", "value", value, 1)) return fmi2Error;
+    if (s == fmi2Terminated) {  /* after a DoStep that returned Discard */
+        *value = INST->s.terminated ? fmi2True : fmi2False;
+        return fmi2OK;
+    }
     return fmi2Discard;
 }
 
