@@ -710,8 +710,7 @@ Status core_do_step(Instance *inst, double tc, double H)
             after_rejection = 1;
             continue;
         }
-        fac = en > 0 ? 0.9 * pow(en, -0.2) : 5.0;
-        fac = fmin(5.0, fmax(0.2, fac));
+        fac = dp5_step_factor(en, after_rejection);
         if (en > 1.0) {
             s->h = h * fac;
             s->n_rejected++;
@@ -719,8 +718,6 @@ Status core_do_step(Instance *inst, double tc, double H)
             after_rejection = 1;
             continue;
         }
-        /* no growth right after a rejection (Hairer, Norsett & Wanner I, II.4) */
-        if (after_rejection) fac = fmin(fac, 1.0);
         after_rejection = 0;
         s->n_steps++;
         if (landing && s->h > 0) s->h = fac >= 1.0 ? fmax(s->h, h * fac) : fmin(s->h, h * fac);
@@ -856,17 +853,6 @@ Status core_set_states(Instance *inst, const double x[], size_t nx)
     return ST_OK;
 }
 
-Status core_get_states(Instance *inst, double x[], size_t nx)
-{
-    size_t i;
-    if (core_bad_mode(inst, "GetContinuousStates", GET_MODES)) return ST_ERROR;
-    if (check_nx(inst, "GetContinuousStates", "nx", nx, NX)) return ST_ERROR;
-    if (core_null_arg(inst, "GetContinuousStates", "x", x, nx)) return ST_ERROR;
-    core_update(inst);
-    for (i = 0; i < nx; i++) x[i] = *state_ptr(&inst->s.v, (int)i);
-    return ST_OK;
-}
-
 /* Values computed at states the model cannot evaluate: Discard (FMI 2.0, 2.1.3: the
  * importer may retry with a smaller step; FMI 3.0, 2.2.3 alike). */
 static Status discard_non_finite(Instance *inst, const char *fn, const char *what,
@@ -876,13 +862,25 @@ static Status discard_non_finite(Instance *inst, const char *fn, const char *wha
     for (i = 0; i < n; i++) {
         if (isnan(y[i]) || isinf(y[i])) {
             core_log(inst, ST_DISCARD, "logStatusDiscard",
-                     "%s: %s %lu = %.16g is not finite at t = %.16g: the states are outside the "
-                     "range the model can evaluate.", fn, what, (unsigned long)i, y[i],
+                     "%s: %s %lu = %.16g is not finite at t = %.16g: the parameters, start "
+                     "values or states are outside what the model can evaluate.", fn, what,
+                     (unsigned long)i, y[i],
                      inst->s.v.time);
             return ST_DISCARD;
         }
     }
     return ST_OK;
+}
+
+Status core_get_states(Instance *inst, double x[], size_t nx)
+{
+    size_t i;
+    if (core_bad_mode(inst, "GetContinuousStates", GET_MODES)) return ST_ERROR;
+    if (check_nx(inst, "GetContinuousStates", "nx", nx, NX)) return ST_ERROR;
+    if (core_null_arg(inst, "GetContinuousStates", "x", x, nx)) return ST_ERROR;
+    core_update(inst);
+    for (i = 0; i < nx; i++) x[i] = *state_ptr(&inst->s.v, (int)i);
+    return discard_non_finite(inst, "GetContinuousStates", "state", x, nx);
 }
 
 Status core_get_derivatives(Instance *inst, double dx[], size_t nx)
