@@ -15,6 +15,7 @@ __all__ = [
     "ConnectionError_",
     "AlgebraicLoopError",
     "LoopNotConverged",
+    "ComponentRaised",
     "StepFailed",
     "InitializationRejected",
     "FMUTerminated",
@@ -128,6 +129,19 @@ class StepFailed(CosimError):
         if log:
             msg += f"; FMU log: {log}"
         super().__init__(msg)
+
+
+class ComponentRaised(StepFailed):
+    """A component call raised a Python exception (a Python component's bug or check,
+    not an FMU status): ``ctrl: evaluate raised ZeroDivisionError at t = 0.1: float
+    division by zero``.  :attr:`status` is the exception's type name, :attr:`log` its
+    message."""
+
+    def __init__(self, component: str, time: float, exc: BaseException, call: str) -> None:
+        super().__init__(component, time, type(exc).__name__, call=call, log=str(exc))
+        detail = f": {exc}" if str(exc) else ""
+        self.args = (f"{component}: {call} raised {type(exc).__name__} at "
+                     f"t = {time:.16g}{detail}",)
 
 
 class FMUTerminated(StepFailed):

@@ -44,7 +44,7 @@ import math
 import numpy as np
 
 from ..component import Component
-from ..errors import CosimError, FMUTerminated, LoopNotConverged, SignalNotFinite, StepFailed
+from ..errors import ComponentRaised, CosimError, FMUTerminated, LoopNotConverged, SignalNotFinite, StepFailed
 from ..loops import solve_loop
 from .options import MasterOptions
 from .plan import Evaluate, Plan, SolveLoop
@@ -109,12 +109,12 @@ def component_failure(exc: Exception, component: Component, call: str,
     RunFailure
         Carrying ``exc`` itself if it is a :class:`~cosim.errors.CosimError` (an FMU's
         :class:`~cosim.errors.StepFailed` names its call and status), else a
-        :class:`~cosim.errors.StepFailed` with the exception's type as status.
+        :class:`~cosim.errors.ComponentRaised` (a ``StepFailed`` with the exception's
+        type as status).
     """
     if isinstance(exc, CosimError):
         return RunFailure(exc)
-    return RunFailure(StepFailed(component.name, time, type(exc).__name__, call=call,
-                                 log=str(exc)))
+    return RunFailure(ComponentRaised(component.name, time, exc, call))
 
 
 class Stepper:

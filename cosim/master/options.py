@@ -104,7 +104,7 @@ class MasterOptions:
                               key="simulation.stop", value=self.stop)
         n = (self.stop - self.start) / self.step
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
-            log.info("stop - start = %r is not a whole number of steps H = %r: the run ends "
+            log.warning("stop - start = %r is not a whole number of steps H = %r: the run ends "
                      "at the last point before stop, t = %r", self.stop - self.start,
                      self.step, self.start + self.n_steps * self.step)
         if self.n_steps < 1:

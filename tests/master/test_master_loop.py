@@ -123,5 +123,5 @@ def test_a_component_call_failing_is_attributed_to_it(monkeypatch, call):
         Master(comps, conns, MasterOptions(stop=5 * H, step=H)).run()
     e = info.value
     assert (e.component, e.call, e.status, e.time) == ("b", call, "Boom", 0.0)
-    assert str(e) == f"b: {call} returned Boom at t = 0; FMU log: master-side failure"
+    assert str(e) == f"b: {call} raised Boom at t = 0: master-side failure"
     assert len(e.result.data) == (1 if call == "step" else 0)  # t0 recorded before stepping

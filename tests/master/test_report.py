@@ -70,6 +70,6 @@ signals = ["src.y"]
     report = parse_report(tmp_path / "out" / "report.html")
     (row,) = report.table("runs")[1]
     assert [c[0] for c in row[:4]] == ["base", "base", "failed", "5"]
-    assert "src: evaluate returned ZeroDivisionError at t = 0.005" in row[-1][0]
+    assert "src: evaluate raised ZeroDivisionError at t = 0.005" in row[-1][0]
     text = (tmp_path / "out" / "report.html").read_text()
     assert "Status: <b class=\"failed\">failed</b>" in text
