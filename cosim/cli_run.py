@@ -24,7 +24,7 @@ import argparse
 import pathlib
 import sys
 
-from .errors import CosimError, UserError
+from .errors import CosimError, InitializationRejected, UserError
 
 __all__ = ["register", "cmd_run", "cmd_info"]
 
@@ -109,6 +109,11 @@ def cmd_run(args: argparse.Namespace) -> int:
                 results = scenario.run_all(out, report=not args.no_report, **opts)
             else:
                 results = {single: scenario.run(out, variant=args.variant, **opts)}
+    except InitializationRejected as exc:  # name the file and the component's table
+        reason = exc.log or str(exc)
+        raise UserError(f"{args.scenario}: components.{exc.component}: the FMU rejected its "
+                        f"parameters or start values ({exc.call} returned {exc.status}): "
+                        f"{reason}") from None
     except UserError:
         raise
     except watchdog.RunInterrupted as exc:

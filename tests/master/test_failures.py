@@ -170,8 +170,9 @@ def test_cli_parameter_rejected_by_the_fmu_exit_2(tmp_path, capsys, write_scenar
                  "--set", "components.plant.parameters.m1=-1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
-    assert err.startswith(f"cosim: error: plant: fmi{fmi_version}ExitInitializationMode "
-                          f"returned Error at t = 0")
+    assert err.startswith(f"cosim: error: {sc}: components.plant: the FMU rejected its "
+                          f"parameters or start values (fmi{fmi_version}ExitInitializationMode "
+                          f"returned Error): ")
     assert "m1 = -1 kg: expected m1 > 0" in err
 
 

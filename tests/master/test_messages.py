@@ -31,13 +31,13 @@ def test_fmu_rejecting_a_parameter_prints_one_line(tmp_path, capsys):
             "--set", "components.plant.parameters.m1=-1"]
     code, out, err = run(capsys, *args)
     assert code == 2
-    assert err == ["cosim: error: plant: fmi2ExitInitializationMode returned Error at t = 0; "
-                   "FMU log: [Error] ExitInitializationMode: invalid parameter: m1 = -1 kg: "
-                   "expected m1 > 0"]
+    assert err == [f"cosim: error: {FIG5}: components.plant: the FMU rejected its parameters "
+                   "or start values (fmi2ExitInitializationMode returned Error): [Error] "
+                   "ExitInitializationMode: invalid parameter: m1 = -1 kg: expected m1 > 0"]
     code, out, err = run(capsys, "-v", *args)                # the FMU's own line with -v
     assert ("ERROR cosim.fmu.plant: [Error logStatusError] ExitInitializationMode: "
             "invalid parameter: m1 = -1 kg: expected m1 > 0") in err
-    assert err[-1].startswith("cosim: error: plant: ")
+    assert err[-1].startswith(f"cosim: error: {FIG5}: components.plant: ")
 
 
 def test_sweep_file_given_to_run(capsys):
