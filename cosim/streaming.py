@@ -39,6 +39,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .atomic import atomic_path
 from .errors import UserError
 
 __all__ = ["ResultStream", "ResultWriteError", "format_rows", "write_json_atomic",
@@ -128,17 +129,11 @@ def write_json_atomic(path: str | os.PathLike, data: dict) -> None:
         The write failed; the temporary file is removed and ``path`` is unchanged.
     """
     path = pathlib.Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
-        with open(tmp, "w") as fh:
+        with atomic_path(path) as tmp, open(tmp, "w") as fh:
             json.dump(data, fh, indent=2, sort_keys=True, default=str)
             fh.flush()
-        os.replace(tmp, path)
     except OSError as exc:
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
         raise ResultWriteError(path, exc) from exc
 
 

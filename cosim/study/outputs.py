@@ -24,9 +24,10 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
+
+from ..atomic import atomic_path
 
 __all__ = ["write_outputs", "format_value", "table_csv"]
 
@@ -51,9 +52,8 @@ def table_csv(columns: list[str], rows: list[dict]) -> str:
 
 
 def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
 
 
 def _none_if_nan(x):

@@ -31,6 +31,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from .. import watchdog
+from ..atomic import atomic_path
 from .config import MetricSpec
 from .metrics import METRICS, MetricError
 
@@ -100,11 +101,10 @@ class FunctionRunner:
 
 
 def _write_csv(path: str, data: np.ndarray) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
     header = ",".join(f'"{n}"' for n in data.dtype.names)
     cols = np.column_stack([data[n].astype(float) for n in data.dtype.names])
-    np.savetxt(tmp, cols, delimiter=",", header=header, comments="", fmt="%.17g")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, cols, delimiter=",", header=header, comments="", fmt="%.17g")
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,8 @@ import json
 import os
 from pathlib import Path
 
+from ..atomic import atomic_path
+
 __all__ = ["PointStore", "record_checksum"]
 
 #: Fields a stored record must have, with their types.
@@ -101,12 +103,10 @@ class PointStore:
         record = {**record, "checksum": None}
         record["checksum"] = record_checksum(record)
         final = self.path(record["key"])
-        tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
-        with open(tmp, "w", encoding="utf-8") as f:
+        with atomic_path(final) as tmp, open(tmp, "w", encoding="utf-8") as f:
             json.dump(record, f, indent=1, sort_keys=True)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, final)
         self.corrupt.pop(record["key"], None)
 
     def keys(self) -> set[str]:

@@ -16,7 +16,7 @@ MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosi
            "cosim.cli_run", "cosim.controller", "cosim.references", "cosim.scenario.skeleton",
            "cosim.cli_scenario", "fmus.scaffold", "fmus.cli", "cosim.cli_plot", "cosim.signals",
            "cosim.report",
-           "cosim.scenario.matching", "cosim.streaming", "cosim.watchdog",
+           "cosim.scenario.matching", "cosim.atomic", "cosim.streaming", "cosim.watchdog",
            "cosim.run_progress", "cosim.gallery", "cosim.study.labels", "cosim.study.plots"]
 
 
