@@ -32,6 +32,7 @@ import numpy as np
 
 from .. import watchdog
 from ..atomic import atomic_path
+from ..results import write_csv
 from .config import MetricSpec
 from .metrics import METRICS, MetricError
 
@@ -101,10 +102,10 @@ class FunctionRunner:
 
 
 def _write_csv(path: str, data: np.ndarray) -> None:
-    header = ",".join(f'"{n}"' for n in data.dtype.names)
-    cols = np.column_stack([data[n].astype(float) for n in data.dtype.names])
+    """A saved run's CSV: the format of ``cosim run`` (:func:`cosim.results.write_csv`),
+    replaced atomically."""
     with atomic_path(path) as tmp:
-        np.savetxt(tmp, cols, delimiter=",", header=header, comments="", fmt="%.17g")
+        write_csv(tmp, data)
 
 
 @dataclass(frozen=True)
