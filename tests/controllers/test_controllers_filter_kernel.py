@@ -196,12 +196,18 @@ def _study_run(contact_model, x1_0=None):
 def test_exact_contact_at_long_periods_is_sensitive_to_rounding(monkeypatch):
     # docs/rascon2012.md, "Speed": with the exact contact at h = 0.1 s a 1e-15 m move of
     # the initial position changes max |q6| (last 5 s) visibly, and the two filter paths
-    # differ by as much; with the smooth contact both agree to 1e-12
+    # differ by as much as such moves do; with the smooth contact both agree to 1e-12.
+    # The exact contact makes the outcome a sensitive function of rounding, so the
+    # paths are compared with the spread of an ensemble of 1e-15 m moves (numpy path),
+    # not with a fraction of one run's value: the compiled path's run must fall inside
+    # the ensemble's range widened by its own width.
     fast = {m: _study_run(m) for m in (1, 2)}
     monkeypatch.setenv("COSIM_NUMBA", "0")
     monkeypatch.setattr(fk, "_COMPILED", [])
     slow = {m: _study_run(m) for m in (1, 2)}
-    moved = _study_run(1, x1_0=0.00762 + 1e-15)
-    assert abs(moved - slow[1]) > 1e-3 * slow[1]           # 1e-15 m: a visible change
-    assert abs(fast[1] - slow[1]) < 0.5 * slow[1]           # the paths: the same spread
+    moved = [slow[1]] + [_study_run(1, x1_0=0.00762 + k * 1e-15) for k in (1, 2, 3, 4, 5)]
+    low, high = min(moved), max(moved)
+    width = high - low
+    assert width > 1e-3 * high                              # 1e-15 m: a visible change
+    assert low - width <= fast[1] <= high + width           # the paths: the same spread
     assert abs(fast[2] - slow[2]) <= 1e-12 * slow[2]

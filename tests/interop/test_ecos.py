@@ -22,7 +22,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-ecospy = pytest.importorskip("ecospy")  # needs Debian's libtbb12
+try:
+    ecospy = pytest.importorskip("ecospy")
+except OSError as exc:  # the wheel's binary needs Debian's libtbb12 (.ci/run installs it)
+    pytest.skip(f"ecospy cannot load its library: {exc} (apt-get install libtbb12)",
+                allow_module_level=True)
 
 from fmpy_loop import PLANTS, ecos_grid, fmpy_outputs, multiplied_grid  # noqa: E402
 

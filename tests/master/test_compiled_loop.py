@@ -449,6 +449,10 @@ def test_fmu_call_that_never_returns_in_the_compiled_loop(build_test_fmu, tmp_pa
 
     from cosim.watchdog import TIMEOUT_EXIT
 
+    # The limit covers the process's start-up and numba's loading of the compiled loop
+    # as well: it is long enough for those on a loaded machine; the FMU sleeps forever
+    # from t = 0.5, so the limit is always reached in the hanging call, at no CPU cost.
+    LIMIT = 20
     fmu = build_test_fmu("StepCrash", 2)
     scenario = tmp_path / "hang.toml"
     scenario.write_text(f'connections = ["src.y -> plant.u"]\n[simulation]\nstop = 1.0\n'
@@ -457,14 +461,15 @@ def test_fmu_call_that_never_returns_in_the_compiled_loop(build_test_fmu, tmp_pa
                         f'parameters = {{ mode = 4, t_fail = 0.5 }}\n')
     out = tmp_path / "out"
     proc = subprocess.run([_sys.executable, "-m", "cosim.cli", "-vv", "run", str(scenario),
-                           "--out", str(out), "--no-plots", "--timeout", "2"],
-                          capture_output=True, text=True, timeout=60,
+                           "--out", str(out), "--no-plots", "--timeout", str(LIMIT)],
+                          capture_output=True, text=True, timeout=LIMIT + 120,
                           env={**os.environ, "PYTHONFAULTHANDLER": ""})
     assert proc.returncode == TIMEOUT_EXIT
     assert "master loop: compiled" in proc.stderr
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "timeout"
-    assert meta["message"] == "timeout after 2 s; the FMU call did not return, process ended"
+    assert meta["message"] == (f"timeout after {LIMIT} s; the FMU call did not return, "
+                               "process ended")
     data = read_csv(out / "result.csv")
     assert 0 < len(data) == meta["rows"] < 500
     np.testing.assert_array_equal(data["time"], np.arange(len(data)) * H)
