@@ -44,7 +44,8 @@ def start_run(build_test_fmu, tmp_path):
         sc = tmp_path / f"s{mode}.toml"
         sc.write_text(SCENARIO.format(fmu=fmu, mode=mode, stop=stop, t_fail=T_FAIL))
         out = tmp_path / f"out{mode}"
-        env = {**os.environ, "PYTHONFAULTHANDLER": ""}
+        env = {**os.environ, "PYTHONFAULTHANDLER": "",
+               "STEPCRASH_HANG_FILE": str(tmp_path / f"hanging{mode}")}
         proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out",
                                  str(out), "--no-plots", *args], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, env=env)
@@ -65,7 +66,20 @@ def check_rows(out):
     return data
 
 
-def wait_for_rows(proc, out, rows, limit=60.0):
+def wait_for_file(proc, path, limit=120.0):
+    """Wait until ``path`` exists (an event the FMU or the run creates); ``limit`` only
+    catches a hang."""
+    end = time.monotonic() + limit
+    while time.monotonic() < end:
+        if path.exists():
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.02)
+    proc.kill()
+    raise AssertionError(f"no {path} after {limit} s")
+
+
+def wait_for_rows(proc, out, rows, limit=120.0):
     csv = out / "result.csv"
     end = time.monotonic() + limit
     while time.monotonic() < end:
@@ -106,7 +120,10 @@ def test_signal_writes_the_partial_result(start_run, sig, code):
 
 
 def test_timeout_of_a_long_run(start_run):
-    proc, out = start_run(0, 1e4, "--timeout", "2")
+    # the Python loop: inside the limit there is then only the FMU's initialization, so
+    # that the 2 s leave many rows on a loaded machine too (the compiled loop's limit:
+    # tests/master/test_compiled_loop.py)
+    proc, out = start_run(0, 1e4, "--timeout", "2", "--set", "simulation.compiled=false")
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == TIMEOUT_EXIT
     data = check_rows(out)
@@ -117,24 +134,24 @@ def test_timeout_of_a_long_run(start_run):
 
 
 def test_fmu_call_that_never_returns_is_ended_by_the_timeout(start_run):
-    """doStep sleeps forever from t = 0.5: 2 s limit, 2 s grace, then the watchdog
-    writes every row recorded (all 500 before t = 0.5) and exits 124."""
-    proc, out = start_run(HANG, 1.0, "--timeout", "2")
+    """doStep sleeps forever from t = 0.5: 5 s limit (the 500 steps before take
+    milliseconds; the limit only needs to exceed them on a loaded machine), 2 s grace,
+    then the watchdog writes every row recorded (all 500 before t = 0.5) and exits 124."""
+    proc, out = start_run(HANG, 1.0, "--timeout", "5")
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == TIMEOUT_EXIT
     data = check_rows(out)
     assert len(data) == 500
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "timeout" and meta["rows"] == 500
-    assert meta["message"] == "timeout after 2 s; the FMU call did not return, process ended"
+    assert meta["message"] == "timeout after 5 s; the FMU call did not return, process ended"
     assert err == f"cosim: {meta['message']}; partial result: 500 rows in " \
                   f"{out / 'result.csv'}\n"
 
 
 def test_sigterm_while_an_fmu_call_never_returns(start_run):
     proc, out = start_run(HANG)
-    wait_for_rows(proc, out, 255)  # the chunks of 1 + 2 + ... + 128 rows
-    time.sleep(0.5)
+    wait_for_file(proc, out.parent / f"hanging{HANG}")  # doStep at t = 0.5 sleeps now
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 143
@@ -157,7 +174,8 @@ def test_huge_run_streams_in_bounded_memory(build_test_fmu, tmp_path, stop):
                                   t_fail=1e300))
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-c", WRAPPER, sys.executable, "-m", "cosim.cli",
-                           "run", str(sc), "--out", str(out), "--no-plots", "--timeout", "2"],
+                           "run", str(sc), "--out", str(out), "--no-plots", "--timeout", "2",
+                           "--set", "simulation.compiled=false"],  # no numba load in the 2 s
                           capture_output=True, text=True, timeout=60)
     rc, maxrss_kb = map(int, proc.stdout.split()[-2:])
     assert rc == TIMEOUT_EXIT

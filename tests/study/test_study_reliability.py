@@ -128,8 +128,8 @@ def test_pool_workers_die_with_a_killed_sweep(loop_sweep, tmp_path):
         time.sleep(0.5)  # the workers are running points now
         proc.kill()      # kill -9 of the sweep alone (not its process group)
         proc.wait()
-        gone, alive = psutil.wait_procs(workers, timeout=5)
-        assert not alive, f"workers still alive 5 s after kill -9: {alive}"
+        gone, alive = psutil.wait_procs(workers, timeout=60)  # only catches a hang
+        assert not alive, f"workers still alive 60 s after kill -9: {alive}"
     finally:
         for p in psutil.Process().children(recursive=True):
             p.kill()

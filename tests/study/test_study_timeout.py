@@ -19,6 +19,7 @@ connections = ["src.y -> plant.u"]
 [simulation]
 stop = 0.2
 step = 0.001
+compiled = false   # the Python loop: no numba load inside a point's limit
 [components.src]
 source = "constant"
 value = 2.0
@@ -54,8 +55,10 @@ def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path, capsys):
     limit while stepping; mode 4 (doStep sleeps forever from t = 0.1): the worker is
     ended and replaced."""
     out = tmp_path / "out"
+    # 3 s: the short point needs milliseconds, the long one's stepping starts within a
+    # fraction of a second, on a loaded machine too
     assert main(["sweep", str(sweep_file), "--out", str(out), "--workers", "2", "--timeout",
-                 "1", "--no-progress", "--no-report"]) == 0
+                 "3", "--no-progress", "--no-report"]) == 0
     assert watchdog.EXIT_ON_HANG is False  # restored after the command
     rows = {(int(float(r["components.plant.parameters.mode"])),
              float(r["simulation.stop"])): r
@@ -63,11 +66,11 @@ def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path, capsys):
     ok = rows[(0, 0.2)]
     assert ok["status"] == "ok" and float(ok["xmax"]) == pytest.approx(0.4, rel=1e-12)
     slow = rows[(0, 1e4)]
-    assert slow["status"] == "failed" and slow["reason"].startswith("timeout after 1 s at t = ")
+    assert slow["status"] == "failed" and slow["reason"].startswith("timeout after 3 s at t = ")
     for stop in (0.2, 1e4):
         hung = rows[(4, stop)]
         assert hung["status"] == "failed"
-        assert hung["reason"] == ("timeout after 1 s (the FMU call did not return; the worker "
+        assert hung["reason"] == ("timeout after 3 s (the FMU call did not return; the worker "
                                   "was replaced)")
     stored = [json.loads(p.read_text())["status"] for p in (out / "points").glob("*.json")]
     assert stored == ["ok"]  # timeouts are not stored: a rerun computes them again

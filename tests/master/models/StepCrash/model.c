@@ -1,8 +1,10 @@
 /* Test model: from t_fail on, the derivative evaluation inside doStep crashes the
  * process (mode 1: NULL dereference, 2: abort(), 3: exit(3)) or never returns (mode 4:
  * sleeps forever), so that the master's handling of a dying or hanging FMU can be
- * tested. */
+ * tested.  Before it sleeps, mode 4 creates the file named by the environment variable
+ * STEPCRASH_HANG_FILE (when set): tests wait for that event instead of for a time. */
 #define _POSIX_C_SOURCE 200809L
+#include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
 #include "model_api.h"
@@ -17,7 +19,12 @@ static void crash(int mode) {
     case 1: *null_pointer = 1; break;
     case 2: abort();
     case 3: exit(3);
-    case 4: for (;;) nanosleep(&second, NULL);
+    case 4: {
+        const char *marker = getenv("STEPCRASH_HANG_FILE");
+        FILE *f = marker ? fopen(marker, "w") : NULL;
+        if (f) fclose(f);
+        for (;;) nanosleep(&second, NULL);
+    }
     default: break;
     }
 }
