@@ -18,7 +18,8 @@ from .errors import UserError
 __all__ = ["main", "build_parser", "configure_logging", "PROJECT_LOGGERS"]
 
 #: Modules providing sub-commands, in the order they appear in ``cosim --help``.
-COMMAND_MODULES = ("cosim.cli_run", "cosim.cli_plot", "cosim.cli_scenario", "fmus.cli", "cosim.study.cli")
+COMMAND_MODULES = ("cosim.cli_run", "cosim.cli_plot", "cosim.cli_scenario", "fmus.cli", "cosim.study.cli",
+                   "cosim.cli_trust")
 
 #: The loggers ``-v`` / ``-vv`` show (third-party libraries keep their defaults).
 PROJECT_LOGGERS = ("cosim", "fmus", "controllers")

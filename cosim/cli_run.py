@@ -26,6 +26,8 @@ import sys
 
 from .errors import CosimError, InitializationRejected, UserError
 
+from .cli_trust import TRUST_HELP
+
 __all__ = ["register", "cmd_run", "cmd_info"]
 
 
@@ -58,6 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
                    help="wall-clock limit per run (overrides simulation.timeout); the "
                    "partial result is written and the exit code is 124")
+    p.add_argument("--trust", action="store_true", help=TRUST_HELP)
     p.set_defaults(func=cmd_run)
 
     q = subparsers.add_parser("info", help="describe an FMU's variables (or a controller's "
@@ -86,10 +89,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         0 if every run is ``ok``, 1 if one failed, 124 / 130 / 143 if the wall-clock
         limit, SIGINT or SIGTERM stopped it.
     """
-    from . import watchdog
-    from .scenario import load_scenario, parse_assignment
+    from .scenario import parse_assignment
+    from .trust import entry_point
 
     overrides = dict(parse_assignment(a) for a in args.overrides)
+    with entry_point(args.scenario, once=args.trust, user_values=overrides.values()):
+        return _run(args, overrides)
+
+
+def _run(args: argparse.Namespace, overrides: dict) -> int:
+    from . import watchdog
+    from .scenario import load_scenario
+
     if args.timeout is not None:
         overrides["simulation.timeout"] = args.timeout
     scenario = load_scenario(args.scenario, overrides)

@@ -24,6 +24,7 @@ __all__ = [
     "SignalConversionError",
     "SignalNotFinite",
     "FMULoadError",
+    "UntrustedCode",
     "BuildError",
     "RollbackNotSupported",
 ]
@@ -229,6 +230,23 @@ class SignalNotFinite(CosimError):
 
 class FMULoadError(UserError):
     """An FMU file that cannot be used (corrupt archive, no binary for this platform, ...)."""
+
+
+class UntrustedCode(UserError):
+    """A scenario or sweep file that loads Python code from files and is not trusted
+    (never trusted with ``cosim trust``, or changed since: see :mod:`cosim.trust`).
+
+    Parameters
+    ----------
+    message : str
+        The refusal: every code-loading entry as parsed and the command that trusts it.
+    files : list, optional
+        The :class:`cosim.code_entries.ScannedFile` of each file refused.
+    """
+
+    def __init__(self, message: str, files: list | None = None) -> None:
+        self.files = list(files or [])
+        super().__init__(message)
 
 
 class BuildError(CosimError):

@@ -26,8 +26,11 @@ unpickles a :class:`cosim.Scenario` (a sweep worker, a Dask worker) resolves the
 reference again from the path, so the file must be readable there.
 
 Loading a module runs its code: a scenario or sweep file can run any code in the
-files it names.  Run scenario files from others only if you trust them and the files
-beside them, as you would a Python script.
+files it names.  The command line therefore refuses a file that loads code from a file
+(a path or a module beside it) until it is trusted (:mod:`cosim.trust`,
+``cosim trust FILE``); :func:`local_sources` says which files a reference would load,
+and :func:`set_local_code_guard` lets the command line check each one before it runs.
+The Python API loads what it is given: a program is its author's own code.
 """
 
 from __future__ import annotations
@@ -42,12 +45,12 @@ import sys
 import threading
 from dataclasses import dataclass
 from types import ModuleType
-from typing import Any
+from typing import Any, Callable
 
 from .errors import ConfigError
 
 __all__ = ["Reference", "parse_reference", "resolve", "LocalFunction", "is_reference",
-           "BUNDLE_PACKAGES", "class_label"]
+           "BUNDLE_PACKAGES", "class_label", "local_sources", "set_local_code_guard"]
 
 _IDENT = r"[A-Za-z_]\w*"
 _MODULE_RE = re.compile(rf"^{_IDENT}(\.{_IDENT})*$")
@@ -59,6 +62,8 @@ BUNDLE_PACKAGES = frozenset({"cosim", "controllers", "fmus"})
 #: absolute path of a loaded local module (file or package) -> (stamp, module)
 _loaded: dict[str, tuple[tuple, ModuleType]] = {}
 _lock = threading.RLock()  # Dask workers may resolve from several threads at once
+#: called as ``guard(sources, key, value)`` before a local module's code runs (or None)
+_guard: Callable[[list[pathlib.Path], str, str], None] | None = None
 
 
 @dataclass(frozen=True)
@@ -196,6 +201,8 @@ def _exec_local_locked(target: pathlib.Path, key: str, value: str) -> ModuleType
     cached = _loaded.get(str(target))
     if cached is not None and cached[0] == stamp:
         return cached[1]
+    if _guard is not None:
+        _guard(sources, key, value)
     name = _private_name(target)
     _forget(name)
     if target.is_dir():
@@ -252,6 +259,64 @@ def _local_target(module: str, is_path: bool, base_dir: pathlib.Path | None, key
     if not rest and (base_dir / f"{first}.py").is_file():
         return (base_dir / f"{first}.py").resolve(), ""
     return None
+
+
+def local_sources(text: str, base_dir: str | pathlib.Path | None) -> list[pathlib.Path]:
+    """The Python files that resolving ``text`` against ``base_dir`` would run, other
+    than installed modules: the file of a path, the module or every ``.py`` file of the
+    package folder beside ``base_dir``.  Nothing is imported.
+
+    Parameters
+    ----------
+    text : str
+        Any string; one that is not a reference, names an installed module (or one of
+        :data:`BUNDLE_PACKAGES`) or a file that does not exist loads no local file.
+    base_dir : str or pathlib.Path or None
+        Folder of the scenario or sweep file (``None``: a relative path is relative to
+        the working directory).
+
+    Returns
+    -------
+    list of pathlib.Path
+        Absolute, resolved paths, sorted; empty when nothing local would be loaded.
+
+    Examples
+    --------
+    >>> local_sources("controllers.smc:SlidingModeController", ".")
+    []
+    """
+    try:
+        module, _, is_path = parse_reference(text)
+    except ValueError:
+        return []
+    bdir = pathlib.Path(base_dir).resolve() if base_dir is not None else None
+    try:
+        local = _local_target(module, is_path, bdir, "", text)
+    except ConfigError:  # a file path to no file: nothing to run
+        return []
+    return [] if local is None else _sources(local[0])
+
+
+def set_local_code_guard(guard: Callable[[list[pathlib.Path], str, str], None] | None) \
+        -> Callable[[list[pathlib.Path], str, str], None] | None:
+    """Install ``guard``, called as ``guard(source_files, key, value)`` before the code
+    of a file or package beside a scenario (or named by a path) is run; it raises to
+    refuse.  Modules already loaded (and unchanged) are not checked again.
+
+    Parameters
+    ----------
+    guard : callable or None
+        The check (``None``: none, the default).
+
+    Returns
+    -------
+    callable or None
+        The guard installed before.
+    """
+    global _guard
+    with _lock:
+        previous, _guard = _guard, guard
+    return previous
 
 
 def _import(module: str, is_path: bool, base_dir: pathlib.Path | None, key: str,

@@ -16,6 +16,7 @@ import dataclasses
 from pathlib import Path
 
 from ..cli_run import positive_seconds
+from ..cli_trust import TRUST_HELP
 from ..errors import UserError
 
 __all__ = ["register", "CONNECT_TIMEOUT"]
@@ -57,10 +58,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="wall-clock limit per point: a point over it is a failed row "
                    "'timeout after X s' (its worker is replaced)")
     p.add_argument("--no-report", action="store_true", help="do not write report.html")
+    p.add_argument("--trust", action="store_true", help=TRUST_HELP)
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
+    from ..trust import entry_point
+
+    with entry_point(args.sweep, once=args.trust):
+        return _sweep(args)
+
+
+def _sweep(args: argparse.Namespace) -> int:
     from .. import watchdog
     from .sweep import load_sweep  # imported here so that `cosim --help` stays fast
 
