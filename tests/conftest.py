@@ -7,6 +7,15 @@ import pytest
 from fmus.build import FMUS_DIR, build_fmu
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _private_trust_store(tmp_path_factory):
+    """No test reads or writes the user's trust store (``~/.config/cosim``): the whole
+    run, its subprocesses included, uses a store of its own (``COSIM_TRUST_DIR``)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("COSIM_TRUST_DIR", str(tmp_path_factory.mktemp("trust_store")))
+        yield
+
+
 @pytest.fixture(scope="session")
 def two_mass_fmu(tmp_path_factory) -> dict[int, "pathlib.Path"]:  # noqa: F821
     """TwoMassContact built from source for this run: ``{2: path, 3: path}``."""

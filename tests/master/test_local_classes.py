@@ -134,7 +134,7 @@ def test_class_mistakes_are_one_line(tmp_path, capsys, ref, words):
     msg = str(exc.value)
     assert msg.startswith(f"{path}: components.ctrl.class: ") and words in msg, msg
     assert not marker.exists()  # checked to be a Component class before construction
-    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--trust"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("cosim: error: ") and err.count("\n") == 1
 
@@ -275,7 +275,9 @@ def test_sibling_import_gets_a_hint(tmp_path):
 def test_result_json_names_a_class_beside_the_scenario_as_written(tmp_path, ref, capsys):
     import json
 
-    assert main(["run", str(make(tmp_path, ref)), "--out", str(tmp_path / "out")]) == 0
+    path = make(tmp_path, ref)
+    assert main(["trust", str(path)]) == 0  # the scenario runs code beside it
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0
     meta = json.loads((tmp_path / "out" / "result.json").read_text())
     assert meta["components"]["ctrl"]["type"] == ref
     assert meta["components"]["ctrl"]["source"] == str(tmp_path / "gains.py")
