@@ -95,6 +95,7 @@ class TrustRecord:
     trusted_at: str
 
     def to_json(self) -> dict:
+        """The record as stored (the path is its key in the store)."""
         return {"sha256": self.sha256, "code": dict(self.code), "entries": list(self.entries),
                 "trusted_at": self.trusted_at}
 
@@ -169,7 +170,17 @@ def trusted_files() -> list[TrustRecord]:
 
 
 def display_path(path: str | os.PathLike) -> str:
-    """``path`` relative to the working directory when inside it, else absolute."""
+    """``path`` relative to the working directory when inside it, else absolute.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        An absolute path.
+
+    Returns
+    -------
+    str
+    """
     p = pathlib.Path(path)
     try:
         return str(p.relative_to(pathlib.Path.cwd().resolve()))
@@ -226,7 +237,19 @@ class Approval:
     def with_references(self, values: Iterable[object], base_dir: str | os.PathLike) \
             -> "Approval":
         """Also approve the files that the strings ``values`` name (the user's own
-        ``--set`` values on the command line), as they are now."""
+        ``--set`` values on the command line), as they are now.
+
+        Parameters
+        ----------
+        values : iterable
+            Any values; the strings that are references to local files count.
+        base_dir : str or os.PathLike
+            The folder they are resolved against (the scenario's).
+
+        Returns
+        -------
+        Approval
+        """
         if self.code is None:
             return self
         extra = {str(s): file_sha256(s) for v in values if isinstance(v, str)
@@ -234,7 +257,19 @@ class Approval:
         return Approval({**self.code, **extra}, self.command)
 
     def guard(self, sources: list[pathlib.Path], key: str, value: str) -> None:
-        """Refuse to run a source not approved, or changed since it was checked."""
+        """Refuse to run a source not approved, or changed since it was checked.
+
+        Parameters
+        ----------
+        sources : list of pathlib.Path
+            The Python files about to run.
+        key, value : str
+            The setting that names them (in the refusal).
+
+        Raises
+        ------
+        cosim.errors.UntrustedCode
+        """
         if self.code is None:
             return
         for s in sources:

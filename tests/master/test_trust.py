@@ -5,7 +5,9 @@ modules and the Python API need no trust (``docs/master.md``, "Trusting scenario
 
 from __future__ import annotations
 
+import doctest
 import json
+import pathlib
 import pickle
 import subprocess
 import sys
@@ -96,6 +98,17 @@ def test_escaped_class_key_is_refused_with_the_parsed_listing(tmp_path, store, c
                         f"cosim trust {path} (or add --trust to run once)")
     assert len(lines) == 4 and "Traceback" not in out.err
     assert not store.exists()  # refusing writes nothing
+
+
+def test_the_refusal_shown_in_docs_master(tmp_path, store, capsys, monkeypatch):
+    doc = (pathlib.Path(__file__).resolve().parents[2] / "docs" / "master.md").read_text()
+    block = doc.split("    $ cosim run s.toml\n", 1)[1].split("\n\n", 1)[0]
+    expected = "".join(line[4:] + "\n" for line in block.splitlines())
+    scenario(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "s.toml"]) == 2
+    assert capsys.readouterr().err == expected
+    assert not (tmp_path / "imported.txt").exists()
 
 
 def test_refused_from_a_real_process_exit_2_no_traceback(tmp_path, store):
@@ -201,6 +214,13 @@ def test_installed_module_classes_need_no_trust(tmp_path, store, cls):
     assert not store.exists()
 
 
+def test_fmu_files_are_not_code_entries(tmp_path):
+    (tmp_path / "plant.fmu").write_bytes(b"PK")
+    path = tmp_path / "s.toml"
+    path.write_text('[components.plant]\nfmu = "plant.fmu"\n')
+    assert scan(path)[0].entries == ()  # native code, outside the trust check (documented)
+
+
 def test_installed_module_class_runs_without_trust(tmp_path, store, capsys):
     path = tmp_path / "s.toml"
     path.write_text(PLAIN.format(cls="cosim.mock:MockComponent").replace(
@@ -252,6 +272,11 @@ def test_guard_refuses_code_not_checked(tmp_path):
             cosim.load_scenario(path)
     assert not (tmp_path / "imported.txt").exists()
     cosim.load_scenario(path)  # the guard is gone after the block
+    evil = tmp_path / "evil.py"
+    approved = Approval(scan(path)[0].code)
+    evil.write_text(EVIL + "\n# edited after the check\n")
+    with approved.enforced(), pytest.raises(UntrustedCode, match="it changed since"):
+        cosim.load_scenario(path)
 
 
 def test_set_on_the_command_line_is_the_users_own(tmp_path, store, capsys):
@@ -354,3 +379,11 @@ def test_pickled_scenario_runs_in_a_process_with_an_empty_store(tmp_path, store)
     assert res.returncode == 0, res.stderr.decode()
     assert res.stdout.decode().split() == ["ok", "0.1"]
     assert not store.exists()
+
+
+def test_doctests():
+    from cosim import code_entries, references
+
+    for module in (code_entries, references):
+        result = doctest.testmod(module)
+        assert result.failed == 0 and result.attempted > 0, module.__name__
