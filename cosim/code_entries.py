@@ -152,12 +152,15 @@ class ScannedFile:
         Its strings that load code from files, in document order.
     code : mapping of str to str
         Every Python file those entries run -> its SHA-256.
+    error : str
+        Why the file could not be read as TOML (``""``: it was).
     """
 
     path: str
     sha256: str
     entries: tuple[CodeEntry, ...] = ()
     code: Mapping[str, str] = field(default_factory=dict)
+    error: str = ""
 
     @property
     def loads_code(self) -> bool:
@@ -176,15 +179,16 @@ def _strings(node: object, parts: list[str | int]) -> Iterator[tuple[list[str | 
             yield from _strings(v, parts + [i])
 
 
-def _read(path: pathlib.Path) -> tuple[bytes | None, dict | None]:
+def _read(path: pathlib.Path) -> tuple[bytes | None, dict | str]:
+    """The bytes and the document, or the reason it cannot be read."""
     try:
         data = path.read_bytes()
-    except OSError:
-        return None, None
+    except OSError as exc:
+        return None, f"cannot read it: {exc.strerror or exc}"
     try:
         return data, tomllib.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError, ValueError):
-        return data, None  # the loader reports it, loading nothing
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, ValueError) as exc:
+        return data, f"invalid TOML: {exc}"  # the loader reports it, loading nothing
 
 
 def _included(doc: Mapping, folder: pathlib.Path) -> pathlib.Path | None:
@@ -218,9 +222,9 @@ def scan(path: str | pathlib.Path) -> list[ScannedFile]:
             continue
         seen.add(str(p))
         data, doc = _read(p)
-        if doc is None:
+        if isinstance(doc, str):
             out.append(ScannedFile(str(p), "" if data is None else hashlib.sha256(data)
-                                   .hexdigest()))
+                                   .hexdigest(), error=doc))
             continue
         include = _included(doc, p.parent)
         folders = [p.parent] + ([include.parent] if include is not None else [])

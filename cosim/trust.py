@@ -275,9 +275,9 @@ class Approval:
         for s in sources:
             if self.code.get(str(s)) != file_sha256(s):
                 raise UntrustedCode(
-                    f"{key} = {toml_string(value)} would run {s}, which is not among the trusted code "
-                    f"checked when the command started (it changed since, or was not "
-                    f"listed); {self.command or 'cosim trust FILE'} after reading it")
+                    f"{key} = {toml_string(value)} would run {s}, which is not among the "
+                    f"trusted code checked when the command started (it changed since, or "
+                    f"was not listed); {self.command or 'cosim trust FILE'} after reading it")
 
     @contextlib.contextmanager
     def enforced(self) -> Iterator["Approval"]:
@@ -356,12 +356,16 @@ def trust(path: str | os.PathLike) -> list[ScannedFile]:
     Raises
     ------
     cosim.errors.UserError
-        The file cannot be read, or the store is not valid.
+        The file (or one it includes) cannot be read as TOML, or the store is not valid.
     """
     p = pathlib.Path(path).expanduser()
     if not p.is_file():
         raise UserError(f"{path}: no such file to trust")
-    scanned = [f for f in scan(p) if f.loads_code]
+    found = scan(p)
+    for f in found:
+        if f.error:
+            raise UserError(f"{display_path(f.path)}: {f.error}; nothing trusted")
+    scanned = [f for f in found if f.loads_code]
     if not scanned:
         return []
     now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")

@@ -214,6 +214,22 @@ def test_installed_module_classes_need_no_trust(tmp_path, store, cls):
     assert not store.exists()
 
 
+def test_trust_of_a_file_without_code_or_not_toml(tmp_path, store, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(PLAIN.format(cls="cosim.mock:MockComponent"))
+    assert main(["trust", str(path)]) == 0
+    assert capsys.readouterr().out == f"{path} loads no Python code from files: nothing to trust\n"
+    path.write_text("[simulation\n")
+    assert main(["trust", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cosim: error: {path}: invalid TOML: ") and err.count("\n") == 1
+    assert err.endswith("; nothing trusted\n")
+    assert main(["trust", str(tmp_path / "nope.toml")]) == 2
+    assert capsys.readouterr().err == \
+        f"cosim: error: {tmp_path / 'nope.toml'}: no such file to trust\n"
+    assert not store.exists()
+
+
 def test_fmu_files_are_not_code_entries(tmp_path):
     (tmp_path / "plant.fmu").write_bytes(b"PK")
     path = tmp_path / "s.toml"
