@@ -24,9 +24,8 @@ import argparse
 import pathlib
 import sys
 
-from .errors import CosimError, InitializationRejected, UserError
-
 from .cli_trust import TRUST_HELP
+from .errors import CosimError, InitializationRejected, UserError
 
 __all__ = ["register", "cmd_run", "cmd_info"]
 
