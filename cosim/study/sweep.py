@@ -37,6 +37,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from .adapter import ScenarioRunner, load_base_scenario
+from .check import check_sweep
 from .config import SweepConfig, read_sweep_config
 from .critical import CriticalResult, LogBisection, bracket_on_grid
 from .executors import Executor, make_executor
@@ -161,6 +163,7 @@ class Sweep:
     config: SweepConfig
     runner: Any
     _fingerprint: str = field(init=False, repr=False)
+    _checked: bool = field(init=False, repr=False, default=False)
 
     def __post_init__(self) -> None:
         # a stored record is reused only when computed with the same metrics by the
@@ -170,6 +173,26 @@ class Sweep:
     def points(self) -> list[GridPoint]:
         """The grid points in table order."""
         return expand_grid(self.config)
+
+    def check(self) -> None:
+        """Check the sweep against its base scenario before anything runs.
+
+        Every point's overrides against the scenario schema and every metric's
+        signals against the recorded columns (:mod:`cosim.study.check`); a sweep of a
+        point function (``runner``) has no scenario to check against.  Done once per
+        sweep (:func:`load_sweep` and :meth:`run` call it).
+
+        Raises
+        ------
+        ConfigError
+            Naming the sweep file, the field (``axis[1].key``, ``metric[0].signal``,
+            ...) and its value.
+        """
+        if self._checked:
+            return
+        if isinstance(self.runner, ScenarioRunner):
+            check_sweep(self.config, load_base_scenario(self.runner.base), self.points())
+        self._checked = True
 
     def run(self, out_dir: str | Path, *, workers: int | None = None, client: Any = None,
             progress: bool | None = None, timeout: float | None = None) -> SweepResult:
@@ -195,6 +218,7 @@ class Sweep:
         SweepResult
         """
         start = time.perf_counter()
+        self.check()  # an invalid sweep writes nothing and runs nothing
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         lock = acquire_lock(out)   # one sweep per folder (OutputLocked names the holder)
@@ -239,10 +263,10 @@ def load_sweep(path: str | Path) -> Sweep:
     config = read_sweep_config(path)
     if config.runner is not None:
         return Sweep(config, FunctionRunner(_import_function(config)))
-    from .adapter import ScenarioRunner, load_base_scenario
-
     load_base_scenario(str(config.base))  # a broken base scenario is an error, not N failed rows
-    return Sweep(config, ScenarioRunner(str(config.base)))
+    sweep = Sweep(config, ScenarioRunner(str(config.base)))
+    sweep.check()  # a mistyped axis key or metric signal too
+    return sweep
 
 
 def _import_function(config: SweepConfig):
