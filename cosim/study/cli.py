@@ -7,6 +7,10 @@ critical sample periods, the plots and ``report.html`` (one self-contained page)
 one-line summary.  Rerunning the same
 command after an interruption computes only the grid points that are missing from
 ``DIR/points``.
+
+Exit code 0; 1 when every grid point failed (the summary line gives the most frequent
+reasons; when only some failed it says how many and why, with exit code 0); 2 and one
+line for a mistake in the sweep file, found before the first point runs.
 """
 
 from __future__ import annotations
@@ -64,10 +68,9 @@ def _run(args: argparse.Namespace) -> int:
     from .. import watchdog
     from .sweep import load_sweep  # imported here so that `cosim --help` stays fast
 
-    sweep = load_sweep(args.sweep)
-    if args.save_runs:
-        sweep = dataclasses.replace(sweep, config=dataclasses.replace(sweep.config,
-                                                                      save_runs=True))
+    sweep = load_sweep(args.sweep)  # checked against its base scenario (ConfigError: exit 2)
+    if args.save_runs:  # the same points: the check made by load_sweep stands
+        sweep.config = dataclasses.replace(sweep.config, save_runs=True)
     out = args.out if args.out is not None else Path("out") / args.sweep.stem
     client = None
     if args.scheduler is not None:
@@ -85,7 +88,7 @@ def _run(args: argparse.Namespace) -> int:
 
         write_sweep_report(result)
     print(result.summary_line())
-    return 0
+    return 1 if result.all_failed else 0  # some failed: the line says how many and why
 
 
 def _connect(address: str):

@@ -46,6 +46,7 @@ from .grid import GridPoint, expand_grid, resolve_overrides
 from .outputs import write_outputs
 from .points import FunctionRunner, PointTask, compute_point, metrics_fingerprint, overrides_key
 from .provenance import code_fingerprint
+from .reasons import failure_text
 from .runners import is_point_runner
 from .progress import make_progress
 from .lock import acquire as acquire_lock
@@ -120,8 +121,15 @@ class SweepResult:
         """Number of grid rows with ``status``."""
         return sum(r["status"] == status for r in self.rows)
 
+    @property
+    def all_failed(self) -> bool:
+        """Whether every grid point failed (``cosim sweep`` then exits with code 1)."""
+        return bool(self.rows) and self.count("failed") == len(self.rows)
+
     def summary_line(self) -> str:
-        """One line for the terminal."""
+        """One line for the terminal: the points ok, diverged and failed, with the most
+        frequent reasons of the failed ones (:mod:`cosim.study.reasons`), the runs
+        computed and reused, the executor, the wall time, the critical values."""
         crit = ""
         if len(self.critical) > 4:  # a count, the values are in critical.csv
             n = {s: sum(c["result"].status == s for c in self.critical)
@@ -143,7 +151,7 @@ class SweepResult:
                    if self.n_corrupt else "")
         return (f"sweep {self.config.name}: {len(self.rows)} points "
                 f"({self.count('ok')} ok, {self.count('diverged')} diverged, "
-                f"{self.count('failed')} failed), {self.n_computed} computed, "
+                f"{failure_text(self.rows)}), {self.n_computed} computed, "
                 f"{self.n_reused} reused{corrupt}, {self.executor}, {self.wall_time:.1f} s{crit}; "
                 f"results in {self.out_dir}")
 

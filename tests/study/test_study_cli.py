@@ -55,7 +55,8 @@ def test_unreachable_scheduler_is_a_user_error(loop_sweep, capsys, monkeypatch):
     assert "cannot connect to the dask scheduler" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("module", ["metrics", "critical", "grid", "config", "sweep"])
+@pytest.mark.parametrize("module", ["metrics", "critical", "grid", "config", "sweep",
+                                    "reasons"])
 def test_docstring_examples(module):
     mod = importlib.import_module(f"cosim.study.{module}")
     failures, _ = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
