@@ -13,7 +13,7 @@ from ..sources import SOURCE_TYPES
 from .matching import check_matched_parameters
 from .schema import ComponentSpec, ScenarioSpec
 
-__all__ = ["build_component", "build_master", "resolve_fmu", "import_class"]
+__all__ = ["build_component", "build_master", "resolve_fmu", "located_fmu", "import_class"]
 
 
 def import_class(path: str, key: str, base_dir: str | pathlib.Path | None = None) -> type:
@@ -82,6 +82,25 @@ def resolve_fmu(target: str, fmi_version: int | None, key: str) -> pathlib.Path:
     except (KeyError, FileNotFoundError, LookupError, FMULoadError) as exc:
         raise ConfigError(f"unknown FMU model name ({exc}); give a model of fmus/ or a .fmu "
                           f"path", key=key, value=target) from None
+
+
+def located_fmu(target: str, fmi_version: int | None) -> pathlib.Path | None:
+    """The FMU of a model name of ``fmus/`` if :func:`resolve_fmu` located it in this
+    process (loading a scenario that names it does), else ``None``: never builds.
+
+    Parameters
+    ----------
+    target : str
+        A model name of ``fmus/``.
+    fmi_version : int or None
+        FMI version (``None``: 2).
+
+    Returns
+    -------
+    pathlib.Path or None
+    """
+    path = _located.get((target, fmi_version or 2))
+    return path if path is not None and path.is_file() else None
 
 
 def _isolated(component: Component, spec: ComponentSpec) -> Component:

@@ -162,7 +162,7 @@ def _point_error(config: SweepConfig, base: Any, point: GridPoint,
     origin = _origin_of(config, point, key)
     if origin is None:
         return ConfigError(f"{rejected}, at {_describe(config, point)}",
-                           file=str(config.file), key="axis")
+                           file=str(config.file))
     scenario_key, field_name, value, via = origin
     if via:
         rejected += f" (set through {via})"
@@ -209,11 +209,11 @@ class _PortCache:
 
     def _fmu_outputs(self, comp, key: str) -> tuple[str, ...] | None:
         from ..fmu_description import load_fmu_info
-        from ..scenario import build
+        from ..scenario.build import located_fmu
 
         path = pathlib.Path(comp.target)
         if not (path.suffix == ".fmu" or path.is_absolute()):
-            path = build._located.get((comp.target, comp.fmi_version or 2))
+            path = located_fmu(comp.target, comp.fmi_version)
             if path is None:  # not located by loading the base scenario: not built here
                 return None
         try:

@@ -224,6 +224,13 @@ class Sweep:
         Returns
         -------
         SweepResult
+            ``all_failed`` when every grid point failed (``cosim sweep`` exits with 1).
+
+        Raises
+        ------
+        ConfigError
+            The sweep does not fit its base scenario (:meth:`check`); nothing is run
+            or written.
         """
         start = time.perf_counter()
         self.check()  # an invalid sweep writes nothing and runs nothing
@@ -266,7 +273,10 @@ def load_sweep(path: str | Path) -> Sweep:
     Raises
     ------
     ConfigError
-        An invalid sweep file (message names file, key, value).
+        An invalid sweep file (message names file, key, value), also one that does
+        not fit its base scenario (:meth:`Sweep.check`: an axis key the scenario does
+        not have, a value it refuses at some point, a metric on a signal it does not
+        record).
     """
     config = read_sweep_config(path)
     if config.runner is not None:

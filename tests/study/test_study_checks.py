@@ -297,3 +297,41 @@ def test_frequent_reasons_rank_group_and_cut():
     assert failure_text(rows) == ('7 failed: 3 x "a at t = ...", 1 x "b", 1 x "c"; '
                                   '2 other reasons (summary.csv)')
     assert failure_text(rows[-1:]) == "0 failed"
+
+
+# --------------------------------------------------------------- what the docs show
+
+
+def _documented_lines(start):
+    """The lines of docs/study.md's ``text`` blocks that begin with ``start``."""
+    import re
+
+    text = (ROOT / "docs" / "study.md").read_text()
+    blocks = re.findall(r"```text\n(.*?)```", text, re.S)
+    return [line for b in blocks for line in b.splitlines() if line.startswith(start)]
+
+
+def test_documented_mistakes_are_the_messages(sweep_file):
+    documented = _documented_lines("sweep.toml: ")
+    assert len(documented) == 3
+    made = []
+    for fields in ({"delay_key": "components.ctrl.computation_dely"}, {"signal": "plant.xx"},
+                   {"periods": '[0.01, 0.05, "fast"]'}):
+        path, _ = sweep_file(**fields)
+        with pytest.raises(ConfigError) as exc:
+            load_sweep(path)
+        made.append(str(exc.value).replace(str(path), "sweep.toml"))
+    assert made == documented
+
+
+def test_documented_summary_lines_are_the_lines(fmu_sweep, tmp_path, capsys):
+    documented = _documented_lines("sweep ")
+    assert [d.split(":")[0] for d in documented] == ["sweep allfail", "sweep somefail"]
+    for doc_line, (name, key, values) in zip(documented, [
+            ("allfail", "components.src.value", "[1.0, 2.0, 3.0]"),
+            ("somefail", "components.plant.parameters.t_fail", "[0.25, 0.45, 5.0]")]):
+        main(["sweep", str(fmu_sweep(name, key, values)), "--out", str(tmp_path / name),
+              "--workers", "1", "--no-report"])
+        line = capsys.readouterr().out.strip()
+        upto = ", 3 computed, 0 reused, serial, "  # then the wall time and the folder
+        assert line.split(upto)[0] == doc_line.split(upto)[0]
