@@ -16,6 +16,9 @@ What is checked, for every grid point (variants x axes), without building the ma
   base scenario's document, against the scenario schema
   (:func:`cosim.scenario.schema.validate`: keys, types, ranges, a whole number of
   steps, sample periods that are multiples of the step);
+* its components: a parameter the FMU (its model description) or the Python class
+  (its signature, or the ``TypeError`` of its constructor) does not have, a parameter
+  or start value of a type the FMU variable cannot take;
 * the ``signal`` and ``reference`` columns of every metric against the columns the
   point records: ``recording.signals`` when given, else every output of every
   component.  An FMU's outputs are read from its model description (an FMU named by
@@ -25,9 +28,10 @@ What is checked, for every grid point (variants x axes), without building the ma
   be known this way (its construction raises: the point is then a failed row with
   that reason) is not checked.
 
-What the schema cannot see (a parameter value the component's class refuses, an FMU
-that rejects its parameters) stays a failed row of that point, as do the bisection
-runs of a critical search, whose values are only known as the search goes.
+What these checks cannot see (a parameter value the component's class refuses with a
+``ConfigError``, an FMU that rejects its parameters when instantiated) stays a failed
+row of that point, as do the bisection runs of a critical search, whose values are only
+known as the search goes.
 """
 
 from __future__ import annotations
@@ -44,7 +48,8 @@ from .grid import GridPoint
 __all__ = ["check_sweep"]
 
 #: Reasons of the scenario layer that say a key (not its value) is wrong.
-_KEY_MISTAKES = ("unknown key", "there is no table", "is not a table", "malformed dotted key")
+_KEY_MISTAKES = ("unknown key", "there is no table", "is not a table", "malformed dotted key",
+                 "unknown parameter")
 #: Recorded columns listed in a message at most (the rest as "...").
 _SHOWN = 24
 
@@ -79,9 +84,9 @@ def check_sweep(config: SweepConfig, base: Any, points: list[GridPoint]) -> None
         try:
             doc = apply_overrides(document, overrides, base.file)
             spec = validate(doc, file=base.file, base_dir=base.base_dir)
+            recorded_by_point.append((point, _recorded(spec, ports)))
         except UserError as exc:
             raise _point_error(config, base, point, exc) from None
-        recorded_by_point.append((point, _recorded(spec, ports)))
     _check_metric_signals(config, base, recorded_by_point)
 
 
@@ -183,24 +188,37 @@ def _point_error(config: SweepConfig, base: Any, point: GridPoint,
 
 
 class _PortCache:
-    """The output ports of components, by what determines them (``None``: unknown)."""
+    """The output ports of components, by what determines them (``None``: unknown).
+
+    A component whose construction shows a mistake in the sweep (a parameter the FMU
+    or the class does not have, a value of a type the FMU variable cannot take) raises
+    that :class:`ConfigError` for every point that has it.
+    """
 
     def __init__(self) -> None:
-        self._outputs: dict[str, tuple[str, ...] | None] = {}
+        self._outputs: dict[str, tuple[str, ...] | ConfigError | None] = {}
         self._arrays: dict[str, dict[str, list[str]]] = {}
 
     @staticmethod
     def _key(comp) -> str:
         return json.dumps([comp.kind, comp.target, comp.fmi_version, comp.base_dir,
-                           dict(comp.parameters)], sort_keys=True, default=repr)
+                           dict(comp.parameters), dict(comp.start), comp.interface,
+                           comp.input_extrapolation, comp.feedthrough, comp.integrator],
+                          sort_keys=True, default=repr)
 
     def outputs(self, comp) -> tuple[str, ...] | None:
         """The recorded outputs of the component ``comp`` (a ComponentSpec)."""
         key = self._key(comp)
         if key not in self._outputs:
-            self._outputs[key] = (self._fmu_outputs(comp, key) if comp.kind == "fmu"
-                                  else self._python_outputs(comp))
-        return self._outputs[key]
+            try:
+                self._outputs[key] = (self._fmu_outputs(comp, key) if comp.kind == "fmu"
+                                      else self._python_outputs(comp))
+            except ConfigError as exc:
+                self._outputs[key] = exc
+        found = self._outputs[key]
+        if isinstance(found, ConfigError):
+            raise found
+        return found
 
     def arrays(self, comp) -> dict[str, list[str]]:
         """FMI 3 array name -> its element ports (for ``recording.signals``)."""
@@ -208,8 +226,10 @@ class _PortCache:
         return self._arrays.get(self._key(comp), {})
 
     def _fmu_outputs(self, comp, key: str) -> tuple[str, ...] | None:
+        import dataclasses
+
         from ..fmu_description import load_fmu_info
-        from ..scenario.build import located_fmu
+        from ..scenario.build import build_component, located_fmu
 
         path = pathlib.Path(comp.target)
         if not (path.suffix == ".fmu" or path.is_absolute()):
@@ -220,6 +240,22 @@ class _PortCache:
             info = load_fmu_info(path)
         except (UserError, OSError):
             return None  # the point is a failed row with the FMU's own message
+        variables = info.variables
+        for pname, value in comp.parameters.items():
+            if pname not in variables:
+                names = [v.name for v in info.md.modelVariables if v.causality == "parameter"]
+                close = closest(pname, names)
+                raise ConfigError(
+                    f"unknown parameter {pname!r}: the FMU {path.name} has no variable of "
+                    f"that name; its parameters: {', '.join(names) or '(none)'}"
+                    + (f"; did you mean {close!r}?" if close else ""),
+                    key=f"components.{comp.name}.parameters.{pname}", value=value)
+        try:  # reads the model description only: checks names, causalities and types
+            build_component(dataclasses.replace(comp, target=str(path)))
+        except ConfigError:
+            raise
+        except UserError:
+            return None
         arrays: dict[str, list[str]] = {}
         for port, (variable, _) in (info.ports or {}).items():
             if port != variable:
@@ -238,11 +274,41 @@ class _PortCache:
             cls = (SOURCE_TYPES[comp.target] if comp.kind == "source" else
                    resolve(comp.target, comp.base_dir or None, f"components.{comp.name}.class",
                            base=Component).obj)
+        except UserError:
+            return None
+        try:
             instance = cls(comp.name, sample_period=comp.sample_period, **dict(comp.parameters))
-        except Exception:  # noqa: BLE001 - the point will be a failed row with this reason
+        except TypeError as exc:  # a parameter the class does not take
+            raise _unknown_parameter(cls, comp, exc) from None
+        except Exception:  # noqa: BLE001 - a value the class refuses: a failed row
             return None
         types = getattr(instance, "signal_types", {}) or {}
         return tuple(o for o in instance.output_names if types.get(o) not in TEXT_TYPES)
+
+
+def _unknown_parameter(cls: type, comp, exc: TypeError) -> ConfigError:
+    """The ConfigError of a parameter a Python component's class does not take."""
+    import inspect
+
+    try:
+        signature = inspect.signature(cls)
+        accepted = [n for n, p in signature.parameters.items()
+                    if p.kind is p.KEYWORD_ONLY or p.kind is p.POSITIONAL_OR_KEYWORD]
+        open_ended = any(p.kind is p.VAR_KEYWORD for p in signature.parameters.values())
+    except (TypeError, ValueError):
+        accepted, open_ended = [], True
+    accepted = [n for n in accepted if n not in ("name", "sample_period")]
+    named = [p for p in comp.parameters if f"'{p}'" in str(exc)]
+    unknown = named or ([] if open_ended else [p for p in comp.parameters if p not in accepted])
+    key = f"components.{comp.name}.parameters"
+    if not unknown:
+        return ConfigError(f"invalid parameters: {exc}", key=key, value=dict(comp.parameters))
+    pname = unknown[0]
+    close = closest(pname, accepted) if accepted else None
+    known = f"; its parameters: {', '.join(accepted)}" if accepted and not open_ended else ""
+    return ConfigError(f"unknown parameter {pname!r} of {comp.target}{known}"
+                       + (f"; did you mean {close!r}?" if close else ""),
+                       key=f"{key}.{pname}", value=comp.parameters[pname])
 
 
 def _recorded(spec, ports: _PortCache) -> tuple[frozenset[str], frozenset[str]]:

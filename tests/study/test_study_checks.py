@@ -97,6 +97,16 @@ def test_typo_in_a_table_of_an_axis_key(sweep_file, capsys, tmp_path):
     assert line.endswith("(got 'components.ctlr.computation_delay')")
 
 
+def test_typo_in_a_parameter_of_a_python_component(sweep_file, capsys, tmp_path):
+    path, counter = sweep_file(delay_key="components.ctrl.parameters.gian")
+    line = _refused(path, counter, capsys, tmp_path)
+    assert line == (
+        f"cosim: error: {path}: axis[1].key: rejected by the base scenario "
+        "loop_scenario.toml: components.ctrl.parameters.gian: unknown parameter 'gian' of "
+        "study_components:PGain; its parameters: gain, ref; did you mean 'gain'? "
+        "(got 'components.ctrl.parameters.gian')")
+
+
 def test_metric_on_a_signal_that_is_not_recorded(sweep_file, capsys, tmp_path):
     path, counter = sweep_file(signal="plant.xx")
     line = _refused(path, counter, capsys, tmp_path)
@@ -268,6 +278,28 @@ def test_metric_on_a_missing_fmu_output(fmu_sweep, tmp_path, capsys):
     assert err == (f"cosim: error: {path}: metric[0].signal: not a signal recorded by the "
                    "base scenario fmu_scenario.toml (recorded: time, plant.x, src.y; see "
                    "recording.signals) (got 'plant.der(x)')")
+    assert not (tmp_path / "out").exists()
+
+
+def test_typo_in_a_parameter_of_an_fmu(fmu_sweep, tmp_path, capsys):
+    path = fmu_sweep("fmutypo", "components.plant.parameters.t_fial", "[0.25]")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"cosim: error: {path}: axis[0].key: rejected by the base scenario "
+        "fmu_scenario.toml: components.plant.parameters.t_fial: unknown parameter 't_fial': "
+        "the FMU StepError.fmu has no variable of that name; its parameters: t_fail, "
+        "rel_tol, abs_tol, max_step; did you mean 't_fail'? "
+        "(got 'components.plant.parameters.t_fial')")
+    assert not (tmp_path / "out").exists()
+
+
+def test_fmu_parameter_value_of_the_wrong_type(fmu_sweep, tmp_path, capsys):
+    path = fmu_sweep("fmutype", "components.plant.parameters.t_fail", '[0.25, "late"]')
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"cosim: error: {path}: axis[0].values: rejected by the base scenario "
+        "fmu_scenario.toml: components.plant.parameters.t_fail: 't_fail' is of type Real: "
+        "expected a number, at point 1 (t_fail = late) (got 'late')")
     assert not (tmp_path / "out").exists()
 
 
