@@ -298,15 +298,19 @@ def _unknown_parameter(cls: type, comp, exc: TypeError) -> ConfigError:
     except (TypeError, ValueError):
         accepted, open_ended = [], True
     accepted = [n for n in accepted if n not in ("name", "sample_period")]
-    named = [p for p in comp.parameters if f"'{p}'" in str(exc)]
+    text = str(exc)
+    says_unknown = "unexpected keyword" in text or "unknown parameter" in text
+    named = [p for p in comp.parameters if f"'{p}'" in text] if says_unknown else []
     unknown = named or ([] if open_ended else [p for p in comp.parameters if p not in accepted])
-    key = f"components.{comp.name}.parameters"
+    # a source's options are keys of its table, a class's are in its parameters table
+    key = f"components.{comp.name}" + ("" if comp.kind == "source" else ".parameters")
     if not unknown:
         return ConfigError(f"invalid parameters: {exc}", key=key, value=dict(comp.parameters))
     pname = unknown[0]
     close = closest(pname, accepted) if accepted else None
     known = f"; its parameters: {', '.join(accepted)}" if accepted and not open_ended else ""
-    return ConfigError(f"unknown parameter {pname!r} of {comp.target}{known}"
+    what = f"the {comp.target} source" if comp.kind == "source" else comp.target
+    return ConfigError(f"unknown parameter {pname!r} of {what}{known}"
                        + (f"; did you mean {close!r}?" if close else ""),
                        key=f"{key}.{pname}", value=comp.parameters[pname])
 

@@ -193,6 +193,15 @@ def test_check_builds_neither_master_nor_fmu(monkeypatch):
     monkeypatch.setattr(fmus.build, "build_cached", forbidden)
     check_sweep(config, base, expand_grid(config))
 
+    # a typo in an option of a source (its table's keys): the source's parameters
+    typo = dataclasses.replace(config.axes[3], key="components.w1.expresion")
+    bad = dataclasses.replace(config, axes=config.axes[:3] + (typo,) + config.axes[4:])
+    with pytest.raises(ConfigError, match=r"axis\[3\]\.key: rejected by the base scenario "
+                       r"rascon2012_fig6\.toml: components\.w1\.expresion: unknown parameter "
+                       r"'expresion' of the expression source; its parameters: expression, "
+                       r"output, unit, quantity; did you mean 'expression'\? "
+                       r"\(got 'components\.w1\.expresion'\)"):
+        check_sweep(bad, base, expand_grid(bad))
     metric = dataclasses.replace(config.metrics[0], signal="ctrl.q66")
     bad = dataclasses.replace(config, metrics=(metric,))
     with pytest.raises(ConfigError, match=r"metric\[0\]\.signal: not a signal recorded by "
