@@ -7,7 +7,6 @@ all fail exits with code 1; the summary line says how many failed and why.
 """
 
 import shutil
-import textwrap
 from pathlib import Path
 
 import pytest
