@@ -37,6 +37,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from .adapter import ScenarioRunner, load_base_scenario
+from .check import check_sweep
 from .config import SweepConfig, read_sweep_config
 from .critical import CriticalResult, LogBisection, bracket_on_grid
 from .executors import Executor, make_executor
@@ -44,6 +46,7 @@ from .grid import GridPoint, expand_grid, resolve_overrides
 from .outputs import write_outputs
 from .points import FunctionRunner, PointTask, compute_point, metrics_fingerprint, overrides_key
 from .provenance import code_fingerprint
+from .reasons import failure_text
 from .runners import is_point_runner
 from .progress import make_progress
 from .lock import acquire as acquire_lock
@@ -118,8 +121,15 @@ class SweepResult:
         """Number of grid rows with ``status``."""
         return sum(r["status"] == status for r in self.rows)
 
+    @property
+    def all_failed(self) -> bool:
+        """Whether every grid point failed (``cosim sweep`` then exits with code 1)."""
+        return bool(self.rows) and self.count("failed") == len(self.rows)
+
     def summary_line(self) -> str:
-        """One line for the terminal."""
+        """One line for the terminal: the points ok, diverged and failed, with the most
+        frequent reasons of the failed ones (:mod:`cosim.study.reasons`), the runs
+        computed and reused, the executor, the wall time, the critical values."""
         crit = ""
         if len(self.critical) > 4:  # a count, the values are in critical.csv
             n = {s: sum(c["result"].status == s for c in self.critical)
@@ -141,7 +151,7 @@ class SweepResult:
                    if self.n_corrupt else "")
         return (f"sweep {self.config.name}: {len(self.rows)} points "
                 f"({self.count('ok')} ok, {self.count('diverged')} diverged, "
-                f"{self.count('failed')} failed), {self.n_computed} computed, "
+                f"{failure_text(self.rows)}), {self.n_computed} computed, "
                 f"{self.n_reused} reused{corrupt}, {self.executor}, {self.wall_time:.1f} s{crit}; "
                 f"results in {self.out_dir}")
 
@@ -161,6 +171,7 @@ class Sweep:
     config: SweepConfig
     runner: Any
     _fingerprint: str = field(init=False, repr=False)
+    _checked: bool = field(init=False, repr=False, default=False)
 
     def __post_init__(self) -> None:
         # a stored record is reused only when computed with the same metrics by the
@@ -170,6 +181,26 @@ class Sweep:
     def points(self) -> list[GridPoint]:
         """The grid points in table order."""
         return expand_grid(self.config)
+
+    def check(self) -> None:
+        """Check the sweep against its base scenario before anything runs.
+
+        Every point's overrides against the scenario schema and every metric's
+        signals against the recorded columns (:mod:`cosim.study.check`); a sweep of a
+        point function (``runner``) has no scenario to check against.  Done once per
+        sweep (:func:`load_sweep` and :meth:`run` call it).
+
+        Raises
+        ------
+        ConfigError
+            Naming the sweep file, the field (``axis[1].key``, ``metric[0].signal``,
+            ...) and its value.
+        """
+        if self._checked:
+            return
+        if isinstance(self.runner, ScenarioRunner):
+            check_sweep(self.config, load_base_scenario(self.runner.base), self.points())
+        self._checked = True
 
     def run(self, out_dir: str | Path, *, workers: int | None = None, client: Any = None,
             progress: bool | None = None, timeout: float | None = None) -> SweepResult:
@@ -193,8 +224,16 @@ class Sweep:
         Returns
         -------
         SweepResult
+            ``all_failed`` when every grid point failed (``cosim sweep`` exits with 1).
+
+        Raises
+        ------
+        ConfigError
+            The sweep does not fit its base scenario (:meth:`check`); nothing is run
+            or written.
         """
         start = time.perf_counter()
+        self.check()  # an invalid sweep writes nothing and runs nothing
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         lock = acquire_lock(out)   # one sweep per folder (OutputLocked names the holder)
@@ -234,15 +273,18 @@ def load_sweep(path: str | Path) -> Sweep:
     Raises
     ------
     ConfigError
-        An invalid sweep file (message names file, key, value).
+        An invalid sweep file (message names file, key, value), also one that does
+        not fit its base scenario (:meth:`Sweep.check`: an axis key the scenario does
+        not have, a value it refuses at some point, a metric on a signal it does not
+        record).
     """
     config = read_sweep_config(path)
     if config.runner is not None:
         return Sweep(config, FunctionRunner(_import_function(config)))
-    from .adapter import ScenarioRunner, load_base_scenario
-
     load_base_scenario(str(config.base))  # a broken base scenario is an error, not N failed rows
-    return Sweep(config, ScenarioRunner(str(config.base)))
+    sweep = Sweep(config, ScenarioRunner(str(config.base)))
+    sweep.check()  # a mistyped axis key or metric signal too
+    return sweep
 
 
 def _import_function(config: SweepConfig):
