@@ -1073,16 +1073,63 @@ Status core_free_snapshot(Instance *inst, void **state)
     return ST_OK;
 }
 
-#define SER_HEADER 48  /* "COSIMFMU" + instantiation token (40 bytes, zero padded) */
+/* The serialized FMU state (fmus/README.md, "The serialized FMU state"):
+ *
+ *   offset  bytes  content
+ *   0       8      "COSIMFMU"
+ *   8       4      format version SER_VERSION, unsigned little-endian
+ *   12      4      body size (sizeof(CoreState)), unsigned little-endian
+ *   16      40     instantiation token, zero padded
+ *   56      body   the CoreState, a memory image (this platform's layout)
+ *   end-4   4      CRC-32 (IEEE 802.3, as zlib's crc32) of every byte before, little-endian
+ *
+ * DeSerialize refuses any other size, a header of another format, build or model, and
+ * bytes whose CRC-32 does not match (every error of up to 32 consecutive bits, hence
+ * every single flipped bit or byte, is detected), before it looks at the body. */
+#define SER_MAGIC "COSIMFMU"
+#define SER_VERSION 2UL
+#define SER_TOKEN 40
+#define SER_HEADER (8 + 4 + 4 + SER_TOKEN)
+#define SER_CHECK 4
 
-size_t core_serialized_size(void) { return SER_HEADER + sizeof(CoreState); }
+size_t core_serialized_size(void) { return SER_HEADER + sizeof(CoreState) + SER_CHECK; }
+
+static void put_u32(unsigned char *p, unsigned long x)
+{
+    p[0] = (unsigned char)(x & 0xffUL);
+    p[1] = (unsigned char)((x >> 8) & 0xffUL);
+    p[2] = (unsigned char)((x >> 16) & 0xffUL);
+    p[3] = (unsigned char)((x >> 24) & 0xffUL);
+}
+
+static unsigned long get_u32(const unsigned char *p)
+{
+    return (unsigned long)p[0] | (unsigned long)p[1] << 8 | (unsigned long)p[2] << 16 |
+           (unsigned long)p[3] << 24;
+}
+
+/* CRC-32 of IEEE 802.3 (reflected polynomial 0xEDB88320, initial value and final xor
+ * 0xFFFFFFFF): zlib's crc32(). */
+static unsigned long crc32_ieee(const unsigned char *p, size_t n)
+{
+    unsigned long crc = 0xffffffffUL;
+    size_t i;
+    int k;
+    for (i = 0; i < n; i++) {
+        crc ^= p[i];
+        for (k = 0; k < 8; k++) crc = (crc >> 1) ^ (0xedb88320UL & (0UL - (crc & 1UL)));
+    }
+    return crc ^ 0xffffffffUL;
+}
 
 static void ser_header(unsigned char h[SER_HEADER])
 {
     size_t n = strlen(MODEL_GUID);
     memset(h, 0, SER_HEADER);
-    memcpy(h, "COSIMFMU", 8);
-    memcpy(h + 8, MODEL_GUID, n < SER_HEADER - 8 ? n : SER_HEADER - 8);
+    memcpy(h, SER_MAGIC, 8);
+    put_u32(h + 8, SER_VERSION);
+    put_u32(h + 12, (unsigned long)sizeof(CoreState));
+    memcpy(h + 16, MODEL_GUID, n < SER_TOKEN ? n : SER_TOKEN);
 }
 
 Status core_serialize(Instance *inst, const void *state, unsigned char buf[], size_t size)
@@ -1100,23 +1147,68 @@ Status core_serialize(Instance *inst, const void *state, unsigned char buf[], si
     }
     ser_header(buf);
     memcpy(buf + SER_HEADER, &snap->s, sizeof snap->s);
+    put_u32(buf + SER_HEADER + sizeof snap->s, crc32_ieee(buf, SER_HEADER + sizeof snap->s));
     return ST_OK;
+}
+
+/* The token field of a serialized header as printable text ('%' and non-printable bytes
+ * as '?': FMI 2 loggers take the message as a printf format). */
+static void header_token(const unsigned char *h, char out[SER_TOKEN + 1])
+{
+    int i;
+    for (i = 0; i < SER_TOKEN && h[16 + i]; i++)
+        out[i] = (h[16 + i] >= 32 && h[16 + i] < 127 && h[16 + i] != '%') ? (char)h[16 + i] : '?';
+    out[i] = '\0';
+}
+
+/* Is buf[0..size) an intact serialized state of this build?  Logs why not. */
+static int intact_serialized(Instance *inst, const unsigned char buf[], size_t size)
+{
+    static const char *fn = "DeSerializeFMUstate";
+    unsigned char h[SER_HEADER];
+    unsigned long stored, actual;
+    char token[SER_TOKEN + 1];
+    if (!buf || size < SER_HEADER + SER_CHECK || memcmp(buf, SER_MAGIC, 8) != 0) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "%s: not a serialized state of this FMU (%lu bytes; expected %lu bytes "
+                 "starting with \"" SER_MAGIC "\", token %s).", fn, (unsigned long)size,
+                 (unsigned long)core_serialized_size(), MODEL_GUID);
+        return 0;
+    }
+    if (get_u32(buf + 12) != size - SER_HEADER - SER_CHECK) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "%s: damaged serialized state: %lu bytes, its header declares %lu (truncated "
+                 "or extended).", fn, (unsigned long)size,
+                 get_u32(buf + 12) + (unsigned long)(SER_HEADER + SER_CHECK));
+        return 0;
+    }
+    stored = get_u32(buf + size - SER_CHECK);
+    actual = crc32_ieee(buf, size - SER_CHECK);
+    if (stored != actual) {
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "%s: damaged serialized state: its CRC-32 is 0x%08lx, its bytes give 0x%08lx.",
+                 fn, stored, actual);
+        return 0;
+    }
+    ser_header(h);
+    if (memcmp(buf, h, SER_HEADER) != 0 || size != core_serialized_size()) {
+        header_token(buf, token);
+        core_log(inst, ST_ERROR, "logStatusError",
+                 "%s: not a serialized state of this FMU (format %lu, token %s, %lu bytes; "
+                 "expected format %lu, token %s, %lu bytes): a state of another build or "
+                 "model.", fn, get_u32(buf + 8), token, (unsigned long)size, SER_VERSION,
+                 MODEL_GUID, (unsigned long)core_serialized_size());
+        return 0;
+    }
+    return 1;
 }
 
 Status core_deserialize(Instance *inst, const unsigned char buf[], size_t size, void **state)
 {
-    unsigned char h[SER_HEADER];
     CoreSnapshot *snap;
     CoreState contents;
     if (core_null_arg(inst, "DeSerializeFMUstate", "FMUstate", state, 1)) return ST_ERROR;
-    ser_header(h);
-    if (!buf || size != core_serialized_size() || memcmp(buf, h, SER_HEADER) != 0) {
-        core_log(inst, ST_ERROR, "logStatusError",
-                 "DeSerializeFMUstate: not a serialized state of this FMU (%lu bytes; expected %lu "
-                 "bytes with token %s).", (unsigned long)size,
-                 (unsigned long)core_serialized_size(), MODEL_GUID);
-        return ST_ERROR;
-    }
+    if (!intact_serialized(inst, buf, size)) return ST_ERROR;
     memcpy(&contents, buf + SER_HEADER, sizeof contents);
     if (!valid_state(inst, "DeSerializeFMUstate", &contents)) return ST_ERROR;
     snap = (CoreSnapshot *)*state;

@@ -132,12 +132,21 @@ def _serialized(d):
     return data
 
 
+def _resealed(data: bytes) -> bytes:
+    """``data`` with its checksum made right again (fmus/README.md: the last 4 bytes are
+    zlib's CRC-32 of every byte before, little-endian): an edited state that reaches the
+    checks of its contents."""
+    import struct
+    import zlib
+    return data[:-4] + struct.pack("<I", zlib.crc32(data[:-4]))
+
+
 def _patch_double(data: bytes, old: float, new: float) -> bytes:
     import struct
     o, n = struct.pack("<d", old), struct.pack("<d", new)
     i = data.find(o)    # the first: the variable (an input's value is kept twice)
     assert i >= 0
-    return data[:i] + n + data[i + 8:]
+    return _resealed(data[:i] + n + data[i + 8:])
 
 
 def _refused(d, data, expected):
@@ -185,7 +194,8 @@ def test_deserialize_rejects_non_finite_states_and_modes(two_mass_fmu, version):
         for i in where:
             d.log.clear()
             with pytest.raises(FMICallException):
-                d.deserialize(data[:i] + struct.pack("<d", float("nan")) + data[i + 8:])
+                d.deserialize(_resealed(data[:i] + struct.pack("<d", float("nan"))
+                                        + data[i + 8:]))
             messages.append(d.messages())
         assert any("invalid FMU state: continuous state 0 = nan is not finite" in m
                    for m in messages), messages
@@ -203,7 +213,7 @@ def test_deserialize_rejects_non_finite_states_and_modes(two_mass_fmu, version):
         for mode in (0, 4 | 32, 1 << 12):
             d.log.clear()
             with pytest.raises(FMICallException):
-                d.deserialize(step[:k] + struct.pack("<i", mode) + step[k + 4:])
+                d.deserialize(_resealed(step[:k] + struct.pack("<i", mode) + step[k + 4:]))
             assert "its mode is not one of the FMU's modes" in d.messages()
     finally:
         d.close()
@@ -226,3 +236,160 @@ def test_fmi2_and_fmi3_builds_accept_each_others_states(two_mass_fmu):
     finally:
         a.close()
         b.close()
+
+
+# ---- damaged serialized states: the checksum (fmus/README.md, "The serialized FMU state")
+
+def _plant_state(fmus, model, version):
+    """A driver on ``model`` stepped to t = 0.5 with inputs set, and its serialized state."""
+    assert 135 * H == pytest.approx(0.5, abs=1e-3)
+    d = Driver(fmus[version])
+    if model == "TwoMassContact":
+        d.setup(contact_model=1)
+        _advance(d, 0, 135)
+        d.step(135 * H, 0.5 - 135 * H)
+    else:
+        d.setup()
+        for k in range(50):
+            d.set(tau1=0.3 * k / 50, tau2=-0.2)
+            d.step(k * 0.01, 0.01)
+    return d, _serialized(d)
+
+
+def _outputs(d):
+    return [v.name for v in d.md.modelVariables
+            if v.causality == "output" and v.type in ("Real", "Float64")]
+
+
+def _steps(d, t0, n=20, h=0.01):
+    rows = []
+    for k in range(n):
+        d.step(t0 + k * h, h)
+        rows.append(d.get(*_outputs(d)))
+    return np.array(rows)
+
+
+@pytest.fixture(params=["TwoMassContact", "ConstrainedArm"])
+def plant(request, two_mass_fmu, arm_fmu):
+    return request.param, {"TwoMassContact": two_mass_fmu, "ConstrainedArm": arm_fmu}[
+        request.param]
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_every_single_bit_flip_is_refused_with_error(plant, version):
+    """Every one of the 8 x len single-bit flips of a serialized state (header, body and
+    checksum) is refused with Error and a logged message; none is accepted."""
+    from fmus_driver import FMICallException
+    model, fmus = plant
+    d, data = _plant_state(fmus, model, version)
+    try:
+        statuses, unlogged, accepted = set(), 0, []
+        for bit in range(8 * len(data)):
+            damaged = bytearray(data)
+            damaged[bit // 8] ^= 1 << (bit % 8)
+            n = len(d.log)
+            try:
+                s = d.deserialize(bytes(damaged))
+            except FMICallException as exc:
+                statuses.add(exc.status)
+                unlogged += not any(st == 3 and m.startswith("DeSerializeFMUstate: ")
+                                    for st, m in d.log[n:])
+                continue
+            accepted.append(bit)
+            d.free_state(s)
+        assert 8 * len(data) >= 2000   # TwoMassContact 644 bytes, ConstrainedArm 364
+        assert accepted == [] and statuses == {3} and unlogged == 0
+        # a body bit is refused for its checksum
+        d.log.clear()
+        damaged = bytearray(data)
+        damaged[100] ^= 0x10
+        with pytest.raises(FMICallException):
+            d.deserialize(bytes(damaged))
+        assert "DeSerializeFMUstate: damaged serialized state: its CRC-32 is 0x" in d.messages()
+        # the instance is untouched and the intact state still restores
+        expected = _steps(d, 0.5)
+        s = d.deserialize(data)
+        d.set_state(s)
+        d.free_state(s)
+        assert np.array_equal(_steps(d, 0.5), expected)
+    finally:
+        d.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_every_truncation_and_extension_is_refused(plant, version):
+    from fmus_driver import FMICallException
+    model, fmus = plant
+    d, data = _plant_state(fmus, model, version)
+    try:
+        accepted = []
+        for n in range(len(data)):
+            try:
+                s = d.deserialize(data[:n]) if n else d.deserialize(b"")
+            except FMICallException as exc:
+                assert exc.status == 3
+                continue
+            accepted.append(n)
+            d.free_state(s)
+        for extra in (b"\x00", b"\x00" * 8, data[-4:]):
+            with pytest.raises(FMICallException):
+                d.deserialize(data + extra)
+        assert accepted == []
+        d.log.clear()
+        with pytest.raises(FMICallException):
+            d.deserialize(data[:-1])
+        assert ("DeSerializeFMUstate: damaged serialized state: %d bytes, its header "
+                "declares %d (truncated or extended)." % (len(data) - 1, len(data))
+                ) in d.messages()
+    finally:
+        d.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_intact_state_round_trips_bit_for_bit(plant, version):
+    """Deserialized into a fresh instance and serialized again, the state is the same
+    bytes, and the fresh instance continues the original's trajectory exactly."""
+    model, fmus = plant
+    d, data = _plant_state(fmus, model, version)
+    try:
+        expected = _steps(d, 0.5)
+    finally:
+        d.close()
+    e = Driver(fmus[version], instance_name="fresh")
+    try:
+        e.setup()
+        s = e.deserialize(data)
+        assert bytes(e.serialize(s)) == data
+        e.set_state(s)
+        e.free_state(s)
+        assert _serialized(e) == data
+        assert np.array_equal(_steps(e, 0.5), expected)
+    finally:
+        e.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_serialized_state_layout_is_the_documented_one(two_mass_fmu, version):
+    """fmus/README.md: "COSIMFMU", format version 2, body size, token (40 bytes), the
+    body, zlib's CRC-32 of every byte before; a state of another format or token (with a
+    right checksum) is refused as a state of another build."""
+    import struct
+    import zlib
+    from fmus_driver import FMICallException
+    d, data = _plant_state(two_mass_fmu, "TwoMassContact", version)
+    try:
+        magic, fmt, body = struct.unpack_from("<8sII", data)
+        token = data[16:56].rstrip(b"\x00").decode()
+        assert (magic, fmt, len(data)) == (b"COSIMFMU", 2, 56 + body + 4)
+        assert token == d.md.guid if version == 2 else d.md.instantiationToken
+        assert struct.unpack("<I", data[-4:])[0] == zlib.crc32(data[:-4])
+        for edited, what in ((data[:8] + struct.pack("<I", 1) + data[12:], "format 1, token"),
+                             (data[:17] + b"0" + data[18:], "token {0")):
+            d.log.clear()
+            with pytest.raises(FMICallException):
+                d.deserialize(_resealed(edited))
+            msg = d.messages()
+            assert "DeSerializeFMUstate: not a serialized state of this FMU (" in msg, msg
+            assert what in msg and "a state of another build or model." in msg, msg
+    finally:
+        d.close()
