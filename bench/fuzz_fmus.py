@@ -2,10 +2,11 @@
 Co-Simulation and Model Exchange), each in a worker process with a deadline.
 
 Run ``python bench/fuzz_fmus.py [--model TwoMassContact] [--sequences 20000] [--seed 0]
-[--timeout 10]``.  Prints the counts of sequences, calls, crashes, hangs and
-NaN-with-OK (a call returning OK or Warning with a NaN or infinite value), and the
-seeds of the first failures (replay one with ``fmus_fuzz.replay``).  Exit status 1 if
-any crash, hang or NaN-with-OK was found.  The sequences are those of the suite's
+[--timeout 10]``.  Prints the counts of sequences, calls, crashes, hangs,
+NaN-with-OK (a call returning OK or Warning with a NaN or infinite value) and wrong OK
+(a damaged serialized state deserialized with OK or Warning), and the seeds of the
+first failures (replay one with ``fmus_fuzz.replay``).  Exit status 1 if any crash,
+hang, NaN-with-OK or wrong OK was found.  The sequences are those of the suite's
 ``tests/fmus/test_fmus_fuzz.py`` (``tests/fmus/fmus_fuzz.py``), more of them.
 """
 
@@ -36,7 +37,7 @@ def main(argv=None) -> int:
     print(f"{args.model}: {r.summary()}")
     for line in r.examples:
         print("  " + line[:400])
-    return 1 if (r.crashes or r.hangs or r.nan_with_ok) else 0
+    return 1 if (r.crashes or r.hangs or r.nan_with_ok or r.wrong_ok) else 0
 
 
 if __name__ == "__main__":

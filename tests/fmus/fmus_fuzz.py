@@ -8,7 +8,8 @@ sequences it is sent, one line of JSON per sequence on stdin and stdout.  The pa
 (:func:`run_campaign`) gives each sequence a deadline: a worker that does not answer in
 time is killed (a *hang*), one that dies is a *crash*; either way a new worker takes
 over.  A call returning OK or Warning with a NaN or infinite value in its results is
-counted as *NaN-with-OK*.
+counted as *NaN-with-OK*; a serialized state whose bytes were changed and that
+deserializes with OK or Warning as a *wrong OK* (the state's checksum must refuse it).
 
 A sequence is fully determined by its seed: it creates an instance (FMI 2 or 3,
 Co-Simulation or Model Exchange), makes 5 to 40 calls drawn from the life-cycle
@@ -16,8 +17,8 @@ functions, get/set with ordinary, extreme and non-finite values, doStep with ran
 points and sizes, get/set/serialize/deserialize of FMU states (the bytes mutated at
 random) and the Model Exchange functions, then frees the instance.  Only calls the
 standard allows an importer to make are drawn (no freed pointers, no NULL arrays):
-whatever their order, the FMU must answer with a status, not crash, hang or return a
-non-finite value with OK.
+whatever their order, the FMU must answer with a status, not crash, hang, return a
+non-finite value with OK or accept a damaged state.
 """
 
 from __future__ import annotations
@@ -56,6 +57,9 @@ class CampaignResult:
     crashes, hangs, nan_with_ok : int
         Sequences whose worker died, that did not end before the deadline, and calls
         that returned OK/Warning with a non-finite value.
+    wrong_ok : int
+        Deserializations of damaged states (bytes changed after serialization) that
+        returned OK/Warning.
     errors : int
         Calls that returned Error/Discard/Fatal (expected for bad input; for
         information).
@@ -73,6 +77,7 @@ class CampaignResult:
     crashes: int = 0
     hangs: int = 0
     nan_with_ok: int = 0
+    wrong_ok: int = 0
     errors: int = 0
     harness_errors: int = 0
     examples: list = dataclasses.field(default_factory=list)
@@ -81,7 +86,8 @@ class CampaignResult:
     def summary(self) -> str:
         """One line with the counts."""
         return (f"{self.sequences} sequences, {self.calls} calls: {self.crashes} crashes, "
-                f"{self.hangs} hangs, {self.nan_with_ok} NaN-with-OK "
+                f"{self.hangs} hangs, {self.nan_with_ok} NaN-with-OK, "
+                f"{self.wrong_ok} wrong OK "
                 f"({self.errors} calls refused with Error/Discard, "
                 f"{self.harness_errors} harness errors) in {self.seconds:.1f} s")
 
@@ -92,7 +98,7 @@ class CampaignResult:
 class _Sequence:
     """One random call sequence on a fresh instance (worker side)."""
 
-    def __init__(self, fmus: dict, rng: random.Random):
+    def __init__(self, fmus: dict, rng: random.Random, accept_anything: bool = False):
         from fmus_driver import Driver
         self.rng = rng
         self.version = rng.choice((2, 3))
@@ -105,8 +111,11 @@ class _Sequence:
         self.states: list = []
         self.serialized: list[bytes] = []
         self.t = 0.0
-        self.calls = self.errors = self.nan_ok = 0
+        self.calls = self.errors = self.nan_ok = self.wrong_ok = 0
         self.log: list[str] = []
+        self.first_failure: list[str] = []   # the last calls up to the first failure
+        if accept_anything:   # self-test: an FMU that takes any bytes as a state
+            self.d.deserialize = lambda data: self.d.get_state()
 
     # ---- helpers
     def _value(self):
@@ -129,6 +138,7 @@ class _Sequence:
         if check is not None and not all(math.isfinite(x) for x in check(out)):
             self.nan_ok += 1
             self.log.append(f"NaN-with-OK from {name}: {list(check(out))!r}")
+            self.first_failure = self.first_failure or self.log[-6:]
         return out
 
     def _get_all(self):
@@ -228,14 +238,21 @@ class _Sequence:
             if data is not None:
                 self.serialized.append(bytes(data))
         elif self.serialized:
-            data = bytearray(self.rng.choice(self.serialized))
+            original = self.rng.choice(self.serialized)
+            data = bytearray(original)
             for _ in range(self.rng.randrange(4)):
                 if self.rng.random() < 0.5:
                     data[self.rng.randrange(len(data))] = self.rng.randrange(256)
                 else:   # an aligned double replaced by a drawn value
                     k = 8 * self.rng.randrange(len(data) // 8)
                     data[k:k + 8] = struct.pack("<d", self._value())
-            s = self._call("deserializeFMUstate(mutated)", self.d.deserialize, bytes(data))
+            changed = sum(a != b for a, b in zip(data, original))
+            s = self._call(f"deserializeFMUstate(mutated, {changed} bytes changed)",
+                           self.d.deserialize, bytes(data))
+            if s is not None and changed:
+                self.wrong_ok += 1
+                self.log.append(f"wrong OK: a state with {changed} bytes changed accepted")
+                self.first_failure = self.first_failure or self.log[-6:]
             if s is not None:
                 self.states.append(s)
                 self._call("setFMUstate(deserialized)", self.d.set_state, s)
@@ -274,17 +291,20 @@ def _worker(fmus: dict):
     sys.path.insert(0, str(HERE))
     # self-test of the parent's detection: "crash:<seed>" or "hang:<seed>"
     fault, _, fault_seed = os.environ.get("COSIM_FUZZ_SELFTEST", "").partition(":")
+    # "accept:all": every sequence's FMU takes any bytes as a state (wrong OKs)
+    accept_anything = fault == "accept" and fault_seed == "all"
     for line in sys.stdin:
         seed = json.loads(line)["seed"]
-        if fault and int(fault_seed) == seed:
+        if fault in ("crash", "hang") and int(fault_seed) == seed:
             if fault == "crash":
                 os.abort()
             time.sleep(3600)
         rng = random.Random(seed)
-        answer = {"seed": seed, "calls": 0, "errors": 0, "nan_ok": 0, "log": []}
+        answer = {"seed": seed, "calls": 0, "errors": 0, "nan_ok": 0, "wrong_ok": 0,
+                  "log": []}
         seq = None
         try:
-            seq = _Sequence(fmus, rng)
+            seq = _Sequence(fmus, rng, accept_anything)
             seq.run(rng.randrange(5, 41))
         except Exception as exc:   # the harness's own failure, not the FMU's
             answer["harness_error"] = f"{type(exc).__name__}: {exc}"
@@ -292,7 +312,8 @@ def _worker(fmus: dict):
             if seq is not None:
                 seq.close()
                 answer.update(calls=seq.calls, errors=seq.errors, nan_ok=seq.nan_ok,
-                              log=seq.log[-6:] if seq.nan_ok else [])
+                              wrong_ok=seq.wrong_ok,
+                              log=seq.first_failure)
         sys.stdout.write(json.dumps(answer) + "\n")
         sys.stdout.flush()
 
@@ -374,8 +395,11 @@ def run_campaign(fmus: dict, sequences: int, seed: int = 0, timeout: float = 10.
                 result.calls += answer["calls"]
                 result.errors += answer["errors"]
                 result.nan_with_ok += answer["nan_ok"]
+                result.wrong_ok += answer["wrong_ok"]
                 if answer["nan_ok"] and len(result.examples) < 5:
                     result.examples.append(f"seed {s}: NaN-with-OK: {answer['log']}")
+                elif answer["wrong_ok"] and len(result.examples) < 5:
+                    result.examples.append(f"seed {s}: wrong OK: {answer['log']}")
                 if "harness_error" in answer:
                     result.harness_errors += 1
                     if len(result.examples) < 5:

@@ -12,8 +12,19 @@ def test_random_call_sequences_neither_crash_hang_nor_return_nan_with_ok(two_mas
     r = run_campaign(two_mass_fmu, sequences=60, seed=12, timeout=10.0)
     assert r.sequences == 60 and r.calls > 1000, r.summary()
     assert r.errors > 100, "the sequences must reach the FMU's error paths"
-    assert (r.crashes, r.hangs, r.nan_with_ok, r.harness_errors) == (0, 0, 0, 0), \
-        f"{r.summary()}; {r.examples}"
+    assert (r.crashes, r.hangs, r.nan_with_ok, r.wrong_ok, r.harness_errors) == \
+        (0, 0, 0, 0, 0), f"{r.summary()}; {r.examples}"
+
+
+def test_the_campaign_counts_a_damaged_state_accepted_as_a_wrong_ok(two_mass_fmu,
+                                                                    monkeypatch):
+    """The same sequences on an FMU that takes any bytes as a state (the self-test's
+    stand-in for one without a checksum): the damaged states it accepts are counted."""
+    monkeypatch.setenv("COSIM_FUZZ_SELFTEST", "accept:all")
+    r = run_campaign(two_mass_fmu, sequences=60, seed=12, timeout=10.0)
+    assert r.sequences == 60 and r.harness_errors == 0, r.summary()
+    assert r.wrong_ok >= 1, r.summary()
+    assert any("wrong OK: a state with" in e for e in r.examples), r.examples
 
 
 @pytest.mark.parametrize("fault,field", [("crash", "crashes"), ("hang", "hangs")])
