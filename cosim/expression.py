@@ -10,10 +10,11 @@ operators ``+ - * / // % **``, unary ``+ -``, comparisons (giving 0.0 or 1.0, us
 switches: ``(t >= 1)*2``) and the functions ``sin cos tan asin acos atan atan2 sinh
 cosh tanh exp log log10 sqrt abs min max sign floor ceil hypot``.
 
-Bounded (:mod:`cosim.expression_limits`): at most 10,000 characters, 2,000 terms and
-operators, 100 levels of nesting; evaluated in floating point (``9**9**9`` is ``inf``);
-a constant part that overflows (``10.0**400``) or cannot be evaluated (``1/0``) is
-refused when the expression is compiled.
+Bounded (:mod:`cosim.expression_limits`): at most 10,000 characters, 2,000 terms
+(numbers, ``t``, ``pi``, ``e``, ``inf``) and 100 levels of nesting (a flat sum or product
+of any length is one level); evaluated in floating point (``9**9**9`` is ``inf``); a
+constant part that overflows (``10.0**400``) or cannot be evaluated (``1/0``) is refused
+when the expression is compiled.
 
 :func:`evaluate_on_grid` evaluates an expression at many times at once (a source on the
 whole communication grid), bit-identical to evaluating it at each time: ``+ - * /``
@@ -38,6 +39,7 @@ import numpy as np
 
 from . import expression_limits as limits
 from .errors import ConfigError
+from .expression_source import unparse
 
 __all__ = ["compile_expression", "evaluate_on_grid", "ALLOWED_FUNCTIONS",
            "ALLOWED_CONSTANTS"]
@@ -134,15 +136,17 @@ def compile_expression(expression: str, *, key: str | None = None,
                           file=file, key=key) from None
     _check(tree, expression, key, file)
     namespace = {"__builtins__": {}, **ALLOWED_FUNCTIONS, **ALLOWED_CONSTANTS}
-    # evaluated in floating point, constant parts checked (cosim/expression_limits.py)
-    tree = limits.to_float_tree(tree, namespace, expression=expression, key=key, file=file)
-    code = compile(tree, f"<expression {expression!r}>", "eval")
+    # evaluated in floating point, constant parts checked (cosim/expression_limits.py);
+    # compiled from text: compile() of a tree 2,000 nodes deep exceeds Python's limits
+    source = limits.to_float_source(tree, namespace, expression=expression, key=key,
+                                    file=file)
+    code = compile(source, f"<expression {expression!r}>", "eval")
 
     def f(t: float) -> float:
         return float(eval(code, namespace, {"t": t}))  # noqa: S307 - whitelisted AST only
 
     f.expression = expression  # type: ignore[attr-defined]
-    f.tree, f.namespace = tree, namespace  # type: ignore[attr-defined] - evaluate_on_grid
+    f.source, f.namespace = source, namespace  # type: ignore[attr-defined] - evaluate_on_grid
     return f
 
 
@@ -185,11 +189,13 @@ def evaluate_on_grid(expression: str, times: np.ndarray) -> np.ndarray | None:
     ConfigError
         The expression is not valid.
     """
-    f = compile_expression(expression)  # the tree and namespace the per-time path runs
+    f = compile_expression(expression)  # the text and namespace the per-time path runs
+    tree = ast.parse(f.source, mode="eval")
     t = np.ascontiguousarray(times, dtype=float)
+    uses_t = {k for k, names in limits.names_used(tree).items() if "t" in names}
     try:
         with np.errstate(all="ignore"):  # IEEE results, as Python's floats give them
-            value = _on_grid(f.tree.body, t, f.namespace)
+            value = _on_grid(tree.body, t, f.namespace, uses_t)
         if isinstance(value, np.ndarray):
             return value
         if isinstance(value, list):
@@ -199,43 +205,51 @@ def evaluate_on_grid(expression: str, times: np.ndarray) -> np.ndarray | None:
         return None
 
 
-def _uses_t(node: ast.AST) -> bool:
-    return any(isinstance(n, ast.Name) and n.id == "t" for n in ast.walk(node))
-
-
-def _on_grid(node: ast.AST, t: np.ndarray, namespace: dict) -> _Value:
-    if not _uses_t(node):  # the same at every time: Python evaluates it, once
-        code = compile(ast.fix_missing_locations(ast.Expression(node)), "<constant>", "eval")
+def _on_grid(node: ast.AST, t: np.ndarray, namespace: dict, uses_t: set) -> _Value:
+    """The value of ``node`` on the grid; ``uses_t``: the ids of the nodes with ``t``.
+    Recurses only into real nesting: a left-leaning chain (a flat sum) is a loop."""
+    if id(node) not in uses_t:  # the same at every time: Python evaluates it, once
+        code = compile(unparse(node), "<constant>", "eval")
         return eval(code, namespace)  # noqa: S307 - the checked tree
     if isinstance(node, ast.Name):  # t
         return t
     if isinstance(node, ast.UnaryOp):
-        x = _on_grid(node.operand, t, namespace)
+        x = _on_grid(node.operand, t, namespace, uses_t)
         if isinstance(node.op, ast.UAdd):
             return x
         return -x if isinstance(x, np.ndarray) else _elementwise(operator.neg, x)
     if isinstance(node, ast.BinOp):
-        a, b = _on_grid(node.left, t, namespace), _on_grid(node.right, t, namespace)
-        op = type(node.op)
-        if op in _NUMPY_OPS and _is_float(a) and _is_float(b):
-            a, b = _as_float(a), _as_float(b)
-            if op is ast.Div and np.any(np.asarray(b) == 0.0):
-                raise ZeroDivisionError("float division by zero")
-            return _NUMPY_OPS[op](a, b)
-        return _elementwise(_PYTHON_OPS[op], a, b)
+        chain = [node]             # a - b + c: evaluated as (a - b) + c, left to right
+        while isinstance(chain[-1].left, ast.BinOp) and id(chain[-1].left) in uses_t:
+            chain.append(chain[-1].left)
+        value = _on_grid(chain[-1].left, t, namespace, uses_t)
+        for link in reversed(chain):
+            value = _binary(type(link.op), value,
+                            _on_grid(link.right, t, namespace, uses_t))
+        return value
     if isinstance(node, ast.Compare):
-        left = _on_grid(node.left, t, namespace)
+        left = _on_grid(node.left, t, namespace, uses_t)
         result: _Value = True
         for op, right_node in zip(node.ops, node.comparators):
-            right = _on_grid(right_node, t, namespace)
+            right = _on_grid(right_node, t, namespace, uses_t)
             result = _elementwise(lambda r, x, y, f=_COMPARE_OPS[type(op)]: r and f(x, y),
                                   result, left, right)
             left = right
         return result
     if isinstance(node, ast.Call):
-        args = [_on_grid(a, t, namespace) for a in node.args]
+        args = [_on_grid(a, t, namespace, uses_t) for a in node.args]
         return _elementwise(namespace[node.func.id], *args)  # math's, or float_pow
     raise TypeError(f"unexpected node {type(node).__name__}")  # pragma: no cover - checked
+
+
+def _binary(op: type, a: _Value, b: _Value) -> _Value:
+    """``a op b`` on the grid: numpy's ``+ - * /`` on floats, else Python's at each time."""
+    if op in _NUMPY_OPS and _is_float(a) and _is_float(b):
+        a, b = _as_float(a), _as_float(b)
+        if op is ast.Div and np.any(np.asarray(b) == 0.0):
+            raise ZeroDivisionError("float division by zero")
+        return _NUMPY_OPS[op](a, b)
+    return _elementwise(_PYTHON_OPS[op], a, b)
 
 
 def _is_float(x: _Value) -> bool:

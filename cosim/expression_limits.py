@@ -4,37 +4,56 @@
 this module bounds the work it can ask for, so that no expression can hang or crash the
 run:
 
-- size: at most :data:`MAX_CHARS` characters and :data:`MAX_NODES` syntax nodes, nesting
-  at most :data:`MAX_DEPTH` deep (1000 nested unary minuses or a 200,000-term sum are a
-  one-line :class:`~cosim.errors.ConfigError`, not a ``RecursionError``);
+- size: at most :data:`MAX_CHARS` characters, :data:`MAX_TERMS` terms (numbers, ``t``,
+  ``pi``, ``e``, ``inf``) and :data:`MAX_DEPTH` levels of nesting (:func:`measure`: a
+  flat sum or product, however long, is one level; 1000 nested unary minuses or a
+  200,000-term sum are a one-line :class:`~cosim.errors.ConfigError`, not a
+  ``RecursionError``);
 - floating point: integer literals become floats and ``**`` is a float power that gives
   ``inf`` on overflow, so ``9**9**9`` is ``inf`` (instantly), never a huge integer;
 - constant parts (without ``t``) are evaluated once at parse time: one that overflows
   to ``inf`` or ``nan`` without the constant ``inf`` written in it is an error.
+
+Every pass over a tree here is iterative and the expression is compiled from its text
+(:func:`cosim.expression_source.unparse`), so a 2,000-term sum, a left-leaning chain
+2,000 nodes deep, stays within Python's recursion limits.
 """
 
 from __future__ import annotations
 
 import ast
-import copy
+import io
 import math
+import tokenize
 
 from .errors import ConfigError
+from .expression_source import unparse
 
-__all__ = ["MAX_CHARS", "MAX_NODES", "MAX_DEPTH", "check_source", "parse_bounded",
-           "to_float_tree", "float_pow"]
+__all__ = ["MAX_CHARS", "MAX_TERMS", "MAX_DEPTH", "check_source", "parse_bounded",
+           "measure", "to_float_source", "float_pow", "names_used"]
 
 #: Longest expression accepted, in characters.
 MAX_CHARS = 10_000
-#: Most syntax nodes in one expression.
-MAX_NODES = 2_000
-#: Deepest nesting of the syntax tree.
+#: Most terms (numbers, ``t`` and the constants ``pi``, ``e``, ``inf``) in one expression.
+MAX_TERMS = 2_000
+#: Deepest nesting (:func:`measure`).
 MAX_DEPTH = 100
+
+#: Binary operators of one precedence that chain to the left without parentheses.
+_CHAIN_GROUPS = {ast.Add: 0, ast.Sub: 0, ast.Mult: 1, ast.Div: 1, ast.FloorDiv: 1,
+                 ast.Mod: 1}
 
 
 def _error(expression: str, what: str, key, file) -> ConfigError:
     shown = expression if len(expression) <= 60 else expression[:57] + "..."
     return ConfigError(f"expression {shown!r}: {what}", file=file, key=key)
+
+
+def _too_many_terms(n: int) -> str:
+    return f"{n} terms (numbers, t, pi, e, inf), at most {MAX_TERMS} are accepted"
+
+
+_TOO_DEEP = f"nested more than {MAX_DEPTH} levels deep"
 
 
 def check_source(expression: str, *, key: str | None = None, file: str | None = None) -> None:
@@ -57,9 +76,74 @@ def check_source(expression: str, *, key: str | None = None, file: str | None = 
                      "accepted", key, file)
 
 
+def _continues_chain(parent: ast.AST, child: ast.AST) -> bool:
+    """``child`` is the left operand of ``parent`` and of the same precedence (``a + b``
+    in ``a + b - c``, ``a * b`` in ``a * b / c``): the same level of a flat chain."""
+    return (isinstance(parent, ast.BinOp) and isinstance(child, ast.BinOp)
+            and child is parent.left
+            and _CHAIN_GROUPS.get(type(parent.op), -1) == _CHAIN_GROUPS.get(type(child.op), -2))
+
+
+def measure(tree: ast.AST) -> tuple[int, int]:
+    """The terms and the nesting depth of an expression tree.
+
+    Parameters
+    ----------
+    tree : ast.AST
+        A parsed expression (``ast.Expression`` or an expression node).
+
+    Returns
+    -------
+    terms : int
+        Numbers and names other than called functions (``t``, ``pi``, ``e``, ``inf``).
+    depth : int
+        Levels of nesting: a term is 1; an operator, a comparison or a call is one level
+        above its deepest operand, except the left operand of an operator of the same
+        precedence (``+ -``, or ``* / // %``), which is on its level: ``t`` is 1,
+        ``t + 1`` and a flat sum of any length 2, ``sin(t)`` 2, ``-(t*(t+1))`` 4,
+        ``2**2**t`` 3.
+
+    Examples
+    --------
+    >>> measure(ast.parse("+".join(["t"] * 2000), mode="eval"))
+    (2000, 2)
+    >>> measure(ast.parse("-" * 99 + "t", mode="eval"))
+    (1, 100)
+    """
+    if isinstance(tree, ast.Expression):
+        tree = tree.body
+    terms, depth = 0, 0
+    stack = [(tree, 1)]
+    while stack:                       # iterative: a deep tree must not recurse here
+        node, level = stack.pop()
+        depth = max(depth, level)
+        if isinstance(node, ast.Call):
+            children = node.args       # the function's name is not a term
+        elif isinstance(node, (ast.Constant, ast.Name)):
+            terms += 1
+            continue
+        else:
+            children = [c for c in ast.iter_child_nodes(node) if isinstance(c, ast.expr)]
+        stack.extend((c, level + (not _continues_chain(node, c))) for c in children)
+    return terms, depth
+
+
+def _terms_in_text(expression: str) -> int | None:
+    """Terms counted from the tokens (numbers, names not followed by ``(``), for an
+    expression too big for :func:`ast.parse`; ``None`` if it does not tokenize."""
+    try:
+        tokens = [t for t in tokenize.generate_tokens(io.StringIO(expression).readline)
+                  if t.type not in (tokenize.NEWLINE, tokenize.NL, tokenize.ENDMARKER)]
+    except (tokenize.TokenError, SyntaxError):
+        return None
+    following = [t.string for t in tokens[1:]] + [""]
+    return sum(t.type == tokenize.NUMBER or (t.type == tokenize.NAME and after != "(")
+               for t, after in zip(tokens, following))
+
+
 def parse_bounded(expression: str, *, key: str | None = None,
                   file: str | None = None) -> ast.Expression:
-    """Parse with :func:`ast.parse` and check the size and depth of the tree.
+    """Parse with :func:`ast.parse` and check the terms and depth of the tree.
 
     Parameters
     ----------
@@ -77,23 +161,49 @@ def parse_bounded(expression: str, *, key: str | None = None,
     SyntaxError
         As :func:`ast.parse` (the caller reports it).
     ConfigError
-        Nested too deeply or too many nodes.
+        More than :data:`MAX_TERMS` terms (``"2001 terms (numbers, t, pi, e, inf), at
+        most 2000 are accepted"``) or nested more than :data:`MAX_DEPTH` levels deep
+        (``"nested more than 100 levels deep"``).
     """
-    too_deep = f"nested more than {MAX_DEPTH} levels deep"
     try:
         tree = ast.parse(expression.strip(), mode="eval")
-    except (RecursionError, MemoryError):
-        raise _error(expression, too_deep, key, file) from None
-    count, stack = 0, [(tree, 1)]
-    while stack:                       # iterative: a deep tree must not recurse here
-        node, depth = stack.pop()
-        count += 1
-        if depth > MAX_DEPTH:
-            raise _error(expression, too_deep, key, file)
-        if count > MAX_NODES:
-            raise _error(expression, f"more than {MAX_NODES} terms and operators", key, file)
-        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+    except (RecursionError, MemoryError):  # beyond the parser: thousands of terms deep
+        terms = _terms_in_text(expression)
+        what = _too_many_terms(terms) if terms and terms > MAX_TERMS else _TOO_DEEP
+        raise _error(expression, what, key, file) from None
+    terms, depth = measure(tree)
+    if terms > MAX_TERMS:
+        raise _error(expression, _too_many_terms(terms), key, file)
+    if depth > MAX_DEPTH:
+        raise _error(expression, _TOO_DEEP, key, file)
     return tree
+
+
+def names_used(tree: ast.AST) -> dict[int, frozenset]:
+    """For every node of ``tree`` (by ``id``), the names of terms below it or it.
+
+    Parameters
+    ----------
+    tree : ast.AST
+
+    Returns
+    -------
+    dict
+        ``id(node) -> frozenset`` of the ``ast.Name`` ids at or below the node (function
+        names of calls included), computed bottom-up without recursion.
+    """
+    order, stack = [], [tree]
+    while stack:
+        node = stack.pop()
+        order.append(node)
+        stack.extend(ast.iter_child_nodes(node))
+    below: dict[int, frozenset] = {}
+    for node in reversed(order):       # children before their parents
+        names = frozenset((node.id,)) if isinstance(node, ast.Name) else frozenset()
+        for child in ast.iter_child_nodes(node):
+            names |= below[id(child)]
+        below[id(node)] = names
+    return below
 
 
 def float_pow(base: float, exponent: float) -> float:
@@ -122,37 +232,9 @@ def float_pow(base: float, exponent: float) -> float:
         return math.nan
 
 
-class _ToFloat(ast.NodeTransformer):
-    """Integer constants -> floats, ``a ** b`` -> ``_pow(a, b)``."""
-
-    def __init__(self, expression, key, file):
-        self.where = (expression, key, file)
-
-    def visit_Constant(self, node):
-        if isinstance(node.value, int) and not isinstance(node.value, bool):
-            try:
-                return ast.copy_location(ast.Constant(float(node.value)), node)
-            except OverflowError:
-                raise _error(self.where[0], "an integer too large for a float", *self.where[1:])
-        return node
-
-    def visit_BinOp(self, node):
-        self.generic_visit(node)
-        if isinstance(node.op, ast.Pow):
-            call = ast.Call(func=ast.Name("_pow", ast.Load()), args=[node.left, node.right],
-                            keywords=[])
-            return ast.copy_location(call, node)
-        return node
-
-
-def _uses_t_or_inf(node: ast.AST) -> tuple[bool, bool]:
-    names = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
-    return "t" in names, "inf" in names
-
-
-def to_float_tree(tree: ast.Expression, namespace: dict, *, expression: str,
-                  key: str | None = None, file: str | None = None) -> ast.Expression:
-    """Rewrite a checked tree for floating-point evaluation and test its constant parts.
+def to_float_source(tree: ast.Expression, namespace: dict, *, expression: str,
+                    key: str | None = None, file: str | None = None) -> str:
+    """The floating-point text of a checked tree, its constant parts tested.
 
     Parameters
     ----------
@@ -167,8 +249,9 @@ def to_float_tree(tree: ast.Expression, namespace: dict, *, expression: str,
 
     Returns
     -------
-    ast.Expression
-        The rewritten tree, ready for :func:`compile`.
+    str
+        The expression with integer literals as floats and ``a ** b`` as
+        ``_pow(a, b)`` (:func:`float_pow`), ready for :func:`compile` in ``namespace``.
 
     Raises
     ------
@@ -178,29 +261,35 @@ def to_float_tree(tree: ast.Expression, namespace: dict, *, expression: str,
     """
     namespace["_pow"] = float_pow
     _check_constant_parts(tree, namespace, expression, key, file)
-    return ast.fix_missing_locations(_ToFloat(expression, key, file).visit(tree))
+    return _float_text(tree, expression, key, file)
+
+
+def _float_text(node: ast.AST, expression, key, file) -> str:
+    try:
+        return unparse(node, floats=True)
+    except OverflowError:
+        raise _error(expression, "an integer too large for a float", key, file) from None
 
 
 def _check_constant_parts(tree, namespace, expression, key, file) -> None:
     """Evaluate each largest subtree without ``t`` once (in floating point)."""
+    below = names_used(tree)
     stack = [tree.body]
     while stack:
         node = stack.pop()
-        uses_t, uses_inf = _uses_t_or_inf(node)
-        if uses_t:
+        names = below[id(node)]
+        if "t" in names:
             stack.extend(c for c in ast.iter_child_nodes(node) if isinstance(c, ast.expr))
             continue
         if isinstance(node, (ast.Constant, ast.Name)):
             continue
-        part = _ToFloat(expression, key, file).visit(copy.deepcopy(node))
-        code = compile(ast.fix_missing_locations(ast.Expression(part)), "<constant part>",
-                       "eval")
+        code = compile(_float_text(node, expression, key, file), "<constant part>", "eval")
         try:
             value = eval(code, {"__builtins__": {}, **namespace})  # noqa: S307 - whitelisted
         except (ArithmeticError, ValueError) as exc:
-            raise _error(expression, f"its constant part {ast.unparse(node)!r} cannot be "
+            raise _error(expression, f"its constant part {unparse(node)!r} cannot be "
                          f"evaluated ({exc})", key, file) from None
-        if isinstance(value, float) and not math.isfinite(value) and not uses_inf:
+        if isinstance(value, float) and not math.isfinite(value) and "inf" not in names:
             what = "overflows" if math.isinf(value) else "is not a number"
-            raise _error(expression, f"its constant part {ast.unparse(node)!r} {what} "
+            raise _error(expression, f"its constant part {unparse(node)!r} {what} "
                          f"({value})", key, file)

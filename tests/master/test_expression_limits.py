@@ -85,3 +85,122 @@ def test_huge_integer_is_a_one_line_error(tmp_path, how):
     assert proc.returncode == 2, err[-500:]
     assert err.startswith(prefix) and err.count("\n") == 1 and "Traceback" not in err
     assert "4400 digits" in err and "at most 4300" in err
+
+
+# ---- the documented limits (docs/master.md, source "expression"): 10,000 characters,
+# 2,000 terms, 100 levels of nesting; a flat sum or product of any length is one level
+
+def _sum(n, term="t"):
+    return "+".join([term] * n)
+
+
+def _grid_matches(expression):
+    import numpy as np
+    from cosim.expression import evaluate_on_grid
+    times = np.linspace(0.0, 2.0, 9)
+    f = compile_expression(expression)
+    expected = np.array([f(x) for x in times])
+    return np.array_equal(evaluate_on_grid(expression, times), expected)
+
+
+@pytest.mark.parametrize("n", [99, 2000])
+def test_a_flat_sum_of_up_to_2000_terms_is_accepted(n):
+    f = compile_expression(_sum(n))
+    assert f(1.5) == 1.5 * n and _grid_matches(_sum(n))
+
+
+def test_2000_terms_and_100_levels_at_once_are_accepted():
+    """The two limits together: a 2,000-term sum inside 98 calls is 100 levels deep (a
+    syntax tree 2,100 nodes deep, beyond Python's own recursive tools)."""
+    from cosim.expression_limits import measure
+    import ast
+    expression = "sin(" * 98 + _sum(1000, "t") + "-" + _sum(1000, "0.5") + ")" * 98
+    assert measure(ast.parse(expression, mode="eval")) == (2000, 100)
+    f = compile_expression(expression)
+    value = 1000 * 1.5 - 0.5 + 0.5 * 999     # every partial sum is exact
+    for _ in range(98):
+        value = math.sin(value)
+    assert f(1.5) == value and _grid_matches(expression)
+
+
+@pytest.mark.parametrize("expression,terms", [
+    (_sum(2001), 2001),
+    (_sum(1000, "t") + "*" + _sum(1001, "2"), 2001),
+    ("max(" + ",".join(["t"] * 2001) + ")", 2001),
+    (_sum(4999, "1") + "+t", 5000),     # too many for Python's parser on some versions
+])
+def test_more_than_2000_terms_are_refused(expression, terms):
+    with pytest.raises(ConfigError) as info:
+        compile_expression(expression, key="components.src.expression")
+    assert str(info.value).endswith(f"': {terms} terms (numbers, t, pi, e, inf), at most "
+                                    "2000 are accepted"), str(info.value)
+    assert "components.src.expression" in str(info.value)
+
+
+def test_max_terms_are_accepted_in_a_call_and_a_product():
+    assert compile_expression("max(" + ",".join(["t"] * 1999) + ", 7)")(1.5) == 7.0
+    assert compile_expression("*".join(["t"] * 2000))(1.0) == 1.0
+    assert _grid_matches("*".join(["t"] * 1000 + ["1.001"] * 1000))
+
+
+def _alternating(k):
+    """((t + t) * t + t) * ...: each operator the left operand of one of another
+    precedence, k levels above t."""
+    expression = "t"
+    for i in range(k):
+        expression = f"({expression} {'+*'[i % 2]} t)"
+    return expression
+
+
+@pytest.mark.parametrize("nest", [
+    lambda k: "-" * k + "t",                              # unary minuses
+    lambda k: "sin(" * k + "t" + ")" * k,                 # calls
+    lambda k: "t-(" * k + "t" + ")" * k,                  # right operands
+    lambda k: "2**" * k + "t",                            # a power tower
+    lambda k: _alternating(k),                            # left operands of another precedence
+], ids=["unary", "calls", "right-operands", "power-tower", "left-operands"])
+def test_nesting_at_100_levels_is_accepted_and_at_101_refused(nest):
+    import ast
+    from cosim.expression_limits import measure
+    at_limit, over = nest(99), nest(100)
+    assert measure(ast.parse(at_limit, mode="eval"))[1] == 100
+    assert measure(ast.parse(over, mode="eval"))[1] == 101
+    compile_expression(at_limit)
+    with pytest.raises(ConfigError) as info:
+        compile_expression(over)
+    assert str(info.value).endswith("': nested more than 100 levels deep"), str(info.value)
+
+
+def test_the_documented_example_of_levels():
+    import ast
+    from cosim.expression_limits import measure
+    assert measure(ast.parse("-(t*(t+1))", mode="eval")) == (3, 4)
+    assert measure(ast.parse("t", mode="eval")) == (1, 1)
+    assert measure(ast.parse("t - 1 + t*2/3 - sin(t)", mode="eval")) == (6, 3)
+
+
+def test_a_parenthesized_left_chain_is_one_level():
+    import ast
+    from cosim.expression_limits import measure
+    expression = "(" * 150 + "t" + "*t)" * 150       # ((t*t)*t)...: the same tree as t*t*t
+    assert measure(ast.parse(expression, mode="eval")) == (151, 2)
+    assert compile_expression(expression)(1.0) == 1.0
+
+
+def test_10000_characters_are_accepted_and_10001_refused():
+    at_limit = "t*1." + "0" * 9996
+    assert len(at_limit) == 10_000 and compile_expression(at_limit)(2.0) == 2.0
+    with pytest.raises(ConfigError) as info:
+        compile_expression(at_limit + "0")
+    assert str(info.value).endswith("': 10001 characters, at most 10000 are accepted")
+
+
+def test_limits_are_refused_on_the_command_line_in_one_line(tmp_path):
+    proc, path = _cosim_run(tmp_path, _sum(2001))
+    err = proc.stderr
+    assert proc.returncode == 2, err[-500:]
+    assert err.startswith(f"cosim: error: {path}: components.src.expression: expression ")
+    assert err.endswith(": 2001 terms (numbers, t, pi, e, inf), at most 2000 are "
+                        "accepted\n") and "Traceback" not in err
+    proc, _ = _cosim_run(tmp_path, _sum(2000))
+    assert proc.returncode == 0, proc.stderr[-500:]
