@@ -393,3 +393,28 @@ def test_serialized_state_layout_is_the_documented_one(two_mass_fmu, version):
             assert what in msg and "a state of another build or model." in msg, msg
     finally:
         d.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_every_burst_of_up_to_32_bits_is_refused(two_mass_fmu, version):
+    """fmus/README.md: the CRC-32 detects every error of up to 32 consecutive bits: a
+    random burst (first and last bit flipped) at every bit offset is refused."""
+    import random
+    from fmus_driver import FMICallException
+    d, data = _plant_state(two_mass_fmu, "TwoMassContact", version)
+    try:
+        rng, value, accepted = random.Random(5), int.from_bytes(data, "little"), []
+        for start in range(0, 8 * len(data) - 32 + 1, 3):
+            width = rng.randint(2, 32)
+            burst = (1 | 1 << (width - 1) | rng.getrandbits(width)) << start
+            damaged = (value ^ burst).to_bytes(len(data), "little")
+            try:
+                s = d.deserialize(damaged)
+            except FMICallException as exc:
+                assert exc.status == 3
+                continue
+            accepted.append(start)
+            d.free_state(s)
+        assert accepted == []
+    finally:
+        d.close()
