@@ -1,16 +1,31 @@
-"""One sweep at a time per output folder: ``DIR/.sweep.lock`` holds the PID.
+"""One sweep at a time per output folder: an exclusive ``flock`` on ``DIR/.sweep.lock``.
 
-:func:`acquire` creates the lock file exclusively; if it exists and names a process
-that is alive, the sweep is refused (:class:`OutputLocked`, a user error: ``cosim sweep``
-exits 2 with one line naming the holder's PID); a lock left by a process that died
-(``kill -9``, a crash) is taken over.  The folders locked by this process are also
-kept in memory, so that a second sweep started from the same process (another thread,
-or a sweep started inside a point function) is refused with the same message, naming
-this process's PID.
+:func:`acquire` opens ``DIR/.sweep.lock`` and takes an exclusive, non-blocking
+:func:`fcntl.flock` on it.  The kernel holds that lock for the open file, so it is
+released when the holder closes it or dies in any way (``kill -9``, a crash, a power
+loss of a client of a network file system aside): there is no stale lock to guess
+about, and no check-then-remove.  The file also holds a note, ``"<PID> <host>"``,
+written once the lock is held, for the message of the sweep that is refused
+(:class:`OutputLocked`, a user error: ``cosim sweep`` exits 2 with one line naming the
+holder's PID).  The note is only information: an empty or unreadable note of a lock
+that is held still refuses, and a note left in a file nobody holds is ignored.
+
+:func:`release` removes the file while still holding the lock, then closes it.  A
+process that opened the file just before it was removed may get the lock of the
+removed file; :func:`acquire` therefore checks, once it holds a lock, that the path
+still names the file it locked, and starts again otherwise.  The folders locked by
+this process are also kept in memory, so that a second sweep started from the same
+process (another thread, or a sweep started inside a point function) is refused with
+the same message, naming this process's PID.
+
+The lock is held by the open file description: processes forked by the sweep (its pool
+workers) share it, so it is released when the sweep and its workers have all ended.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import os
 import socket
 import threading
@@ -18,13 +33,16 @@ from pathlib import Path
 
 from ..errors import UserError
 
-__all__ = ["OutputLocked", "acquire", "release", "LOCK_NAME"]
+__all__ = ["OutputLocked", "acquire", "release", "holder", "LOCK_NAME"]
 
 LOCK_NAME = ".sweep.lock"
 
-#: Lock files held by this process (resolved paths), guarded by ``_HELD_GUARD``.
-_HELD: set[str] = set()
+#: Descriptors of the lock files held by this process, by resolved path; guarded by
+#: ``_HELD_GUARD``.
+_HELD: dict[str, int] = {}
 _HELD_GUARD = threading.Lock()
+#: Attempts of :func:`acquire` when the file it locked was removed under it.
+_ATTEMPTS = 100
 
 
 class OutputLocked(UserError):
@@ -34,32 +52,33 @@ class OutputLocked(UserError):
     ----------
     out_dir : Path
         The folder.
-    pid : int
-        The holder's process id.
+    pid : int or None
+        The holder's process id (``None`` when it has not written its note yet).
     """
 
-    def __init__(self, out_dir: Path, pid: int) -> None:
+    def __init__(self, out_dir: Path, pid: int | None) -> None:
         self.out_dir, self.pid = out_dir, pid
-        super().__init__(f"{out_dir}: another sweep (PID {pid}) is writing to this folder; "
+        who = f"another sweep (PID {pid})" if pid is not None else "another sweep"
+        super().__init__(f"{out_dir}: {who} is writing to this folder; "
                          f"wait for it to finish or use another --out "
                          f"(lock file {out_dir / LOCK_NAME})")
 
 
-def _alive(pid: int) -> bool:
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:   # exists, another user's
-        return True
-    return True
+def holder(path: str | Path) -> tuple[int, str] | None:
+    """The note of a lock file: ``(pid, host)`` of the process that wrote it.
 
+    Parameters
+    ----------
+    path : str or Path
+        The lock file.
 
-def _holder(path: Path) -> tuple[int, str] | None:
+    Returns
+    -------
+    tuple or None
+        ``None`` when the file is missing, empty or not a note.
+    """
     try:
-        pid_text, _, host = path.read_text(encoding="utf-8").strip().partition(" ")
+        pid_text, _, host = Path(path).read_text(encoding="utf-8").strip().partition(" ")
         return int(pid_text), host
     except (OSError, ValueError):
         return None
@@ -81,46 +100,51 @@ def acquire(out_dir: str | Path) -> Path:
     Raises
     ------
     OutputLocked
-        A live process on this host holds it, this process included (a sweep
-        started while another one of this process writes there).
+        Another process holds it, or this process does (a sweep started while another
+        one of this process writes there).
     """
     path = Path(out_dir) / LOCK_NAME
     key = str(path.resolve())
     with _HELD_GUARD:
         if key in _HELD:    # a sweep of this process writes there
             raise OutputLocked(Path(out_dir), os.getpid())
-        _take(path, Path(out_dir))
-        _HELD.add(key)
+        _HELD[key] = _lock(path, Path(out_dir))
     return path
 
 
-def _take(path: Path, out_dir: Path) -> None:
-    """Create the lock file, taking over a stale one (dead holder, unreadable, or a
-    file naming this PID that this process does not hold: left by an earlier
-    process with the same PID)."""
-    me = f"{os.getpid()} {socket.gethostname()}"
-    for _ in range(3):
+def _lock(path: Path, out_dir: Path) -> int:
+    """Open ``path`` and hold an exclusive flock on it; return the descriptor."""
+    for _ in range(_ATTEMPTS):
         try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        except FileExistsError:
-            holder = _holder(path)
-            if holder is not None and holder[0] != os.getpid() and \
-                    (holder[1] != socket.gethostname() or _alive(holder[0])):
-                raise OutputLocked(out_dir, holder[0]) from None
-            try:
-                path.unlink()
-            except FileNotFoundError:
-                pass
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise UserError(f"{path}: a symbolic link, not a sweep's lock file (not "
+                                f"followed); remove it") from None
+            raise
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise
+            note = holder(path)
+            raise OutputLocked(out_dir, note[0] if note else None) from None
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(path, follow_symlinks=False))
+        except FileNotFoundError:
+            same = False
+        if not same:   # removed (released) after we opened it: lock the new file
+            os.close(fd)
             continue
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(me + "\n")
-        return
-    holder = _holder(path)
-    raise OutputLocked(out_dir, holder[0] if holder else -1)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
+        return fd
+    raise OutputLocked(out_dir, None)
 
 
 def release(path: Path) -> None:
-    """Remove the lock file if this process still holds it.
+    """Remove the lock file and release the lock, if this process holds it.
 
     Parameters
     ----------
@@ -128,10 +152,13 @@ def release(path: Path) -> None:
         As returned by :func:`acquire`.
     """
     with _HELD_GUARD:
-        _HELD.discard(str(path.resolve()))
-    holder = _holder(path)
-    if holder is not None and holder[0] == os.getpid():
-        try:
-            path.unlink()
-        except FileNotFoundError:
-            pass
+        fd = _HELD.pop(str(path.resolve()), None)
+    if fd is None:
+        return
+    try:
+        if os.path.samestat(os.fstat(fd), os.stat(path, follow_symlinks=False)):
+            path.unlink()   # while holding it: a process that opened it starts again
+    except FileNotFoundError:   # removed by hand: nothing to remove
+        pass
+    finally:
+        os.close(fd)

@@ -62,9 +62,12 @@ def test_second_sweep_into_the_same_folder_is_refused(loop_sweep, tmp_path, caps
     sweep_file = loop_sweep(num=2, gains="[2.0]")
     out = tmp_path / "out"
     out.mkdir()
-    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    script = ("import sys; from cosim.study.lock import acquire; acquire(sys.argv[1]); "
+              "print('held', flush=True); sys.stdin.read()")
+    holder = subprocess.Popen([sys.executable, "-c", script, str(out)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
     try:
-        (out / ".sweep.lock").write_text(f"{holder.pid} {os.uname().nodename}\n")
+        assert holder.stdout.readline() == "held\n"   # it holds the lock now
         with pytest.raises(OutputLocked, match=f"another sweep \\(PID {holder.pid}\\)"):
             _run(sweep_file, out)
         assert main(["sweep", str(sweep_file), "--out", str(out), "--workers", "1",
@@ -76,7 +79,8 @@ def test_second_sweep_into_the_same_folder_is_refused(loop_sweep, tmp_path, caps
     finally:
         holder.kill()
         holder.wait()
-    # the holder is dead now: its stale lock is taken over, and released at the end
+    # the holder is dead (kill -9): the kernel released its lock; released at the end
+    assert (out / ".sweep.lock").exists()
     result = _run(sweep_file, out)
     assert result.n_computed == len(_point_files(out)) > 0
     assert not (out / ".sweep.lock").exists()
