@@ -19,6 +19,7 @@ __all__ = [
     "ComponentRaised",
     "StepFailed",
     "CallTimedOut",
+    "WallClockFailure",
     "InitializationRejected",
     "FMUTerminated",
     "SignalConversionError",
@@ -151,7 +152,16 @@ class ComponentRaised(StepFailed):
                      f"t = {time:.16g}{detail}",)
 
 
-class CallTimedOut(StepFailed):
+class WallClockFailure(CosimError):
+    """A failure that depends on the machine's speed and load, not on the configuration
+    alone (a wall-clock limit was reached).
+
+    A sweep does not store a point that ended with one (``cosim.study``): a rerun, on a
+    quieter machine or with a larger limit, computes it again.
+    """
+
+
+class CallTimedOut(StepFailed, WallClockFailure):
     """A call of a process-isolated component did not return within its limit
     (:mod:`cosim.isolation`); the component's process was killed.
 

@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..component import Component
-from ..errors import ConfigError, CosimError, RollbackNotSupported, StepFailed
+from ..errors import ConfigError, CosimError, RollbackNotSupported, StepFailed, WallClockFailure
 from ..recording import Recorder
 from ..references import class_label
 from ..results import RunResult
@@ -335,6 +335,8 @@ class Master:
             e = rs.error
             metadata["terminated_by"] = {"component": e.component, "time": e.time,
                                          "call": e.call}
+        if isinstance(rs.error, WallClockFailure):  # the machine's speed, not the run's
+            metadata["wall_clock_failure"] = True
         return RunResult(rs.recorder.data(), metadata, rs.status, rs.message,
                          rs.failure_time, n_rows=rs.recorder.rows)
 

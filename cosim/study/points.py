@@ -22,6 +22,7 @@ import json
 import math
 import multiprocessing
 import os
+import subprocess
 import time
 import traceback
 from collections.abc import Callable, Mapping
@@ -32,13 +33,14 @@ import numpy as np
 
 from .. import watchdog
 from ..atomic import atomic_path
+from ..errors import WallClockFailure
 from ..results import write_csv
 from .config import MetricSpec
 from .metrics import METRICS, MetricError
 
 __all__ = [
     "RunOutcome", "Runner", "FunctionRunner", "PointTask", "compute_point",
-    "evaluate_metric", "metrics_fingerprint", "overrides_key",
+    "evaluate_metric", "metrics_fingerprint", "overrides_key", "WALL_CLOCK_ERRORS",
 ]
 
 
@@ -168,6 +170,11 @@ def evaluate_metric(spec: MetricSpec, data: np.ndarray) -> float:
     return float(fn(t, x, window=window, **options))
 
 
+#: Exceptions of a failed point that depend on the machine's speed and load (a
+#: wall-clock limit), not on the point: such a point is a failed row, not stored.
+WALL_CLOCK_ERRORS = (WallClockFailure, TimeoutError, subprocess.TimeoutExpired)
+
+
 def _clean(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -176,7 +183,11 @@ def compute_point(task: PointTask) -> dict:
     """Run one point and compute its metrics (executed in a worker).
 
     Never raises for a failing run: an exception becomes ``status = "failed"`` with
-    ``reason`` = the exception's type and message.
+    ``reason`` = the exception's type and message.  A failure that depends on the
+    wall clock (the point's ``timeout``, the scenario's ``simulation.timeout``, an
+    isolated call over its ``isolation_timeout``: :data:`WALL_CLOCK_ERRORS` raised, or
+    ``metadata["wall_clock_failure"]`` of the outcome) is a ``"failed"`` record marked
+    ``timed_out``, which the sweep does not store.
 
     Parameters
     ----------
@@ -221,8 +232,12 @@ def compute_point(task: PointTask) -> dict:
             status, timed_out = "failed", True
         elif status != "failed":
             status, reason = "failed", f"unknown run status {status!r}"
+        if status != "ok" and outcome.metadata.get("wall_clock_failure"):
+            # e.g. an isolated FMU call over its isolation_timeout (also with
+            # on_failure = "diverged"): a failed row, computed again next time
+            status, diverged_time, timed_out = "failed", None, True
     except Exception as exc:  # noqa: BLE001 - a failing point is a result, not a crash
-        status = "failed"
+        status, timed_out = "failed", isinstance(exc, WALL_CLOCK_ERRORS)
         reason = f"{type(exc).__name__}: {exc}".strip()
         if not str(exc):
             reason += " " + traceback.format_exc(limit=2).splitlines()[-1]
