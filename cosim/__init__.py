@@ -13,26 +13,40 @@ Writing a controller (see :mod:`cosim.controller`)::
     def P(t, y, p):
         return p.k * y.e
 
-``cosim.sampled_controller``, ``cosim.Controller``, ``cosim.SampledController`` and
-``cosim.Parameter`` are imported on first use (they load ``controllers``).
+Every public name is imported on first use (``cosim.sampled_controller`` and the
+other controller-writing names load ``controllers``).
 """
 
 __version__ = "0.1.0"
 
-from .master import Connection, Master, MasterOptions  # noqa: E402
-from .results import RunResult  # noqa: E402
-from .scenario import Scenario, load_scenario  # noqa: E402
+from . import startup as _startup  # noqa: E402 - first: the command's start-up signals
+
+_startup.install()
 
 __all__ = ["__version__", "load_scenario", "Scenario", "RunResult", "Master", "MasterOptions",
            "Connection", "sampled_controller", "Controller", "SampledController", "Parameter"]
 
-_LAZY = {"sampled_controller", "Controller", "SampledController", "Parameter"}
+#: Public names, imported on first use from their modules: ``import cosim`` itself
+#: imports nothing heavy, so that the command line installs its signal handlers before
+#: numpy and the master load (a Ctrl-C during start-up ends quietly).
+_LAZY = {"Connection": "master", "Master": "master", "MasterOptions": "master",
+         "RunResult": "results", "Scenario": "scenario", "load_scenario": "scenario",
+         "sampled_controller": "controller", "Controller": "controller",
+         "SampledController": "controller", "Parameter": "controller"}
+#: Sub-packages that ``import cosim`` used to import: still reachable as attributes.
+_SUBMODULES = {"master", "results", "scenario"}
 
 
 def __getattr__(name: str):
-    """The controller-writing API, imported on first use (keeps ``import cosim`` light)."""
-    if name in _LAZY:
-        from . import controller
+    """The public API, imported on first use (keeps ``import cosim`` light)."""
+    import importlib
 
-        return getattr(controller, name)
+    if name in _LAZY:
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'cosim' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__) | _SUBMODULES)

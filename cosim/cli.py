@@ -84,7 +84,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+    """Run the command line; returns the exit code.
+
+    SIGINT and SIGTERM are handled from the start, whatever disposition the process
+    inherited (:func:`cosim.watchdog.interruptible`): during start-up (imports,
+    loading, building) they end the command with one line and ``128 + signal`` (130,
+    143); a second one ends it at once, quietly.
+    """
+    from .watchdog import RunInterrupted, interruptible
+
+    try:
+        with interruptible(final=True, stuck="it did not stop within a few seconds"):
+            return _run_command(argv)
+    except RunInterrupted as exc:  # SIGINT / SIGTERM before the command handled it
+        print(f"cosim: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return 130
+
+
+def _run_command(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     configure_logging(args.verbose)
@@ -93,9 +113,6 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"cosim: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("cosim: interrupted", file=sys.stderr)
-        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

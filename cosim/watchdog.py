@@ -11,8 +11,9 @@ watchdog calls its ``on_hang`` action, which for ``cosim run`` and sweep workers
 line on stderr and end the process with :data:`TIMEOUT_EXIT` (124).
 
 :func:`interruptible` makes SIGINT and SIGTERM raise :class:`RunInterrupted` (status
-``"interrupted"``, exit code ``128 + signal``: 130, 143), with the same fallback when
-the main thread does not react within :data:`GRACE` seconds.
+``"interrupted"``, exit code ``128 + signal``: 130, 143), whatever disposition the
+process inherited, with the same fallback when the main thread does not react within
+:data:`GRACE` seconds; a second signal ends the process at once.
 """
 
 from __future__ import annotations
@@ -28,8 +29,6 @@ import socket
 import sys
 import threading
 from collections.abc import Callable, Iterator
-
-from .streaming import active_streams
 
 __all__ = ["RunInterrupted", "RunTimeout", "Deadline", "interruptible", "exit_process",
            "hang_exit", "watchdog_policy", "exit_on_hang", "EXIT_ON_HANG", "TIMEOUT_EXIT",
@@ -102,7 +101,10 @@ def exit_process(status: str, message: str, code: int) -> None:
         The exit code.
     """
     kept = []
-    for stream in active_streams():
+    # no import here (this module stays light for the command line's start-up, and a
+    # watchdog thread must not wait for an import): no streams if it is not loaded
+    streaming = sys.modules.get("cosim.streaming")
+    for stream in (streaming.active_streams() if streaming is not None else ()):
         if stream.abandon(status, message):
             kept.append(f"{stream.rows} rows in {stream.csv_path}")
     tail = f"; partial result: {', '.join(kept)}" if kept else ""
@@ -232,32 +234,98 @@ def hang_exit(status: str, code: int) -> Callable[[str], None]:
     return act
 
 
+#: Signals received in the :func:`interruptible` blocks now active (the first first).
+_RECEIVED: list[int] = []
+#: Nesting depth of the active :func:`interruptible` blocks.
+_DEPTH = 0
+
+
+def _end_at_once(signum: int) -> None:
+    """A second signal: finish the streamed results and end the process now.
+
+    Runs in the main thread (a Python signal handler), which may be inside a stream's
+    write: the streams are finished from another thread (:func:`exit_process`, which
+    waits for that write), while the main thread waits here.
+    """
+    first = _RECEIVED[0]
+    message = f"interrupted by {signal.Signals(first).name}, then " \
+              f"{signal.Signals(signum).name} again: ended at once"
+    threading.Thread(target=exit_process, args=("interrupted", message, 128 + first),
+                     name="cosim-signals-exit", daemon=True).start()
+    threading.Event().wait()   # the thread ends the process
+
+
+def _redeliver_swallowed(previous: Callable) -> Callable:
+    """A :data:`sys.unraisablehook` for the :func:`interruptible` blocks.
+
+    A signal handler runs between two bytecodes of the main thread, which may be code
+    whose exceptions Python reports and drops (an ``os.register_at_fork`` callback
+    while a pool forks, a ``__del__``): the :class:`RunInterrupted` would be printed
+    (``Exception ignored in ...`` and a traceback) and lost.  This hook drops the
+    report instead and delivers the signal again (:func:`_thread.interrupt_main`, from
+    another thread), so that it raises in the main thread once it has left that code;
+    other reports go to ``previous``.
+    """
+    import _thread
+
+    def hook(unraisable) -> None:
+        exc = unraisable.exc_value
+        if isinstance(exc, RunInterrupted) and not isinstance(exc, RunTimeout) and \
+                exc.signum in _RECEIVED:
+            _RECEIVED.remove(exc.signum)   # the next delivery is a first signal again
+            # from another thread (which this one does not wait for): delivered from
+            # the main thread it would raise at once, inside this hook
+            _thread.start_new_thread(_thread.interrupt_main, (exc.signum,))
+            return
+        previous(unraisable)
+    return hook
+
+
+def _quiet_exit(signum: int, frame) -> None:
+    """Handler left by ``interruptible(final=True)`` after a signal: the process is
+    ending, a further signal ends it at once without a traceback."""
+    os._exit(128 + (_RECEIVED[0] if _RECEIVED else signum))
+
+
 @contextlib.contextmanager
-def interruptible(grace: float = GRACE) -> Iterator[None]:
+def interruptible(grace: float = GRACE, *, final: bool = False,
+                  stuck: str = "the FMU call did not return") -> Iterator[None]:
     """SIGINT and SIGTERM raise :class:`RunInterrupted` in the main thread.
 
-    If the main thread has not left the block ``grace`` seconds after the signal
-    (stuck in an FMU call), a watchdog thread finishes the streamed results with
-    status ``"interrupted"`` and ends the process with ``128 + signal``.  Only in the
-    main thread (elsewhere, a no-op).
+    The handlers are installed whatever the disposition inherited (a command started
+    in the background of a script inherits SIGINT ignored), and restored at the end of
+    the block.  Only the first signal raises: a second one (in this block or in a
+    nested one) finishes the streamed results with status ``"interrupted"`` and ends
+    the process at once, with the first signal's ``128 + signal``.  If the main thread
+    has not left the block ``grace`` seconds after the first signal (stuck in an FMU
+    call), a watchdog thread does the same.  Only in the main thread (elsewhere, a
+    no-op).
 
     Parameters
     ----------
     grace : float
         Seconds given to the main thread after a signal.
+    final : bool
+        The block is the whole life of the process (the command line): when a signal
+        was received, the handlers are not restored at its end, a further signal ends
+        the process at once (no traceback while it shuts down).
+    stuck : str
+        What the line printed when the main thread did not react says happened.
     """
+    global _DEPTH
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum, frame):
+        if _RECEIVED:   # a second signal: do not interrupt the clean-up, end now
+            _end_at_once(signum)
+        _RECEIVED.append(signum)
         raise RunInterrupted(f"interrupted by {signal.Signals(signum).name}", signum)
 
     rsock, wsock = socket.socketpair()
     rsock.setblocking(False)
     wsock.setblocking(False)
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    old_fd = signal.set_wakeup_fd(wsock.fileno(), warn_on_full_buffer=False)
     done = threading.Event()
 
     def watch() -> None:
@@ -273,18 +341,32 @@ def interruptible(grace: float = GRACE) -> Iterator[None]:
             if not signums or done.wait(grace):
                 continue
             name = signal.Signals(signums[0]).name
-            exit_process("interrupted", f"interrupted by {name}; the FMU call did not "
-                         f"return, process ended", 128 + signums[0])
+            exit_process("interrupted", f"interrupted by {name}; {stuck}, process ended",
+                         128 + signums[0])
 
     thread = threading.Thread(target=watch, name="cosim-signals", daemon=True)
     thread.start()
-    try:
+    old: dict = {}
+    old_fd = None
+    old_hook = sys.unraisablehook
+    sys.unraisablehook = _redeliver_swallowed(old_hook)
+    _DEPTH += 1
+    try:  # a signal from the first handler installed on raises inside the block
+        old_fd = signal.set_wakeup_fd(wsock.fileno(), warn_on_full_buffer=False)
+        for s in (signal.SIGINT, signal.SIGTERM):
+            old[s] = signal.signal(s, handler)
         yield
     finally:
+        _DEPTH -= 1
+        sys.unraisablehook = old_hook
         done.set()
-        signal.set_wakeup_fd(old_fd)
+        if old_fd is not None:
+            signal.set_wakeup_fd(old_fd)
+        keep = final and bool(_RECEIVED)
         for s, h in old.items():
-            signal.signal(s, h)
+            signal.signal(s, _quiet_exit if keep else h)
+        if _DEPTH == 0 and not keep:
+            _RECEIVED.clear()
         thread.join(timeout=1.0)
         rsock.close()
         wsock.close()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 from pathlib import Path
 
 from ..cli_run import positive_seconds
@@ -77,6 +78,11 @@ def _run(args: argparse.Namespace) -> int:
             result = sweep.run(out, workers=args.workers, client=client,
                                progress=False if args.no_progress else None,
                                timeout=args.timeout)
+    except watchdog.RunInterrupted as exc:  # SIGINT / SIGTERM (cosim.cli handles them)
+        stored = len(list((out / "points").glob("*.json")))
+        print(f"cosim: {exc}; {stored} points stored in {out / 'points'}, the same command "
+              f"computes the others", file=sys.stderr)
+        return exc.exit_code
     finally:
         if client is not None:
             client.close()

@@ -6,7 +6,8 @@ which yields ``(index, result, error)`` for each item as it completes:
 * :class:`SerialExecutor` - in this process, in order;
 * :class:`ProcessExecutor` - a local :class:`concurrent.futures.ProcessPoolExecutor`
   (the default, one worker per core); its workers end with the sweep's process, even
-  after ``kill -9`` (:func:`die_with_parent`);
+  after ``kill -9`` (:func:`die_with_parent`), and leave SIGINT to it
+  (:func:`worker_signals`);
 * :class:`DaskExecutor` - a ``dask.distributed.Client`` (any cluster, including a
   ``LocalCluster``).
 
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import abc
 import concurrent.futures as cf
+import contextlib
 import ctypes
 import os
 import signal
@@ -30,7 +32,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
-           "die_with_parent"]
+           "die_with_parent", "worker_signals"]
 
 Item = tuple[int, Any, BaseException | None]
 
@@ -89,23 +91,24 @@ class ProcessExecutor(Executor):
     def _get_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers,
-                                                initializer=die_with_parent,
+                                                initializer=_start_worker,
                                                 initargs=(os.getpid(),))
         return self._pool
 
     def imap_unordered(self, fn, items):
         pool = self._get_pool()
         futures: dict[cf.Future, int] = {}
-        for i, item in enumerate(items):
-            try:
-                futures[pool.submit(fn, item)] = i
-            except cf.process.BrokenProcessPool as exc:  # a worker died while submitting
-                self._pool = None
-                for j in range(i, len(items)):
-                    failed: cf.Future = cf.Future()
-                    failed.set_exception(exc)
-                    futures[failed] = j
-                break
+        with _workers_start_blocked():  # the first submit forks the workers
+            for i, item in enumerate(items):
+                try:
+                    futures[pool.submit(fn, item)] = i
+                except cf.process.BrokenProcessPool as exc:  # a worker died while submitting
+                    self._pool = None
+                    for j in range(i, len(items)):
+                        failed: cf.Future = cf.Future()
+                        failed.set_exception(exc)
+                        futures[failed] = j
+                    break
         try:
             for fut in cf.as_completed(futures):
                 exc = fut.exception()
@@ -132,6 +135,50 @@ class ProcessExecutor(Executor):
                 p.terminate()
         for p in processes:
             p.join(timeout=5)
+
+
+def _start_worker(parent_pid: int) -> None:
+    """Initializer of a pool worker: :func:`worker_signals`, :func:`die_with_parent`."""
+    worker_signals()
+    die_with_parent(parent_pid)
+
+
+def worker_signals() -> None:
+    """Set the signal dispositions of a pool worker, whatever it inherited.
+
+    SIGINT is ignored: the sweep's process handles Ctrl-C (a terminal sends it to the
+    workers too) and stops its pool; a worker does not print a ``KeyboardInterrupt``
+    traceback.  SIGTERM ends the worker (the default action), also when the sweep was
+    started with SIGTERM ignored or a forked worker inherited the sweep's handler: the
+    sweep stops its workers with it.  The signal wake-up descriptor a forked worker
+    inherits (the sweep's, :func:`cosim.watchdog.interruptible`) is dropped, so that a
+    worker's signal is not taken for one of the sweep's.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return
+    signal.set_wakeup_fd(-1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)  # see _workers_start_blocked
+
+
+#: The signals a sweep is stopped with.
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextlib.contextmanager
+def _workers_start_blocked() -> Iterator[None]:
+    """Fork the pool's workers with SIGINT and SIGTERM blocked (in this thread, whose
+    mask a forked child inherits): a signal that reaches a new worker before its
+    initializer has set its dispositions (:func:`worker_signals`, which unblocks them)
+    waits for them, instead of running the sweep's handler in the worker (a
+    traceback).  This process still gets its own signals (another thread takes them;
+    Python runs the handler in the main thread all the same)."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def die_with_parent(parent_pid: int, poll: float = 1.0) -> None:

@@ -99,36 +99,53 @@ def test_points_that_keep_killing_workers_are_reported_not_stored(loop_sweep, tm
     assert second.n_reused == 3 and second.n_computed == 1 + len(second.refinement)
 
 
-# Marked slow for now: run alone, or after tests/master and tests/study, it passes
-# (every run here); at the end of a whole default run from a fresh clone it failed 3 of
-# 3 times, the sweep process ignoring the SIGINT and running its 60 s points to the end
-# (exit 0).  The cause is not found yet (not the inherited signal dispositions or mask,
-# not the working directory); see the notes of issue 12.
-@pytest.mark.slow
-def test_interrupt_stops_promptly_and_keeps_completed_points(scenario_sweep, tmp_path):
+def _inherit(disposition):
+    """preexec_fn: start the child with SIGINT ignored, as `cmd &` in a script does."""
+    if disposition == "ignored":
+        return lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return None
+
+
+def _wait(condition, proc, what, limit=120.0):
+    """Wait for ``condition()`` (an event: a file appears, grows); the limit only
+    catches a hang."""
+    deadline = time.monotonic() + limit
+    while not condition():
+        assert proc.poll() is None, proc.stderr.read().decode()
+        assert time.monotonic() < deadline, f"sweep made no progress: {what}"
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_interrupt_stops_promptly_and_keeps_completed_points(scenario_sweep, tmp_path,
+                                                             inherited):
+    """SIGINT to the sweep process stops it at once, whatever disposition it inherited
+    (ignored: a background job of a script, where it used to run to the end, exit 0)."""
     # the two runs at h = 1.25 s sleep 60 s in the subprocess: Ctrl-C must not wait for them
-    sweep_file = scenario_sweep(periods="[0.01, 0.02, 0.05, 1.25]", bad=False)
+    counter = tmp_path / "counter.txt"   # one line per run started (its setup)
+    sweep_file = scenario_sweep(periods="[0.01, 0.02, 0.05, 1.25]", bad=False,
+                                set=f'"components.plant.parameters.counter" = "{counter}"')
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "cosim.cli", "sweep", str(sweep_file), "--out", str(out),
            "--workers", "2"]
     env = dict(os.environ, STUDY_SLOW_STEP="1.25:60")
     with subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, env=env,
-                          cwd=tmp_path) as proc:
-        deadline = time.monotonic() + 60
-        while len(list((out / "points").glob("*.json"))) < 6:  # the fast points are stored
-            assert proc.poll() is None, proc.stderr.read().decode()
-            assert time.monotonic() < deadline, "sweep made no progress"
-            time.sleep(0.02)
-        time.sleep(0.5)  # the slow points are running
-        # SIGINT to the sweep process only (a terminal's Ctrl-C reaches the workers too
-        # and interrupts them anyway): the sweep must stop its pool, not wait for it
+                          cwd=tmp_path, preexec_fn=_inherit(inherited)) as proc:
+        _wait(lambda: len(list((out / "points").glob("*.json"))) == 6, proc, "fast points")
+        _wait(lambda: _count(counter) == 8, proc, "the slow points started")
+        # SIGINT to the sweep process only (a terminal's Ctrl-C reaches the workers too,
+        # which leave it to the sweep): the sweep must stop its pool, not wait for it
         os.kill(proc.pid, signal.SIGINT)
         t0 = time.monotonic()
         _, err = proc.communicate(timeout=50)
         assert time.monotonic() - t0 < 10.0  # not waiting for the 60 s runs
     assert proc.returncode == 130
-    assert err.decode().strip().splitlines()[-1] == "cosim: interrupted"
+    err = err.decode()
+    assert "Traceback" not in err
+    assert err.splitlines() == [f"cosim: interrupted by SIGINT; 6 points stored in "
+                                f"{out / 'points'}, the same command computes the others"]
     assert len(_records(out / "points")) == 6
+    assert not (out / ".sweep.lock").exists()
     result = load_sweep(sweep_file).run(out, workers=2)  # without the slow step
     assert result.n_reused == 6 and result.n_computed == 2 + len(result.refinement)
     assert [r["status"] for r in result.rows[-2:]] == ["diverged", "diverged"]
