@@ -18,8 +18,10 @@ this process are also kept in memory, so that a second sweep started from the sa
 process (another thread, or a sweep started inside a point function) is refused with
 the same message, naming this process's PID.
 
-The lock is held by the open file description: processes forked by the sweep (its pool
-workers) share it, so it is released when the sweep and its workers have all ended.
+A process forked by the sweep (a pool worker, an isolated FMU's process) closes its
+copy of the descriptor at once (``os.register_at_fork``), so that the lock is released
+when the sweep's process ends, not when the last of its children does (a rerun right
+after ``kill -9`` of the sweep is not refused because a worker is still exiting).
 """
 
 from __future__ import annotations
@@ -141,6 +143,20 @@ def _lock(path: Path, out_dir: Path) -> int:
         os.pwrite(fd, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
         return fd
     raise OutputLocked(out_dir, None)
+
+
+def _forget_in_child() -> None:
+    """In a forked child: close the copies of the held locks' descriptors (the parent
+    keeps the locks)."""
+    for fd in _HELD.values():
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _HELD.clear()
+
+
+os.register_at_fork(after_in_child=_forget_in_child)
 
 
 def release(path: Path) -> None:

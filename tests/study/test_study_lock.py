@@ -180,3 +180,31 @@ def test_a_symlink_in_place_of_the_lock_file_is_not_followed(tmp_path):
     assert str(info.value) == (f"{out / LOCK_NAME}: a symbolic link, not a sweep's lock "
                                f"file (not followed); remove it")
     assert target.read_text() == "keep me\n"
+
+
+def test_a_forked_child_does_not_keep_the_lock(tmp_path):
+    """A pool worker forked while the sweep holds the lock closes its copy: when the
+    sweep's process dies (here: its descriptor closed, the file left, as by kill -9),
+    the lock is free even while the child still lives."""
+    from cosim.study import lock
+
+    path = acquire(tmp_path)
+    ctx = multiprocessing.get_context("fork")
+    parent_end, child_end = ctx.Pipe()
+    child = ctx.Process(target=_hold_the_line, args=(child_end,))
+    child.start()
+    try:
+        assert parent_end.recv() == "forked"
+        os.close(lock._HELD.pop(str(path.resolve())))   # the sweep's end, not a release
+        assert path.exists()
+        other = subprocess.run([sys.executable, "-c", HOLDER.replace("sys.stdin.read()", ""),
+                                str(tmp_path)], capture_output=True, text=True, timeout=120)
+        assert other.stdout == "held\n", other.stderr   # not refused: the child holds none
+    finally:
+        parent_end.send("done")
+        child.join(timeout=60)
+
+
+def _hold_the_line(conn):
+    conn.send("forked")
+    conn.recv()
