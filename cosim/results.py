@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import io
 import pathlib
+import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,7 +19,9 @@ __all__ = ["RunResult", "write_csv", "read_csv", "STATUSES"]
 
 #: Possible values of :attr:`RunResult.status`: ``"terminated"`` is a normal end at
 #: the time an FMU chose (FMI 2 ``fmi2Terminated``, FMI 3 ``terminateSimulation``).
-STATUSES = ("ok", "terminated", "diverged", "failed", "interrupted", "timeout")
+#: ``"killed"``: the process died before the run ended (``kill -9``, a crash), found so
+#: by a reader of its folder (:func:`cosim.streaming.repair_run`).
+STATUSES = ("ok", "terminated", "diverged", "failed", "interrupted", "timeout", "killed")
 
 
 def write_csv(path: str | pathlib.Path, data: np.ndarray) -> None:
@@ -57,6 +60,11 @@ def read_csv(path: str | pathlib.Path, text_columns: dict[str, str] | None = Non
     with Python's :mod:`csv` (quoted fields): those columns as ``str`` (String) or
     ``bytes`` (Binary, from its hex digits), the others as float64.
 
+    Only whole rows are read: a torn last row left by a writer killed in the middle of
+    a write is first cut off the file (:func:`cosim.streaming.repair_csv`, with a
+    one-line warning), or, when the file cannot be changed (still being written,
+    read-only), left out of what is read.
+
     Parameters
     ----------
     path : str or pathlib.Path
@@ -70,16 +78,27 @@ def read_csv(path: str | pathlib.Path, text_columns: dict[str, str] | None = Non
     numpy.ndarray
     """
     from .text_signals import TEXT_TYPES
+    from .whole_rows import repair_csv
 
+    repair_csv(path)  # a torn last row left by a killed writer: cut off (a warning)
+    whole = _whole_lines(path)
     text = {n: t for n, t in (text_columns or {}).items() if t in TEXT_TYPES}
     if not text:
         from fmpy.util import read_csv as fmpy_read_csv
 
-        return fmpy_read_csv(str(path))
+        if whole is None:
+            return fmpy_read_csv(str(path))
+        with tempfile.NamedTemporaryFile("wb", suffix=".csv") as tmp:
+            tmp.write(whole)
+            tmp.flush()
+            return fmpy_read_csv(tmp.name)
     import csv
 
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
+    if whole is None:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    else:
+        rows = list(csv.reader(io.StringIO(whole.decode("utf-8"), newline="")))
     names = rows[0]
     dtype = np.dtype([(n, object if n in text else np.float64) for n in names])
     out = np.empty(len(rows) - 1, dtype=dtype)
@@ -88,6 +107,23 @@ def read_csv(path: str | pathlib.Path, text_columns: dict[str, str] | None = Non
         out[n] = ([bytes.fromhex(x) for x in col] if text.get(n) == "Binary"
                   else col if n in text else [float(x) for x in col])
     return out
+
+
+def _whole_lines(path: str | pathlib.Path) -> bytes | None:
+    """The file's bytes up to its last newline when it does not end with one (a torn
+    row that could not be cut off: the file is being written, or read-only), else
+    None (read the file itself)."""
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        size = fh.tell()
+        if not size:
+            return None
+        fh.seek(size - 1)
+        if fh.read(1) == b"\n":
+            return None
+        fh.seek(0)
+        data = fh.read()
+    return data[: data.rfind(b"\n") + 1]
 
 
 @functools.lru_cache(maxsize=1)
@@ -249,11 +285,14 @@ class RunResult:
         """
         from .streaming import ResultWriteError, write_json_atomic
 
+        from .atomic import atomic_path
+
         out = pathlib.Path(out_dir)
         csv_path = out / f"{stem}.csv"
         try:
             out.mkdir(parents=True, exist_ok=True)
-            write_csv(csv_path, self.data)
+            with atomic_path(csv_path) as tmp:  # a symlink there is replaced, not followed
+                write_csv(tmp, self.data)
         except OSError as exc:
             raise ResultWriteError(csv_path, exc) from exc
         write_json_atomic(out / f"{stem}.json", self.metadata)

@@ -25,6 +25,7 @@ complete line.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import logging
@@ -42,9 +43,11 @@ import numpy as np
 from .atomic import atomic_path
 from .errors import UserError
 from .text_signals import TEXTS, csv_field
+from .whole_rows import hold_writer_lock, repair_csv, repair_run, writer_alive
 
-__all__ = ["ResultStream", "ResultWriteError", "format_rows", "parse_rows", "write_json_atomic",
-           "active_streams", "FLUSH_INTERVAL", "FSYNC_INTERVAL", "MAX_CHUNK_ROWS"]
+__all__ = ["ResultStream", "ResultWriteError", "ResultInUse", "format_rows", "parse_rows",
+           "write_json_atomic", "active_streams", "repair_csv", "repair_run",
+           "FLUSH_INTERVAL", "FSYNC_INTERVAL", "MAX_CHUNK_ROWS"]
 
 #: Seconds of computation between two chunks written (the chunk size adapts to it).
 FLUSH_INTERVAL = 1.0
@@ -54,6 +57,8 @@ FSYNC_INTERVAL = 1.0
 MAX_CHUNK_ROWS = 8192
 
 log = logging.getLogger(__name__)
+
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 
 _ACTIVE: "weakref.WeakSet[ResultStream]" = weakref.WeakSet()
 
@@ -91,6 +96,22 @@ class ResultWriteError(UserError):
         super().__init__(f"cannot write {path}: {reason} (errno {error.errno}"
                          f"{' ' + errno.errorcode.get(error.errno, '') if error.errno else ''})"
                          f"{kept}")
+
+
+class ResultInUse(UserError):
+    """The output folder's CSV is being written by another running process.
+
+    Parameters
+    ----------
+    path : path
+        The CSV.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = str(path)
+        super().__init__(f"cannot write {path}: another running process is writing it "
+                         f"(the .json beside it names its pid); wait for it to end or choose "
+                         f"another output folder")
 
 
 def format_rows(block: np.ndarray, text_columns: dict[int, str] | None = None) -> bytes:
@@ -243,15 +264,30 @@ class ResultStream:
         header = (",".join(f'"{n}"' for n in ["time", *names]) + "\n").encode()
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
-            self._fd = os.open(self.csv_path, os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_TRUNC,
-                               0o644)
-            self._write_all(header)
+            if writer_alive(self.csv_path):
+                raise ResultInUse(self.csv_path)
+            # the old CSV goes first, then the "running" JSON, then the new CSV (its
+            # header written, renamed into place): a process killed in between leaves
+            # no CSV, never the old rows under the new run's JSON; a symlink at the
+            # CSV's name is replaced, its target is left as it was
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.csv_path)
         except OSError as exc:
             raise ResultWriteError(self.csv_path, exc) from exc
-        self._state = (0, len(header), None, None)
         self.metadata.update(status="running", pid=os.getpid(), started_at=time.time(),
                              csv=self.csv_path.name)
         write_json_atomic(self.json_path, self.metadata)
+        try:
+            with atomic_path(self.csv_path) as tmp:
+                self._fd = os.open(tmp, os.O_RDWR | os.O_APPEND | _NOFOLLOW)
+                hold_writer_lock(self._fd)
+                self._write_all(header)
+        except OSError as exc:
+            if self._fd is not None:
+                os.close(self._fd)
+                self._fd = None
+            raise ResultWriteError(self.csv_path, exc) from exc
+        self._state = (0, len(header), None, None)
         _ACTIVE.add(self)
 
     def committed_rows(self) -> int:
