@@ -134,10 +134,12 @@ def load_runs(paths: list[str], labels: list[str] | None = None) -> list[LoadedR
         A path that is neither, an unreadable CSV, or more labels than runs.
     """
     from .results import RunResult, read_csv
+    from .whole_rows import repair_run
 
     runs = []
     for arg in paths:
         for csv in _csv_files(arg):
+            repair_run(csv.parent, csv.stem)  # left by a killed run: whole rows, "killed"
             meta_path = csv.with_suffix(".json")
             meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
             try:  # String / Binary columns (signal_types) are read as text

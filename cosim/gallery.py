@@ -24,6 +24,8 @@ import sys
 import time
 from dataclasses import dataclass
 
+from .atomic import atomic_path
+
 __all__ = ["main", "GalleryEntry", "GALLERY", "IMAGE_SUFFIXES"]
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -142,7 +144,8 @@ def _copy(files, docs: pathlib.Path) -> list[pathlib.Path]:
     docs.mkdir(parents=True, exist_ok=True)
     out = []
     for f in files:
-        shutil.copyfile(f, docs / f.name)
+        with atomic_path(docs / f.name) as tmp:  # a symlink there is replaced
+            shutil.copyfile(f, tmp)
         out.append(docs / f.name)
     return out
 

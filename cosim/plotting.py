@@ -26,6 +26,7 @@ import matplotlib
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .atomic import atomic_path
 from .errors import ConfigError
 from .results import RunResult, _inline_figure_class
 from .signals import SignalInfo, info_from_dict, merge_info
@@ -253,8 +254,8 @@ def save_figure(fig: Figure, path: str | pathlib.Path) -> pathlib.Path:
     """
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with figure_style():
-        fig.savefig(path)
+    with figure_style(), atomic_path(path) as tmp:  # a symlink there is replaced
+        fig.savefig(tmp, format=path.suffix.lstrip(".").lower() or None)
     return path
 
 

@@ -26,6 +26,8 @@ import json
 import pathlib
 from collections.abc import Iterable, Mapping, Sequence
 
+from .atomic import atomic_path
+
 __all__ = ["write_run_report", "write_sweep_report", "REPORT_FILE", "html_table"]
 
 #: File name of the report in the output folder.
@@ -133,7 +135,8 @@ def _versions_table(versions: Mapping[str, str]) -> str:
 def _write(out_dir: str | pathlib.Path, text: str) -> pathlib.Path:
     path = pathlib.Path(out_dir) / REPORT_FILE
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text, encoding="utf-8")
+    with atomic_path(path) as tmp:  # a symlink there is replaced, not followed
+        tmp.write_text(text, encoding="utf-8")
     return path
 
 

@@ -267,14 +267,10 @@ def repair_run(out_dir: str | os.PathLike, stem: str = "result",
     -------
     str or None
         The one line saying what was repaired (also logged as a warning), or None
-        when nothing was.
-
-    Raises
-    ------
-    cosim.streaming.ResultWriteError
-        The JSON cannot be replaced (the CSV repair is kept).
+        when nothing was.  A JSON that cannot be replaced (a read-only folder) is left
+        as it was, and the line says so: a reader is never stopped by a repair.
     """
-    from .streaming import write_json_atomic
+    from .streaming import ResultWriteError, write_json_atomic
 
     out = pathlib.Path(out_dir)
     csv, js = out / f"{stem}.csv", out / f"{stem}.json"
@@ -294,10 +290,14 @@ def repair_run(out_dir: str | os.PathLike, stem: str = "result",
                    f"{reached}, before the run ended")
         meta.update(status=KILLED, message=message, rows=rows, time_reached=last,
                     failure_time=last)
-        write_json_atomic(js, meta)
+        try:
+            write_json_atomic(js, meta)
+            note = f"{js.name} status set to '{KILLED}'"
+        except ResultWriteError as exc:  # a read-only folder: said, not fatal to a reader
+            note = f"{js.name} left as it was ({exc})"
         kept = f"{csv.name} keeps its {rows} whole rows" if csv.exists() else \
             f"no {csv.name} was written"
-        parts.append(f"{message}: {js.name} status set to '{KILLED}', {kept}")
+        parts.append(f"{message}: {note}, {kept}")
     if cut:
         parts.append(f"a torn last row ({cut} bytes) cut from {csv.name}"
                      + ("" if parts else f", the {rows} whole rows before it kept"))

@@ -108,6 +108,35 @@ def _write_csv(path: str, data: np.ndarray) -> None:
         write_csv(tmp, data)
 
 
+def saved_run_whole(save_dir: str) -> bool:
+    """True if ``save_dir`` holds a saved run that ended (a resumed sweep reuses it).
+
+    A run folder left by a process that died (``kill -9``) is repaired first
+    (:func:`cosim.streaming.repair_run`: whole rows, status ``"killed"``, one warning
+    line) and counts as not saved, so its point is run again.
+
+    Parameters
+    ----------
+    save_dir : str
+        ``DIR/runs/<key>``.
+
+    Returns
+    -------
+    bool
+    """
+    from ..whole_rows import KILLED, repair_run
+
+    if not os.path.isdir(save_dir):
+        return False
+    repair_run(save_dir)
+    try:
+        with open(os.path.join(save_dir, "result.json"), encoding="utf-8") as fh:
+            status = json.load(fh).get("status")
+    except (OSError, ValueError, AttributeError):  # a function runner saves the CSV only
+        return os.path.isfile(os.path.join(save_dir, "result.csv"))
+    return status not in ("running", KILLED)
+
+
 @dataclass(frozen=True)
 class PointTask:
     """What a worker needs for one point (picklable)."""

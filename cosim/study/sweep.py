@@ -36,13 +36,15 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import open_append
 from ..errors import ConfigError
 from .config import SweepConfig, read_sweep_config
 from .critical import CriticalResult, LogBisection, bracket_on_grid
 from .executors import Executor, make_executor
 from .grid import GridPoint, expand_grid, resolve_overrides
 from .outputs import write_outputs
-from .points import FunctionRunner, PointTask, compute_point, metrics_fingerprint, overrides_key
+from .points import (FunctionRunner, PointTask, compute_point, metrics_fingerprint,
+                     overrides_key, saved_run_whole)
 from .provenance import code_fingerprint
 from .runners import is_point_runner
 from .progress import make_progress
@@ -309,7 +311,7 @@ class _RunState:
                 if key in self.store.corrupt and key not in self.corrupt:
                     self._log_corrupt(key, self.store.corrupt[key])
                 save_dir = str(self.store.root.parent / "runs" / key) if save else None
-                if stored is not None and (save_dir is None or os.path.isdir(save_dir)):
+                if stored is not None and (save_dir is None or saved_run_whole(save_dir)):
                     records[key] = stored
                     self.n_reused += 1
                 else:  # missing (or its full result is asked for and was not saved)
@@ -360,11 +362,11 @@ class _RunState:
     def _log_corrupt(self, key: str, reason: str) -> None:
         self.corrupt[key] = reason
         _logger.warning("stored point %s is corrupt (%s): recomputed", key, reason)
-        with open(self.log, "a", encoding="utf-8") as f:
+        with open_append(self.log) as f:  # a symlink there is replaced
             f.write(f"{time.time():.6f} corrupt {key} {reason}: recomputed\n")
 
     def _log(self, record: dict) -> None:
-        with open(self.log, "a", encoding="utf-8") as f:
+        with open_append(self.log) as f:  # a symlink there is replaced
             f.write(f"{record['finished_at']:.6f} computed {record['key']} {record['status']} "
                     f"pid={record['pid']} wall={record['wall_time']:.3f}s\n")
 
