@@ -86,6 +86,9 @@ def read_csv(path: str | pathlib.Path, text_columns: dict[str, str] | None = Non
     if not text:
         from fmpy.util import read_csv as fmpy_read_csv
 
+        header = _header_only(path, whole)
+        if header is not None:  # no rows yet (fmpy.util.read_csv needs one)
+            return np.empty(0, dtype=[(n, np.float64) for n in header])
         if whole is None:
             return fmpy_read_csv(str(path))
         with tempfile.NamedTemporaryFile("wb", suffix=".csv") as tmp:
@@ -124,6 +127,19 @@ def _whole_lines(path: str | pathlib.Path) -> bytes | None:
         fh.seek(0)
         data = fh.read()
     return data[: data.rfind(b"\n") + 1]
+
+
+def _header_only(path, whole: bytes | None) -> list[str] | None:
+    """The column names of a CSV holding its header and no row, else None."""
+    if whole is None:
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 20)
+        if head.count(b"\n") != 1 or not head.endswith(b"\n"):
+            return None
+        whole = head
+    elif whole.count(b"\n") != 1:
+        return None
+    return [n.strip().strip('"') for n in whole.decode("utf-8").rstrip("\n").split(",")]
 
 
 @functools.lru_cache(maxsize=1)
