@@ -63,18 +63,20 @@ class StormResult:
     torn: int = 0                 #: ... still so after the repair (must be 0)
     unreadable: int = 0           #: CSVs numpy or fmpy could not read, or wrong rows
     killed_status: int = 0        #: result.json "running" made "killed" by the repair
-    ended: int = 0                #: the run had ended before the kill (status kept)
+    not_running: int = 0          #: no run going when killed: it had ended, or had not
+                                  #: opened its stream yet (the folder as it was)
     no_csv: int = 0               #: killed before its CSV existed (JSON: no CSV written)
     empty: int = 0                #: a CSV with its header only
     rows: int = 0                 #: whole rows found, over every kill
+    errors: int = 0               #: the harness's own failures (a writer that failed)
     examples: list[str] = dataclasses.field(default_factory=list)
 
     def summary(self) -> str:
         return (f"{self.kills} kills, {self.torn} torn files (after repair), "
                 f"{self.unreadable} unreadable; {self.torn_before_repair} torn before "
                 f"the repair, {self.killed_status} 'running' made 'killed', "
-                f"{self.ended} ended before the kill, {self.no_csv} without a CSV, "
-                f"{self.empty} header only, {self.rows} rows checked")
+                f"{self.not_running} not running when killed, {self.no_csv} without a CSV, "
+                f"{self.empty} header only, {self.rows} rows checked, {self.errors} harness errors")
 
     def fail(self, text: str) -> None:
         if len(self.examples) < 10:
@@ -108,8 +110,8 @@ def check_folder(out: pathlib.Path, result: StormResult, grid_values) -> np.ndar
                         f"the repair said {line!r}")
             result.unreadable += 1
         result.killed_status += 1
-    elif status is not None:
-        result.ended += 1
+    else:
+        result.not_running += 1
     if not csv.exists():
         result.no_csv += 1
         return None
@@ -219,7 +221,7 @@ def stream_storm(folder, kills: int, seed: int = 0, rows: int = 3000,
                 raise RuntimeError(f"the fork server ended (code {server.wait()})")
             if line[0] == "dead":  # the child failed before opening its stream
                 result.kills += 1
-                result.unreadable += 1
+                result.errors += 1
                 result.fail(f"kill {k}: the writer failed before its stream opened "
                             f"(status {line[1]}; its traceback is on stderr)")
                 continue
@@ -273,6 +275,7 @@ def run_storm(folder, kills: int, fmu, seed: int = 0, max_delay: float = 3.0,
         proc.kill()
         _, err = proc.communicate(timeout=60)
         if proc.returncode != -signal.SIGKILL:
+            result.errors += 1
             result.fail(f"kill {k}: cosim run ended by itself ({proc.returncode}): "
                         f"{err.decode()[-300:]}")
         result.kills += 1
