@@ -16,11 +16,14 @@ What a folder holds after a run that ended early (see ``docs/master.md``):
   crash inside an FMU, power loss); the CSV holds every complete row up to the last
   chunk written (the rows of the last second or so are lost, and at least half of the
   rows recorded since the start are on disk); after a power loss, the rows up to the
-  last ``fsync``.
+  last ``fsync``.  The next reader (:func:`repair_run`) makes the status ``"killed"``.
 
-The CSV is always a valid file for :func:`fmpy.util.read_csv` or
-:func:`numpy.loadtxt`: a failed write (``ENOSPC``) is truncated back to the last
-complete line.
+The CSV is a valid file for :func:`fmpy.util.read_csv` or :func:`numpy.loadtxt`: a
+failed write (``ENOSPC``) is truncated back to the last complete line, and a last row
+torn by ``kill -9`` in the middle of a ``write`` is cut by the next reader
+(:func:`repair_csv`, :mod:`cosim.whole_rows`); the writer holds a lock on the CSV while
+it writes, so that a live file is never cut.  The CSV is created beside its name and
+renamed into place: a symlink at ``result.csv`` is replaced, never written through.
 """
 
 from __future__ import annotations

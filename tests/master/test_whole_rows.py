@@ -6,6 +6,8 @@ file still being written is never changed."""
 import doctest
 import json
 import os
+import pathlib
+import re
 import subprocess
 import sys
 
@@ -105,6 +107,12 @@ def test_a_write_cut_by_sigkill_is_torn_and_cosim_plot_repairs_it(torn_folder, c
             f"loss) after t = {(n - 1) * H:g} s, before the run ended: result.json status "
             f"set to 'killed', result.csv keeps its {n} whole rows; a torn last row "
             f"({len(raw) - len(whole)} bytes) cut from result.csv") in err
+    # the line docs/master.md quotes, with this run's numbers
+    docs = (pathlib.Path(__file__).parents[2] / "docs" / "master.md").read_text()
+    quoted = re.search(r"`(WARNING cosim\.whole_rows: .*?)`", docs).group(1)
+    pattern = re.sub(r"\\ out:", r"\\ .*:", re.sub(r"\d+(\\\.\d+)?", r"[0-9.]+",
+                                                    re.escape(quoted)))
+    assert re.fullmatch(pattern, err.strip()), (quoted, err)
     assert csv.read_bytes() == whole
     check_whole(csv, n)
     meta = json.loads((torn_folder / "result.json").read_text())
@@ -174,6 +182,15 @@ def test_a_file_being_written_is_never_changed(tmp_path, capsys):
             ResultStream(out).open(["a.x"])
         assert csv.read_bytes() == raw
         assert main(["plot", str(out), "--out", str(tmp_path / "p.png")]) == 0
+        assert csv.read_bytes() == raw
+        capsys.readouterr()
+        sc = tmp_path / "s.toml"
+        sc.write_text('[simulation]\nstop = 0.01\nstep = 0.001\n'
+                      '[components.src]\nsource = "constant"\nvalue = 1.0\n')
+        assert main(["run", str(sc), "--out", str(out), "--no-plots"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith(
+            f"cosim: error: cannot write {csv}: another running process is writing it"), err
         assert csv.read_bytes() == raw
     finally:
         proc.stdin.close()
