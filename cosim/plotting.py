@@ -26,7 +26,6 @@ import matplotlib
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .atomic import atomic_path
 from .errors import ConfigError
 from .results import RunResult, _inline_figure_class
 from .signals import SignalInfo, info_from_dict, merge_info
@@ -254,8 +253,10 @@ def save_figure(fig: Figure, path: str | pathlib.Path) -> pathlib.Path:
     """
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with figure_style(), atomic_path(path) as tmp:  # a symlink there is replaced
-        fig.savefig(tmp, format=path.suffix.lstrip(".").lower() or None)
+    if path.is_symlink():  # replaced, not followed: its target is left as it was
+        path.unlink()
+    with figure_style():
+        fig.savefig(path)
     return path
 
 
