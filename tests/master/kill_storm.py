@@ -203,8 +203,8 @@ def _stream_child(out, seed, block, text, offsets, streaming) -> None:
         signal.pause()
 
 
-def stream_storm(folder, kills: int, seed: int = 0, rows: int = 3000,
-                 max_delay: float = 0.003, report=None) -> StormResult:
+def stream_storm(folder, kills: int, seed: int = 0, rows: int = 2000,
+                 max_delay: float = 0.008, report=None) -> StormResult:
     """``kills`` stream writers (``ResultStream``) killed at random in ``folder``."""
     rng = random.Random(seed)
     out = pathlib.Path(folder)
@@ -259,7 +259,9 @@ parameters = {{ mode = 0 }}
 def run_storm(folder, kills: int, fmu, seed: int = 0, max_delay: float = 3.0,
               report=None) -> StormResult:
     """``kills`` ``cosim run`` processes (the StepCrash test FMU, x = 2 t) killed at
-    random in ``folder`` (0 .. ``max_delay`` s after the start)."""
+    random in ``folder``: every other one 0 .. ``max_delay`` s after its start (most
+    often before its stream opens), the others 0 .. ``max_delay`` s after its
+    ``result.json`` says it is running (its stream open)."""
     rng = random.Random(seed)
     folder = pathlib.Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -271,6 +273,8 @@ def run_storm(folder, kills: int, fmu, seed: int = 0, max_delay: float = 3.0,
         proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(scenario),
                                  "--out", str(out), "--no-plots"],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        if k % 2:
+            _wait_running(out, proc)
         time.sleep(rng.uniform(0.0, max_delay))
         proc.kill()
         _, err = proc.communicate(timeout=60)
@@ -288,6 +292,19 @@ def run_storm(folder, kills: int, fmu, seed: int = 0, max_delay: float = 3.0,
         if report is not None and result.kills % 10 == 0:
             report(result)
     return result
+
+
+def _wait_running(out: pathlib.Path, proc, limit: float = 120.0) -> None:
+    """Until ``out/result.json`` names ``proc`` as its running process (a file
+    appearing; ``limit`` only catches a hang)."""
+    end = time.monotonic() + limit
+    while time.monotonic() < end and proc.poll() is None:
+        try:
+            if json.loads((out / "result.json").read_text()).get("pid") == proc.pid:
+                return
+        except (OSError, ValueError):
+            pass
+        time.sleep(0.01)
 
 
 if __name__ == "__main__":

@@ -34,4 +34,4 @@ def test_2000_stream_writers_killed_at_random(tmp_path):
 def test_cosim_run_killed_at_random(build_test_fmu, tmp_path):
     r = run_storm(tmp_path, 30, build_test_fmu("StepCrash", 2), seed=3)
     check(r, 30)
-    assert r.killed_status > 0, r.summary()
+    assert r.killed_status >= 15, r.summary()  # every other one killed while running
