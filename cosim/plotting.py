@@ -253,6 +253,8 @@ def save_figure(fig: Figure, path: str | pathlib.Path) -> pathlib.Path:
     """
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_symlink():  # replaced, not followed: its target is left as it was
+        path.unlink()
     with figure_style():
         fig.savefig(path)
     return path
