@@ -47,9 +47,10 @@ import numpy as np
 
 from .component import Component
 from .errors import CallTimedOut, ConfigError, StepFailed
-from .isolation_wire import (ERROR, EVALUATE, MAX_FRAME, MESSAGE, OK, REPLY, STEP,
-                             STEP_AND_OUTPUTS, SharedVectors, frame, frame_length,
-                             write_all)
+from .isolation_wire import (CHILD_SLEEPS, ERROR, EVALUATE, FIRST_SLEEP, KIND,
+                             LONGEST_SLEEP, MESSAGE, OK, OPERATION, PARENT_SLEEPS, REPLIED,
+                             REPLY, REQUEST, SPIN_SECONDS, STEP, STEP_AND_OUTPUTS,
+                             SharedBlock, wake)
 
 __all__ = ["ProcessIsolated", "DEFAULT_CALL_TIMEOUT", "POLL_SLICE"]
 
@@ -63,7 +64,6 @@ POLL_SLICE = 0.25
 TERMINATE_TIMEOUT = 10.0
 
 _POLLIN = select.POLLIN | select.POLLPRI
-_POLLEND = select.POLLHUP | select.POLLERR | select.POLLNVAL
 
 
 class _ChildEnded(Exception):
@@ -87,6 +87,12 @@ class ProcessIsolated(Component):
         Seconds a call (setup, evaluate, step, ...) may take; after that the child's
         process group is killed and the call raises :class:`~cosim.errors.CallTimedOut`.
         Default :data:`DEFAULT_CALL_TIMEOUT`; ``None`` or ``inf``: no limit.
+    spin : float, optional
+        Seconds each side watches the shared memory for the other's answer before it
+        blocks (default :data:`cosim.isolation_wire.SPIN_SECONDS`, 0: block at once,
+        two pipe wake-ups per call).  Spinning (``1e-4``) saves the wake-ups when both
+        processes have a core of their own; on a machine whose cores are all busy it
+        costs more than it saves (``bench/bench_isolation.py``).
 
     Examples
     --------
@@ -95,7 +101,8 @@ class ProcessIsolated(Component):
     """
 
     def __init__(self, component: Component,
-                 call_timeout: float | None = DEFAULT_CALL_TIMEOUT) -> None:
+                 call_timeout: float | None = DEFAULT_CALL_TIMEOUT,
+                 spin: float | None = None) -> None:
         from .text_signals import TEXT_TYPES
 
         texts = [p for p, t in getattr(component, "signal_types", {}).items()
@@ -110,6 +117,10 @@ class ProcessIsolated(Component):
                 call_timeout, (int, float)) or not call_timeout > 0):
             raise ValueError(f"call_timeout must be a number of seconds > 0 or None "
                              f"(got {call_timeout!r})")
+        if spin is not None and (isinstance(spin, bool) or not isinstance(
+                spin, (int, float)) or not 0 <= spin < 1):
+            raise ValueError(f"spin must be a number of seconds in [0, 1) or None "
+                             f"(got {spin!r})")
         self.call_timeout = (None if call_timeout is None or call_timeout == float("inf")
                              else float(call_timeout))
         self._busy = False   # a request was sent and its answer not received
@@ -121,14 +132,17 @@ class ProcessIsolated(Component):
         self.direct_feedthrough = dict(component.direct_feedthrough)
         self.sample_period = component.sample_period
         self._outputs_follow_step = not any(self.direct_feedthrough.values())
-        self._shared = SharedVectors(len(self.input_names), len(self.output_names))
+        self._shared = SharedBlock(len(self.input_names), len(self.output_names))
         self._u = self._shared.inputs      # the inputs, written in place
         self._y = self._shared.outputs     # the outputs the child wrote last
         self._header = self._shared.header
         self._u[:] = [self.input_start.get(n, 0.0) for n in self.input_names]
         self._outputs_known = False        # _y holds the outputs at the current instant
+        self._control = self._shared.control
+        self._seq = 0                      # number of the last request
+        self._spin = SPIN_SECONDS if spin is None else float(spin)
         self._process = None               # cosim.isolation_process.ChildProcess
-        self._requests = self._replies = None
+        self._wake_child = self._wake_me = None
         self._output = None                # cosim.isolation_process.ChildOutput
         self._poller = None
         self._owner = os.getpid()
@@ -152,31 +166,40 @@ class ProcessIsolated(Component):
         return d
 
     # ---- the channel
-    def _exchange(self, request: bytes, call: str):
-        """Send ``request``, wait for the reply; its value (``None`` for OK)."""
+    def _exchange(self, op: int, call: str):
+        """Post request ``op``, wait for the reply; its value (``None`` for OK)."""
         if self._process is None:
             raise StepFailed(self.name, self._time, "not running", call=call,
                              log="the isolated component is not set up")
+        control = self._control
+        began = _time.monotonic()
         self._busy = True
+        control[OPERATION] = op
+        self._seq = seq = self._seq + 1
+        control[REQUEST] = seq
         try:
-            try:
-                write_all(self._requests, request)
-            except OSError:
-                raise self._ended(call) from None
-            kind = self._read(1, call)
+            if control[CHILD_SLEEPS] or not self._spin:
+                wake(self._wake_child)
+            if not self._spin:    # the hot path: one poll, one read of the wake-up
+                ready = self._poller.poll(self._first_wait_ms)
+                if len(ready) == 1 and ready[0][0] == self._wake_me:
+                    self._drain_wake_ups()
+            if control[REPLIED] != seq:    # spin, then block
+                clock, spin_end = _time.monotonic, began + self._spin
+                while control[REPLIED] != seq:
+                    if clock() >= spin_end:
+                        self._sleep_until_replied(seq, call, began)
+                        break
+            kind = control[KIND]
             if kind == OK:
                 self._busy = False
                 return None
             if kind not in (REPLY, ERROR):
                 raise _ChildEnded("garbage", f"the component's process wrote {kind!r} "
-                                             f"into its reply channel")
-            n = frame_length(self._read(4, call))
-            if n > MAX_FRAME:
-                raise _ChildEnded("garbage", f"the component's process announced a "
-                                             f"reply of {n} bytes")
+                                             f"as its reply (its shared memory is damaged)")
             try:
-                payload = pickle.loads(self._read(n, call))
-            except (pickle.UnpicklingError, EOFError, ValueError, TypeError) as exc:
+                payload = pickle.loads(self._shared.get_message())
+            except Exception as exc:  # noqa: BLE001 - whatever the damage
                 raise _ChildEnded("garbage", f"the component's process sent an "
                                              f"unreadable reply ({exc})") from None
             self._busy = False
@@ -194,48 +217,55 @@ class ProcessIsolated(Component):
         raise pickle.loads(payload[1])
 
     def _message(self, call: str, *args):
-        return self._exchange(MESSAGE + frame(pickle.dumps((call, *args))), call)
+        if self._process is not None:
+            self._shared.put_message(pickle.dumps((call, *args)))
+        return self._exchange(MESSAGE, call)
 
-    def _read(self, n: int, call: str, limit: float | None = ...) -> bytes:
-        """``n`` bytes of the reply, waiting (in slices) at most the call's limit."""
-        limit = self.call_timeout if limit is ... else limit
-        end = None if limit is None else _time.monotonic() + limit
-        chunks = []
-        while n:
-            self._wait_readable(call, end, limit)
-            chunk = os.read(self._replies, n)
-            if not chunk:
-                raise self._ended(call)
-            chunks.append(chunk)
-            n -= len(chunk)
-        return chunks[0] if len(chunks) == 1 else b"".join(chunks)
-
-    def _wait_readable(self, call: str, end: float | None, limit: float | None) -> None:
-        """Block until the reply pipe can be read (the child answered, or every writer
-        is gone); relay the child's output meanwhile; raise when the child ended, or
-        kill it and raise :class:`~cosim.errors.CallTimedOut` after ``limit``."""
-        replies, process = self._replies, self._process
-        while True:
-            left = POLL_SLICE if end is None else min(POLL_SLICE, end - _time.monotonic())
-            if left > 0:
-                ready = [fd for fd, _ in self._poller.poll(math.ceil(left * 1000))]
-                if replies in ready:
+    def _sleep_until_replied(self, seq: int, call: str, began: float) -> None:
+        """Block until the child replied to request ``seq`` (woken by its byte, or by a
+        poll period: :data:`cosim.isolation_wire.LONGEST_SLEEP` at most); relay the
+        child's output meanwhile; raise when the child ended, or kill it and raise
+        :class:`~cosim.errors.CallTimedOut` after ``call_timeout``."""
+        control, process, wake_me = self._control, self._process, self._wake_me
+        end = None if self.call_timeout is None else began + self.call_timeout
+        sleep = FIRST_SLEEP
+        try:
+            while True:
+                control[PARENT_SLEEPS] = 1
+                if control[REPLIED] == seq:
                     return
+                now = _time.monotonic()
+                if end is not None and now >= end:
+                    self._kill()
+                    raise CallTimedOut(self.name, self._time, call, self.call_timeout,
+                                       "FMU" if hasattr(self.inner, "info") else "component")
+                wait = min(sleep, POLL_SLICE) if end is None else min(sleep, POLL_SLICE,
+                                                                      end - now)
+                ready = [fd for fd, _ in self._poller.poll(math.ceil(wait * 1000))]
+                if wake_me in ready and not self._drain_wake_ups() or (
+                        process.pidfd in ready) or (
+                        process.pidfd is None and not ready and process.exited(0)):
+                    if control[REPLIED] == seq:   # it answered, then left
+                        return
+                    raise self._ended(call)
                 if self._output.fd in ready and not self._output.drain():
                     self._poller.unregister(self._output.fd)
-                if process.pidfd in ready or (process.pidfd is None and not ready
-                                              and process.exited(0)):
-                    raise self._ended(call)   # ended without answering
-            if end is not None and _time.monotonic() >= end:
-                self._kill()
-                raise CallTimedOut(self.name, self._time, call, limit,
-                                   "FMU" if hasattr(self.inner, "info") else "component")
+                sleep = min(2 * sleep, LONGEST_SLEEP)
+        finally:
+            control[PARENT_SLEEPS] = 0
+
+    def _drain_wake_ups(self) -> bool:
+        """Read the wake-up bytes; ``False`` once the child's end is closed."""
+        try:
+            return bool(os.read(self._wake_me, 4096))
+        except BlockingIOError:
+            return True
 
     def _await_exit(self, timeout: float) -> None:
         """Wait (at most ``timeout`` s) for the child to leave after its last answer,
         relaying its last output."""
         process, end = self._process, _time.monotonic() + timeout
-        self._poller.unregister(self._replies)   # its end of the pipe closes: no event
+        self._poller.unregister(self._wake_me)   # its end closes: no more events
         while not process.exited(0):
             left = end - _time.monotonic()
             if left <= 0:
@@ -262,10 +292,10 @@ class ProcessIsolated(Component):
         self._close_channel()
 
     def _close_channel(self) -> None:
-        for fd in (self._requests, self._replies):
+        for fd in (self._wake_child, self._wake_me):
             if fd is not None:
                 os.close(fd)
-        self._requests = self._replies = self._poller = None
+        self._wake_child = self._wake_me = self._poller = None
         if self._output is not None:
             self._output.close()
             self._output = None
@@ -277,14 +307,18 @@ class ProcessIsolated(Component):
 
         if self._process is not None:
             self.terminate()
-        self._process, self._requests, self._replies, self._output = start_child(
-            self.inner, self._shared)
+        for word in range(len(self._control)):
+            self._control[word] = 0
+        self._seq = 0
+        self._process, self._wake_child, self._wake_me, self._output = start_child(
+            self.inner, self._shared, self._spin)
         self._poller = select.poll()
-        self._poller.register(self._replies, _POLLIN)
+        self._poller.register(self._wake_me, _POLLIN)
         self._poller.register(self._output.fd, _POLLIN)
         if self._process.pidfd is not None:
             self._poller.register(self._process.pidfd, select.POLLIN)
         self._owner = os.getpid()
+        self._first_wait_ms = math.ceil(1000 * min(POLL_SLICE, self.call_timeout or POLL_SLICE))
         self._time = start_time
         self._outputs_known = False
         self._message("setup", start_time)

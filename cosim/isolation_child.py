@@ -16,14 +16,18 @@ re-logs under their logger and level.  Then :func:`serve` answers requests
 from __future__ import annotations
 
 import logging
+import math
 import os
 import pickle
+import select
 import signal
 import sys
+import time as _time
 
 from .errors import InitializationRejected, StepFailed
-from .isolation_wire import (ERROR, EVALUATE, MAX_FRAME, MESSAGE, OK, REPLY, STEP,
-                             STEP_AND_OUTPUTS, frame, frame_length, write_all)
+from .isolation_wire import (CHILD_SLEEPS, ERROR, EVALUATE, FIRST_SLEEP, KIND, LONGEST_SLEEP,
+                             MESSAGE, MESSAGE_BYTES, OK, OPERATION, PARENT_SLEEPS, REPLIED,
+                             REPLY, REQUEST, SPIN_SECONDS, STEP, STEP_AND_OUTPUTS, wake)
 
 __all__ = ["run_child", "detach", "serve", "LOG_MARK", "STEP_FAILED_KINDS"]
 
@@ -36,13 +40,17 @@ STEP_FAILED_KINDS = {"StepFailed": StepFailed, "InitializationRejected": Initial
 _CHANNEL_FLOOR = 1000   # the channel descriptors are moved to the first free ones from here
 
 
-def run_child(component, requests: int, replies: int, output: int, shared,
-              parent_pid: int) -> None:
+def run_child(component, shared, wake_in: int, wake_out: int, output: int,
+              parent_pid: int, spin: float) -> None:
     """Detach the freshly forked process and serve ``component``; never returns."""
     code = 0
     try:
-        requests, replies = detach(requests, replies, output, parent_pid)
-        serve(component, requests, replies, shared)
+        wake_in, wake_out = detach(wake_in, wake_out, output, parent_pid)
+        os.set_blocking(wake_in, False)
+        os.set_blocking(wake_out, False)
+        serve(component, shared, wake_in, wake_out, spin)
+    except EOFError:
+        code = 0    # the parent is gone
     except BaseException:  # noqa: BLE001 - the parent reports how the process ended
         code = 70
     finally:
@@ -50,13 +58,13 @@ def run_child(component, requests: int, replies: int, output: int, shared,
         os._exit(code)
 
 
-def detach(requests: int, replies: int, output: int, parent_pid: int) -> tuple[int, int]:
+def detach(wake_in: int, wake_out: int, output: int, parent_pid: int) -> tuple[int, int]:
     """Make this forked process independent of the master's state.
 
     Returns
     -------
     tuple of int
-        The channel descriptors (requests, replies) after their move.
+        The wake-up pipes' descriptors (in, out) after their move.
     """
     try:
         os.setpgid(0, 0)
@@ -79,17 +87,17 @@ def detach(requests: int, replies: int, output: int, parent_pid: int) -> tuple[i
         os._exit(70)
     import faulthandler
     faulthandler.disable()   # a crash of the FMU is reported by the parent, in one line
-    requests, replies, output = _move_high(requests), _move_high(replies), _move_high(output)
+    wake_in, wake_out, output = _move_high(wake_in), _move_high(wake_out), _move_high(output)
     null = os.open(os.devnull, os.O_RDWR)
     os.dup2(null, 0)
     os.dup2(output, 1)
     os.dup2(output, 2)
-    _close_all_but((0, 1, 2, requests, replies))
+    _close_all_but((0, 1, 2, wake_in, wake_out))
     sys.stdin = open(0, closefd=False)   # the master's buffered text is not flushed here
     sys.stdout = open(1, "w", closefd=False, buffering=1, errors="backslashreplace")
     sys.stderr = open(2, "w", closefd=False, buffering=1, errors="backslashreplace")
     _log_to_stderr()
-    return requests, replies
+    return wake_in, wake_out
 
 
 def _move_high(fd: int) -> int:
@@ -160,28 +168,59 @@ def _encode_error(exc: BaseException, time: float, call: str, name: str):
                 (name, time, type(exc).__name__, call, " ".join(str(exc).split())))
 
 
-def _read_exact(fd: int, n: int) -> bytes:
-    chunks, left = [], n
-    while left:
-        chunk = os.read(fd, left)
-        if not chunk:
-            raise EOFError
-        chunks.append(chunk)
-        left -= len(chunk)
-    return b"".join(chunks)
+def _await_request(control, seen: int, wake_in: int, spin: float) -> None:
+    """Return once the parent posted a request after ``seen`` (spin, then block)."""
+    if control[REQUEST] != seen:
+        return
+    clock = _time.perf_counter
+    end = clock() + spin
+    while control[REQUEST] == seen:
+        if clock() >= end:
+            break
+    else:
+        return
+    poller = select.poll()
+    poller.register(wake_in, select.POLLIN)
+    sleep = FIRST_SLEEP
+    try:
+        while True:
+            control[CHILD_SLEEPS] = 1
+            if control[REQUEST] != seen:
+                return
+            if poller.poll(math.ceil(sleep * 1000)):
+                try:
+                    if not os.read(wake_in, 4096):
+                        raise EOFError   # the parent closed its end: it is gone
+                except BlockingIOError:
+                    pass
+            sleep = min(2 * sleep, LONGEST_SLEEP)
+    finally:
+        control[CHILD_SLEEPS] = 0
 
 
-def serve(component, requests: int, replies: int, shared) -> None:
-    """Answer the parent's requests on ``component`` until terminate or end of input."""
-    header, inputs, outputs = shared.header, shared.inputs, shared.outputs
+def serve(component, shared, wake_in: int, wake_out: int, spin: float = SPIN_SECONDS) -> None:
+    """Answer the parent's requests on ``component`` until terminate or the parent's
+    end (:class:`EOFError`)."""
+    control, header, inputs, outputs = (shared.control, shared.header, shared.inputs,
+                                        shared.outputs)
     into = getattr(component, "evaluate_into", None)
     states: dict[int, object] = {}
     next_handle = 0
     time = 0.0
+    seen = 0   # the parent zeroed the control words before the fork
+
+    def answer(kind: int, payload: bytes | None = None) -> None:
+        if payload is not None:
+            shared.put_message(payload)
+        control[KIND] = kind
+        control[REPLIED] = seen
+        if control[PARENT_SLEEPS] or not spin:
+            wake(wake_out)
+
     while True:
-        op = os.read(requests, 1)
-        if not op:
-            return   # the parent is gone
+        _await_request(control, seen, wake_in, spin)
+        seen = control[REQUEST]
+        op = control[OPERATION]
         call = "evaluate"
         try:
             if op == STEP_AND_OUTPUTS or op == STEP:
@@ -194,7 +233,7 @@ def serve(component, requests: int, replies: int, shared) -> None:
                         into(outputs)
                     else:
                         outputs[:] = component.evaluate()
-                os.write(replies, OK)
+                answer(OK)
                 continue
             if op == EVALUATE:
                 component.set_inputs(inputs)
@@ -202,14 +241,11 @@ def serve(component, requests: int, replies: int, shared) -> None:
                     into(outputs)
                 else:
                     outputs[:] = component.evaluate()
-                os.write(replies, OK)
+                answer(OK)
                 continue
             if op != MESSAGE:  # pragma: no cover - a bug of the parent
                 raise ValueError(f"unknown request {op!r}")
-            n = frame_length(_read_exact(requests, 4))
-            if n > MAX_FRAME:  # pragma: no cover - a bug of the parent
-                raise ValueError(f"request of {n} bytes")
-            call, *args = pickle.loads(_read_exact(requests, n))
+            call, *args = pickle.loads(shared.get_message())
             if call == "setup":
                 time = args[0]
                 component.setup(time)
@@ -228,14 +264,17 @@ def serve(component, requests: int, replies: int, shared) -> None:
                 reply = None
             elif call == "terminate":
                 component.terminate()
-                write_all(replies, REPLY + frame(pickle.dumps(None)))
+                answer(REPLY, pickle.dumps(None))
                 return
             else:  # pragma: no cover - a bug of the parent
                 raise ValueError(f"unknown request {call!r}")
         except BaseException as exc:  # noqa: BLE001 - every failure goes to the parent
-            write_all(replies, ERROR + frame(pickle.dumps(
-                _encode_error(exc, time, call, component.name))))
+            error = pickle.dumps(_encode_error(exc, time, call, component.name))
+            if len(error) > MESSAGE_BYTES:  # pragma: no cover - a huge exception
+                error = pickle.dumps(("step_failed", "StepFailed", (
+                    component.name, time, type(exc).__name__, call, str(exc)[:10000])))
+            answer(ERROR, error)
             if call == "terminate":
                 return
             continue
-        write_all(replies, REPLY + frame(pickle.dumps(reply)))
+        answer(REPLY, pickle.dumps(reply))

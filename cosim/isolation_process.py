@@ -197,31 +197,33 @@ class ChildProcess:
             self.pidfd = None
 
 
-def start_child(component, shared) -> tuple[ChildProcess, int, int, ChildOutput]:
-    """Fork the child that serves ``component`` over ``shared`` and two pipes.
+def start_child(component, shared, spin: float) -> tuple[ChildProcess, int, int, ChildOutput]:
+    """Fork the child that serves ``component`` over ``shared`` and two wake-up pipes.
 
     Returns
     -------
     tuple
-        ``(child, requests, replies, output)``: the :class:`ChildProcess`, the write
-        end of the request pipe, the read end of the reply pipe, the
-        :class:`ChildOutput` relay.
+        ``(child, wake_child, wake_parent, output)``: the :class:`ChildProcess`, the
+        (non-blocking) write end of the child's wake-up pipe, the read end of the
+        parent's, the :class:`ChildOutput` relay.
     """
     from .isolation_child import run_child
 
-    req_r, req_w = os.pipe()
-    rep_r, rep_w = os.pipe()
+    child_r, child_w = os.pipe()
+    parent_r, parent_w = os.pipe()
     out_r, out_w = os.pipe()
     parent = os.getpid()
     with warnings.catch_warnings():   # the child closes what it inherits and runs no thread
         warnings.simplefilter("ignore", DeprecationWarning)
         pid = os.fork()
     if pid == 0:   # pragma: no cover - runs in the child, ends with os._exit
-        run_child(component, req_r, rep_w, out_w, shared, parent)
+        run_child(component, shared, child_r, parent_w, out_w, parent, spin)
     try:
         os.setpgid(pid, pid)   # the child does it too; whichever comes first
     except OSError:
         pass
-    for fd in (req_r, rep_w, out_w):
+    for fd in (child_r, parent_w, out_w):
         os.close(fd)
-    return ChildProcess(pid), req_w, rep_r, ChildOutput(out_r, component.name)
+    os.set_blocking(child_w, False)
+    os.set_blocking(parent_r, False)
+    return ChildProcess(pid), child_w, parent_r, ChildOutput(out_r, component.name)

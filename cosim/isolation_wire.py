@@ -1,45 +1,59 @@
-"""The wire of process isolation: shared vectors and one-byte requests and replies.
+"""The wire of process isolation: shared memory, and pipes that only wake up.
 
-Both sides of :mod:`cosim.isolation` share one anonymous ``MAP_SHARED`` memory block
-(:class:`SharedVectors`: the time and step size of a step, the inputs, the outputs) and
-talk through two pipes.  A request is one byte (:data:`EVALUATE`, :data:`STEP`,
-:data:`STEP_AND_OUTPUTS`, or :data:`MESSAGE` followed by a pickled frame for the rare
-calls: setup, states, terminate); a reply is one byte (:data:`OK`: the results are in
-the shared block, :data:`REPLY` or :data:`ERROR` followed by a pickled frame).  Nothing
-is pickled on the hot path (evaluate, step): one byte each way and the vectors in place.
-
-A frame is a 4-byte little-endian length and that many bytes; a length beyond
-:data:`MAX_FRAME` is garbage (the child's process wrote into its channel).
+Both sides of :mod:`cosim.isolation` share one anonymous ``MAP_SHARED`` block
+(:class:`SharedBlock`, made before the fork): a few control words, the time and step
+size of a step, the input and output vectors, and an area for the rare pickled
+messages (setup, states, terminate, an error).  A call is: the parent writes the
+request code (:data:`EVALUATE`, :data:`STEP`, :data:`STEP_AND_OUTPUTS`, :data:`MESSAGE`)
+and then a new request number; the child answers with the reply code (:data:`OK`,
+:data:`REPLY`, :data:`ERROR`) and the request's number.  Each side waits for the other
+spin-then-block: it watches the number for :data:`SPIN_SECONDS`, then announces that it
+sleeps (``CHILD_SLEEPS`` / ``PARENT_SLEEPS``) and blocks in ``poll`` on its wake-up
+pipe; the other side writes one byte into that pipe only when the sleeper announced
+itself (with no spinning, always).  Nothing is pickled on the hot path (evaluate, step), and while both sides keep
+up no system call is made.  The pipes carry no data: a byte that is not a wake-up (an
+FMU writing into a descriptor it does not own) is only an early wake-up.  A wake-up
+missed (the announcement and the number crossing) costs one poll period
+(:data:`FIRST_SLEEP`, doubling to :data:`LONGEST_SLEEP`), never a hang.
 """
 
 from __future__ import annotations
 
 import mmap
 import os
-import struct
 
 import numpy as np
 
 __all__ = ["EVALUATE", "STEP", "STEP_AND_OUTPUTS", "MESSAGE", "OK", "REPLY", "ERROR",
-           "REPLIES", "MAX_FRAME", "SharedVectors", "frame", "write_all"]
+           "SPIN_SECONDS", "FIRST_SLEEP", "LONGEST_SLEEP", "MESSAGE_BYTES", "SharedBlock",
+           "wake"]
 
-EVALUATE = b"e"          #: set the inputs, evaluate: the outputs in the shared block
-STEP = b"s"              #: set the inputs, step (time and step size in the shared block)
-STEP_AND_OUTPUTS = b"S"  #: the same, then the outputs after the step
-MESSAGE = b"m"           #: a pickled ``(call, *args)`` frame follows
-OK = b"k"                #: done; the results (if any) are in the shared block
-REPLY = b"r"             #: done; a pickled return value frame follows
-ERROR = b"x"             #: failed; a frame with the encoded exception follows
-REPLIES = (OK, REPLY, ERROR)
+# request codes (written by the parent)
+EVALUATE = 1          #: set the inputs, evaluate: the outputs in the shared block
+STEP = 2              #: set the inputs, step (time and step size in the shared block)
+STEP_AND_OUTPUTS = 3  #: the same, then the outputs after the step
+MESSAGE = 4           #: a pickled ``(call, *args)`` in the message area
+# reply codes (written by the child)
+OK = 1                #: done; the results (if any) are in the shared block
+REPLY = 2             #: done; a pickled return value in the message area
+ERROR = 3             #: failed; the encoded exception (pickled) in the message area
 
-#: Largest frame accepted (bytes): the frames carry call names, handles and messages.
-MAX_FRAME = 64 << 20
+#: Seconds a side watches the shared block before it blocks (0: block at once, and
+#: always wake the other side: no wake-up can be missed).  Spinning pays when both
+#: processes have a core of their own; on a loaded machine it costs more than it saves.
+SPIN_SECONDS = 0.0
+#: First and longest poll period (s) of a side that sleeps (a missed wake-up costs one).
+FIRST_SLEEP, LONGEST_SLEEP = 1e-3, 0.05
+#: Size of the message area (bytes): call names, handles, messages.
+MESSAGE_BYTES = 1 << 20
 
-_LENGTH = struct.Struct("<I")
+# control words
+REQUEST, REPLIED, CHILD_SLEEPS, PARENT_SLEEPS, OPERATION, KIND, LENGTH = range(7)
+_CONTROL_BYTES = 64
 
 
-class SharedVectors:
-    """The block of memory the parent and the child share (created before the fork).
+class SharedBlock:
+    """The memory the parent and the child share.
 
     Parameters
     ----------
@@ -48,32 +62,44 @@ class SharedVectors:
 
     Attributes
     ----------
+    control : memoryview
+        int64 words: the request number and the number replied to, who sleeps, the
+        request and reply codes, the length of the message.
     header : numpy.ndarray
         ``[time, step_size]`` of the next step.
     inputs, outputs : numpy.ndarray
-        Views of the input and output vectors (float64).
+        The input and output vectors (float64).
     """
 
     def __init__(self, n_inputs: int, n_outputs: int) -> None:
-        self._memory = mmap.mmap(-1, max(mmap.PAGESIZE, 8 * (2 + n_inputs + n_outputs)))
-        block = np.frombuffer(self._memory, dtype=np.float64)
+        vectors = 8 * (2 + n_inputs + n_outputs)
+        self._message_at = _CONTROL_BYTES + -(-vectors // 64) * 64
+        self._memory = mmap.mmap(-1, self._message_at + MESSAGE_BYTES)
+        self.control = memoryview(self._memory)[:_CONTROL_BYTES].cast("q")
+        block = np.frombuffer(self._memory, dtype=np.float64, count=vectors // 8,
+                              offset=_CONTROL_BYTES)
         self.header = block[:2]
         self.inputs = block[2:2 + n_inputs]
-        self.outputs = block[2 + n_inputs:2 + n_inputs + n_outputs]
+        self.outputs = block[2 + n_inputs:]
+
+    def put_message(self, payload: bytes) -> None:
+        """Store a pickled message (its length in ``LENGTH``)."""
+        if len(payload) > MESSAGE_BYTES:
+            raise ValueError(f"a message of {len(payload)} bytes (at most {MESSAGE_BYTES})")
+        self._memory[self._message_at:self._message_at + len(payload)] = payload
+        self.control[LENGTH] = len(payload)
+
+    def get_message(self) -> bytes:
+        """The message stored last."""
+        n = self.control[LENGTH]
+        if not 0 <= n <= MESSAGE_BYTES:
+            raise ValueError(f"a message of {n} bytes")
+        return self._memory[self._message_at:self._message_at + n]
 
 
-def frame(payload: bytes) -> bytes:
-    """``payload`` with its length in front."""
-    return _LENGTH.pack(len(payload)) + payload
-
-
-def frame_length(header: bytes) -> int:
-    """The payload length announced by a frame's 4-byte header."""
-    return _LENGTH.unpack(header)[0]
-
-
-def write_all(fd: int, data: bytes) -> None:
-    """Write all of ``data`` to ``fd`` (a pipe may take a large write in pieces)."""
-    view = memoryview(data)
-    while view:
-        view = view[os.write(fd, view):]
+def wake(fd: int) -> None:
+    """One byte into a sleeper's (non-blocking) wake-up pipe; a full pipe wakes it too."""
+    try:
+        os.write(fd, b"w")
+    except (BlockingIOError, BrokenPipeError):
+        pass
