@@ -99,7 +99,8 @@ class ChildOutput:
                 return
             except ValueError:
                 pass
-        text = line.decode("utf-8", "backslashreplace")
+        text = "".join(c if c.isprintable() or c == "\t" else f"\\x{ord(c):02x}"
+                       for c in line.decode("utf-8", "backslashreplace"))
         if len(text) > MAX_LINE:
             text = f"{text[:MAX_LINE]}... ({len(line)} bytes)"
         _log.info("%s (isolated process) printed: %s", self.name, text)

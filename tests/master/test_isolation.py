@@ -2,6 +2,7 @@
 component in process, and an FMU that crashes in doStep (SIGSEGV, abort, exit) becomes
 a StepFailed with a one-line message and the partial result, not a dead master."""
 
+import os
 import time
 
 import numpy as np
@@ -211,3 +212,189 @@ def test_isolation_setting_is_checked(tmp_path):
     with pytest.raises(ConfigError, match=r"components.plant.isolation_timeout: "
                                           r"isolation_timeout needs isolation = \"process\""):
         load_scenario(path)
+
+
+# ---------------------------------------------------------------- misbehaving FMUs
+# tests/master/models/Misbehave: from t_bad = 0.0105 on, doStep writes garbage to the
+# descriptors 0-20 and stdout (how = 1), stops its process (2), forks and both hang (3),
+# forks, the copy hangs and the FMU exits (4), or busy-loops (5).
+
+def _misbehaving_scenario(tmp_path, fmu, how, timeout=None):
+    path = tmp_path / "s.toml"
+    limit = "" if timeout is None else f"isolation_timeout = {timeout}\n"
+    path.write_text(f"""connections = ["src.y -> plant.u"]
+[simulation]
+stop = 0.02
+step = 0.001
+[components.src]
+source = "constant"
+value = 1.0
+[components.plant]
+fmu = "{fmu}"
+isolation = "process"
+{limit}parameters = {{ t_bad = 0.0105, how = {how} }}
+""")
+    return path
+
+
+def _live_members(group: int) -> list[int]:
+    """The processes of process group ``group`` that are not zombies."""
+    import pathlib
+
+    members = []
+    for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == group and fields[0] != "Z":
+            members.append(int(stat.parent.name))
+    return members
+
+
+def _wait_group_gone(group: int, limit: float = 30.0) -> list[int]:
+    """Wait (event: the last member gone; ``limit`` only catches a hang)."""
+    end = time.monotonic() + limit
+    while (left := _live_members(group)) and time.monotonic() < end:
+        time.sleep(0.01)
+    return left
+
+
+class _Watched(ProcessIsolated):
+    """Remembers the child's process group (its pid)."""
+
+    def setup(self, start_time):
+        super().setup(start_time)
+        self.group = self._process.pid
+
+
+def test_fmu_writing_garbage_to_every_descriptor_leaves_result_csv_clean(
+        tmp_path, build_test_fmu, capfd):
+    """An FMU that writes bytes to the descriptors 0-20 and printf's at every step:
+    the child inherits none of the master's descriptors (result.csv is closed there)
+    and its stdout/stderr go to a pipe relayed to the log (logger cosim.isolation,
+    INFO), so the run completes, result.csv is what the master wrote and the terminal
+    shows the bytes only as log lines (with -v)."""
+    from fmpy.util import read_csv
+
+    from cosim.cli import main
+
+    path = _misbehaving_scenario(tmp_path, build_test_fmu("Misbehave", 2), how=1)
+    out = tmp_path / "out"
+    assert main(["-v", "run", str(path), "--out", str(out), "--no-report"]) == 0
+    captured = capfd.readouterr()
+    relayed = "INFO cosim.isolation: plant (isolated process) printed: "
+    lines = (captured.out + captured.err).splitlines()
+    stray = [line[:80] for line in lines if "garbage" in line.replace(
+        str(tmp_path), "") and not line.startswith(relayed)]
+    assert stray == []
+    shown = [line[len(relayed):] for line in lines if line.startswith(relayed)]
+    printed = shown.count("garbage from printf")     # once per model evaluation
+    written = shown.count("\\xff\\xfe garbage \\x00\\x01\\x1e")   # to fds 1 and 2 each
+    assert printed >= 10 and written == 2 * printed and len(shown) == 3 * printed, shown[:6]
+    rows = read_csv(out / "result.csv")
+    np.testing.assert_allclose(rows["time"], np.arange(21) * H, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(rows["plant.x"], rows["time"], rtol=0, atol=1e-12)
+    assert (b" garbage " in (out / "result.csv").read_bytes()) is False
+
+
+@pytest.mark.parametrize("how,what", [(2, "stops itself (SIGSTOP)"),
+                                      (3, "forks and both hang"),
+                                      (5, "busy-loops")])
+def test_misbehaving_fmu_ends_within_the_call_timeout(build_test_fmu, how, what):
+    """Whatever the hang (a stopped process, a process that forked and waits with a
+    copy holding every descriptor, a busy loop), the call ends after call_timeout: the
+    child's whole process group is killed and reaped, the step fails in one line and
+    the points before are kept."""
+    plant = _Watched(FMUComponent("plant", build_test_fmu("Misbehave", 2),
+                                  parameters={"t_bad": 0.0105, "how": how}),
+                     call_timeout=0.5)
+    began = time.monotonic()
+    with pytest.raises(CallTimedOut) as exc:
+        Master([Constant("src", value=1.0), plant], [Connection("src", "y", "plant", "u")],
+               MasterOptions(stop=0.02, step=H)).run()
+    waited = time.monotonic() - began
+    assert 0.5 <= waited < 10, (what, waited)
+    e = exc.value
+    assert str(e) == ("plant: doStep did not return within 0.5 s at t = 0.01; the isolated "
+                      "FMU process was killed (isolation_timeout)")
+    np.testing.assert_array_equal(e.result["time"], np.arange(11) * H)
+    np.testing.assert_allclose(e.result["plant.x"], e.result["time"], rtol=0, atol=1e-12)
+    assert plant._process is None
+    assert _wait_group_gone(plant.group) == [], what
+
+
+def test_fmu_that_forks_and_exits_is_a_crash_at_once(build_test_fmu):
+    """The FMU forks and exits(3) while its copy hangs holding the channel: the end of
+    the child is seen at once (not after call_timeout = 30 s), the copy is killed with
+    the group."""
+    plant = _Watched(FMUComponent("plant", build_test_fmu("Misbehave", 2),
+                                  parameters={"t_bad": 0.0105, "how": 4}),
+                     call_timeout=30)
+    with pytest.raises(StepFailed) as exc:
+        Master([Constant("src", value=1.0), plant], [Connection("src", "y", "plant", "u")],
+               MasterOptions(stop=0.02, step=H)).run()
+    e = exc.value
+    assert not isinstance(e, CallTimedOut)
+    assert str(e) == ("plant: step returned crashed at t = 0.01; FMU log: the component's "
+                      "process exited with code 3 (process isolation: the master goes on)")
+    np.testing.assert_array_equal(e.result["time"], np.arange(11) * H)
+    assert _wait_group_gone(plant.group) == []
+
+
+@pytest.mark.parametrize("how", [2, 3, 4, 5])
+def test_cli_run_with_a_misbehaving_fmu_fails_cleanly(tmp_path, build_test_fmu, capsys, how):
+    """``cosim run``: exit 1, one line, result.json failed, result.csv readable with the
+    rows before the misbehaviour."""
+    import json
+
+    from fmpy.util import read_csv
+
+    from cosim.cli import main
+
+    path = _misbehaving_scenario(tmp_path, build_test_fmu("Misbehave", 2), how, timeout=0.5)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--no-report"]) == 1
+    err = capsys.readouterr().err
+    expected = ("the component's process exited with code 3" if how == 4 else
+                "plant: doStep did not return within 0.5 s at t = 0.01; the isolated FMU "
+                "process was killed (isolation_timeout)")
+    assert err.count("\n") == 1 and expected in err, err
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["status"] == "failed" and expected in meta["message"]
+    rows = read_csv(out / "result.csv")
+    np.testing.assert_allclose(rows["time"], np.arange(11) * H, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(rows["plant.x"], rows["time"], rtol=0, atol=1e-12)
+
+
+def test_spinning_channel_gives_the_same_result(two_mass_fmu):
+    """spin > 0 (spin-then-block on the shared memory): the same numbers bit for bit."""
+    blocking = _run(ProcessIsolated(FMUComponent("plant", two_mass_fmu[2])))
+    spinning = _run(ProcessIsolated(FMUComponent("plant", two_mass_fmu[2]), spin=1e-4))
+    for name in blocking.data.dtype.names:
+        np.testing.assert_array_equal(blocking[name], spinning[name])
+    with pytest.raises(ValueError, match=r"spin must be a number of seconds in \[0, 1\) "
+                                         r"or None \(got -1\)"):
+        ProcessIsolated(FMUComponent("plant", two_mass_fmu[2]), spin=-1)
+
+
+def test_fmu_log_records_reach_the_master_log(build_test_fmu, caplog):
+    """The child's Python log records (cosim.fmu.<name>, the FMU's messages) are
+    re-logged in the master under their logger and level."""
+    import logging
+
+    from cosim.isolation_child import LOG_MARK
+    from cosim.isolation_process import ChildOutput
+
+    r, w = os.pipe()
+    relay = ChildOutput(r, "plant")
+    os.write(w, f"{LOG_MARK}30\tcosim.fmu.plant\tfmi2DoStep: step size too large\n"
+                f"plain output\n".encode())
+    os.close(w)
+    with caplog.at_level(logging.DEBUG, logger="cosim.fmu.plant"), \
+            caplog.at_level(logging.DEBUG, logger="cosim.isolation"):
+        assert relay.drain() is False     # the writer closed: the end of the output
+    relay.close()
+    got = [(rec.name, rec.levelno, rec.getMessage()) for rec in caplog.records]
+    assert got == [("cosim.fmu.plant", 30, "fmi2DoStep: step size too large"),
+                   ("cosim.isolation", 20, "plant (isolated process) printed: plain output")]
