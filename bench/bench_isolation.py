@@ -5,19 +5,20 @@ Run ``python bench/bench_isolation.py [--stop 2.0] [--step 1e-3] [--repeat 5]
 and its load.
 
 The TwoMassContact plant (``fmus.build.locate``) driven by ``u = 3 sin(2 t) + 2``
-through the master (``Master.run``) three ways, side by side in this one process:
+through the master (``Master.run``) four ways, side by side in this one process:
 
 - ``in process``: the ``FMUComponent`` itself;
 - ``isolated (new)``: ``cosim.isolation.ProcessIsolated`` of this tree (shared-memory
   vectors, one byte each way through a pipe);
+- ``isolated (new, spin 100us)``: the same with ``spin=1e-4`` (spin-then-block);
 - ``isolated (old)``: ``ProcessIsolated`` of git revision ``REV`` (default ``115ea41``,
   a pickled ``multiprocessing`` pipe), its ``cosim/isolation.py`` exported with
   ``git archive`` (``bench/old_code.py``) and imported as ``cosim._isolation_old`` (its
   relative imports are this tree's modules).
 
-The repeats alternate between the three, best of ``--repeat``; set-up (fork, load,
+The repeats alternate between the four, best of ``--repeat``; set-up (fork, load,
 instantiate) is timed apart.  Printed per contender: microseconds per step (wall, and
-CPU of this process), the set-up, the final ``x2`` (the same for all three).  Then the
+CPU of this process), the set-up, the final ``x2`` (the same for all).  Then the
 round trip alone, out of the master: ``set_inputs`` + ``step`` + ``evaluate_into`` on
 the component, ``--calls`` times.  Last the added cost per step of each isolation over
 the in-process plant and the ratio old / new of those added costs.
@@ -110,7 +111,8 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         old = load_old_isolation(args.against, pathlib.Path(tmp))
         contenders = {"in process": lambda c: c, "isolated (new)": ProcessIsolated,
-                      f"isolated (old {args.against})": old}
+                      f"isolated (old {args.against})": old,
+                      "isolated (new, spin 100us)": lambda c: ProcessIsolated(c, spin=1e-4)}
         best: dict[str, tuple] = {}
         trips: dict[str, tuple] = {}
         for _ in range(args.repeat):
@@ -130,7 +132,7 @@ def main(argv=None) -> None:
     for label, (wall, cpu) in trips.items():
         print(f"  {label:24s} {1e6 * wall / args.calls:8.1f} us/call wall, "
               f"{1e6 * cpu / args.calls:7.1f} us/call cpu (this process)")
-    base_label, new_label, old_label = contenders
+    base_label, new_label, old_label, spin_label = contenders
     base = best[base_label][1]
     new_add = (best[new_label][1] - base) / n
     old_add = (best[old_label][1] - base) / n
@@ -138,6 +140,8 @@ def main(argv=None) -> None:
           f"{best[new_label][1] / base:.2f}) against {1e6 * old_add:.1f} us/step (old, ratio "
           f"{best[old_label][1] / base:.2f}): old / new added cost {old_add / new_add:.1f}, "
           f"old / new run {best[old_label][1] / best[new_label][1]:.2f}")
+    spin_add = (best[spin_label][1] - base) / n
+    print(f"  with spin-then-block (spin = 100 us): adds {1e6 * spin_add:.1f} us/step")
     rt_base = trips[base_label][0]
     rt_new = (trips[new_label][0] - rt_base) / args.calls
     rt_old = (trips[old_label][0] - rt_base) / args.calls

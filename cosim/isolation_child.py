@@ -42,7 +42,23 @@ _CHANNEL_FLOOR = 1000   # the channel descriptors are moved to the first free on
 
 def run_child(component, shared, wake_in: int, wake_out: int, output: int,
               parent_pid: int, spin: float) -> None:
-    """Detach the freshly forked process and serve ``component``; never returns."""
+    """Detach the freshly forked process and serve ``component``; never returns.
+
+    Parameters
+    ----------
+    component : Component
+        The component to serve (not set up yet).
+    shared : cosim.isolation_wire.SharedBlock
+        The memory shared with the parent.
+    wake_in, wake_out : int
+        The read end of this process's wake-up pipe, the write end of the parent's.
+    output : int
+        The write end of the pipe that becomes standard output and error.
+    parent_pid : int
+        The master's process id (the child leaves if it is no longer its parent).
+    spin : float
+        Seconds to watch the shared memory before blocking.
+    """
     code = 0
     try:
         wake_in, wake_out = detach(wake_in, wake_out, output, parent_pid)
@@ -60,6 +76,13 @@ def run_child(component, shared, wake_in: int, wake_out: int, output: int,
 
 def detach(wake_in: int, wake_out: int, output: int, parent_pid: int) -> tuple[int, int]:
     """Make this forked process independent of the master's state.
+
+    Parameters
+    ----------
+    wake_in, wake_out, output : int
+        The descriptors to keep (moved high) and the one that becomes stdout/stderr.
+    parent_pid : int
+        The master's process id.
 
     Returns
     -------
@@ -200,7 +223,19 @@ def _await_request(control, seen: int, wake_in: int, spin: float) -> None:
 
 def serve(component, shared, wake_in: int, wake_out: int, spin: float = SPIN_SECONDS) -> None:
     """Answer the parent's requests on ``component`` until terminate or the parent's
-    end (:class:`EOFError`)."""
+    end (:class:`EOFError`).
+
+    Parameters
+    ----------
+    component : Component
+        The component served.
+    shared : cosim.isolation_wire.SharedBlock
+        The memory shared with the parent.
+    wake_in, wake_out : int
+        This process's wake-up pipe (read end), the parent's (write end).
+    spin : float, optional
+        Seconds to watch the shared memory before blocking.
+    """
     control, header, inputs, outputs = (shared.control, shared.header, shared.inputs,
                                         shared.outputs)
     into = getattr(component, "evaluate_into", None)

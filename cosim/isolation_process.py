@@ -31,7 +31,13 @@ _log = logging.getLogger("cosim.isolation")
 
 
 def describe_status(status: int | None) -> str:
-    """How a process ended, from its ``waitpid`` status (``None``: not known)."""
+    """How a process ended, from its ``waitpid`` status.
+
+    Parameters
+    ----------
+    status : int or None
+        The status; ``None``: not known.
+    """
     if status is None:
         return "stopped answering"
     if os.WIFSIGNALED(status):
@@ -134,7 +140,13 @@ class ChildProcess:
                 self.pidfd = None
 
     def reap(self, timeout: float) -> bool:
-        """Wait at most ``timeout`` seconds for the child's end; ``True`` if reaped."""
+        """Wait at most ``timeout`` seconds for the child's end; ``True`` if reaped.
+
+        Parameters
+        ----------
+        timeout : float
+            Seconds.
+        """
         if self.status is not None:
             return True
         end = _time.monotonic() + timeout
@@ -160,7 +172,13 @@ class ChildProcess:
                 pause = min(2 * pause, 0.05)
 
     def exited(self, timeout: float = 0.0) -> bool:
-        """Whether the child has ended (waiting at most ``timeout`` s), not reaping it."""
+        """Whether the child has ended (waiting at most ``timeout`` s), not reaping it.
+
+        Parameters
+        ----------
+        timeout : float, optional
+            Seconds (0: do not wait).
+        """
         if self.status is not None:
             return True
         if timeout > 0 and self.pidfd is not None:
@@ -200,6 +218,15 @@ class ChildProcess:
 
 def start_child(component, shared, spin: float) -> tuple[ChildProcess, int, int, ChildOutput]:
     """Fork the child that serves ``component`` over ``shared`` and two wake-up pipes.
+
+    Parameters
+    ----------
+    component : Component
+        The component, not set up yet.
+    shared : cosim.isolation_wire.SharedBlock
+        The memory the two processes share.
+    spin : float
+        Seconds the child watches the shared memory before it blocks.
 
     Returns
     -------

@@ -83,7 +83,13 @@ class SharedBlock:
         self.outputs = block[2 + n_inputs:]
 
     def put_message(self, payload: bytes) -> None:
-        """Store a pickled message (its length in ``LENGTH``)."""
+        """Store a pickled message (its length in ``LENGTH``).
+
+        Parameters
+        ----------
+        payload : bytes
+            At most :data:`MESSAGE_BYTES`.
+        """
         if len(payload) > MESSAGE_BYTES:
             raise ValueError(f"a message of {len(payload)} bytes (at most {MESSAGE_BYTES})")
         self._memory[self._message_at:self._message_at + len(payload)] = payload
@@ -98,7 +104,13 @@ class SharedBlock:
 
 
 def wake(fd: int) -> None:
-    """One byte into a sleeper's (non-blocking) wake-up pipe; a full pipe wakes it too."""
+    """One byte into a sleeper's (non-blocking) wake-up pipe; a full pipe wakes it too.
+
+    Parameters
+    ----------
+    fd : int
+        The write end of the pipe.
+    """
     try:
         os.write(fd, b"w")
     except (BlockingIOError, BrokenPipeError):

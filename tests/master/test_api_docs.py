@@ -18,7 +18,8 @@ MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosi
            "cosim.report", "cosim.kernel",
            "cosim.scenario.matching", "cosim.atomic", "cosim.streaming", "cosim.watchdog",
            "cosim.run_progress", "cosim.gallery", "cosim.study.labels", "cosim.study.plots",
-           "cosim.validation", "cosim.isolation"]
+           "cosim.validation", "cosim.isolation", "cosim.isolation_child",
+           "cosim.isolation_process", "cosim.isolation_wire"]
 
 
 @pytest.mark.parametrize("name", MODULES)
