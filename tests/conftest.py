@@ -1,10 +1,11 @@
-"""Session fixtures shared by all tests: the plant FMUs, built once per test run."""
+"""Session fixtures shared by all tests: the plant FMUs (built once into the FMU cache,
+as `cosim run` builds them: `fmus.build.locate`), a private trust store."""
 
 from __future__ import annotations
 
 import pytest
 
-from fmus.build import FMUS_DIR, build_fmu
+from fmus.build import locate
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -17,14 +18,14 @@ def _private_trust_store(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def two_mass_fmu(tmp_path_factory) -> dict[int, "pathlib.Path"]:  # noqa: F821
-    """TwoMassContact built from source for this run: ``{2: path, 3: path}``."""
-    out = tmp_path_factory.mktemp("plant_fmus")
-    return {v: build_fmu(FMUS_DIR / "TwoMassContact", out / f"fmi{v}", v) for v in (2, 3)}
+def two_mass_fmu() -> dict[int, "pathlib.Path"]:  # noqa: F821
+    """TwoMassContact built from source (or taken from the cache when its sources,
+    the toolchain and the compiler are unchanged): ``{2: path, 3: path}``."""
+    return {v: locate("TwoMassContact", v) for v in (2, 3)}
 
 
 @pytest.fixture(scope="session")
-def arm_fmu(tmp_path_factory) -> dict[int, "pathlib.Path"]:  # noqa: F821
-    """ConstrainedArm built from source for this run: ``{2: path, 3: path}``."""
-    out = tmp_path_factory.mktemp("arm_fmus")
-    return {v: build_fmu(FMUS_DIR / "ConstrainedArm", out / f"fmi{v}", v) for v in (2, 3)}
+def arm_fmu() -> dict[int, "pathlib.Path"]:  # noqa: F821
+    """ConstrainedArm built from source (or taken from the cache, as TwoMassContact):
+    ``{2: path, 3: path}``."""
+    return {v: locate("ConstrainedArm", v) for v in (2, 3)}

@@ -27,7 +27,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import fmus_reference as ref
-from fmus.build import build_fmu
+from fmus.build import build_cached
 from fmus_driver import Driver, FMICallException
 
 MODELS = Path(__file__).parent / "models"
@@ -114,7 +114,7 @@ def plant2(two_mass_fmu):
 
 def test_declared_only_where_enabled(two_mass_fmu, tmp_path):
     assert Driver(two_mass_fmu[2]).md.coSimulation.canInterpolateInputs is True
-    ft = Driver(build_fmu(MODELS / "Feedthrough", tmp_path, 2))
+    ft = Driver(build_cached(MODELS / "Feedthrough", 2))
     try:
         assert ft.md.coSimulation.canInterpolateInputs is False
         ft.setup()
@@ -139,7 +139,7 @@ def test_plant_follows_piecewise_linear_inputs(plant2):
 
 def test_semantics_on_an_integrator(tmp_path):
     """dx/dt = u (a = 0): x gains u(t_c) h + du h^2 / 2 over a step."""
-    d = Driver(build_fmu(MODELS / "LinearODE", tmp_path, 2))
+    d = Driver(build_cached(MODELS / "LinearODE", 2))
     vr = [d.vr("u")]
 
     def step(t, h=0.5):

@@ -9,15 +9,14 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from fmus_driver import Driver, FMICallException
-from fmus.build import build_fmu
+from fmus.build import build_cached
 
 MODELS = Path(__file__).parent / "models"
 
 
 @pytest.fixture(scope="module")
 def test_fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("test_models")
-    return {(name, v): build_fmu(MODELS / name, out / f"fmi{v}", v)
+    return {(name, v): build_cached(MODELS / name, v)
             for name in ("LinearODE", "Step", "Feedthrough", "Blowup") for v in (2, 3)}
 
 

@@ -1,4 +1,5 @@
-"""Fixtures of the master tests: test FMUs built from tests/master/models/ once per run."""
+"""Fixtures of the master tests: test FMUs built from tests/master/models/ into the FMU
+cache (``fmus.build.build_cached``: rebuilt when their sources or the toolchain change)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import pathlib
 
 import pytest
 
-from fmus.build import build_fmu
+from fmus.build import build_cached
 
 MODELS = pathlib.Path(__file__).parent / "models"
 
@@ -14,13 +15,12 @@ MODELS = pathlib.Path(__file__).parent / "models"
 @pytest.fixture(scope="session")
 def build_test_fmu(tmp_path_factory):
     """``build_test_fmu(name, fmi_version) -> path``: builds on first use, then cached."""
-    out = tmp_path_factory.mktemp("master_fmus")
     cache: dict[tuple[str, int], pathlib.Path] = {}
 
     def build(name: str, fmi_version: int = 2) -> pathlib.Path:
         key = (name, fmi_version)
         if key not in cache:
-            cache[key] = build_fmu(MODELS / name, out / f"fmi{fmi_version}", fmi_version)
+            cache[key] = build_cached(MODELS / name, fmi_version)
         return cache[key]
 
     return build

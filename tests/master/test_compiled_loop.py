@@ -22,7 +22,7 @@ from cosim.master.loop import Stepper
 from cosim.mock import MockComponent
 from cosim.recording import RecordOptions
 from cosim.sources import Expression, Sine
-from fmus.build import build_fmu
+from fmus.build import build_cached
 
 numba = pytest.importorskip("numba")
 
@@ -33,8 +33,7 @@ H = 1e-3
 @pytest.fixture(scope="module")
 def pd_fmu(tmp_path_factory):
     """bench/models/PDController (u = -Kp (x2 - r) - Kd v2): ``{2: path, 3: path}``."""
-    out = tmp_path_factory.mktemp("pd")
-    return {v: build_fmu(ROOT / "bench" / "models" / "PDController", out / f"fmi{v}", v)
+    return {v: build_cached(ROOT / "bench" / "models" / "PDController", v)
             for v in (2, 3)}
 
 
@@ -162,7 +161,7 @@ def test_fmu_terminates_the_run(fmi_version, tmp_path):
     """EarlyStop (tests/conformance) ends the run at t = 0.35 from inside doStep: status
     "terminated", the last row at its time, as the Python loop."""
     model = ROOT / "tests" / "conformance" / "models" / "EarlyStop"
-    path = build_fmu(model, tmp_path, fmi_version)
+    path = build_cached(model, fmi_version)
     a, b = run_both(lambda: ([FMUComponent("e", path)], [], {}, {}), stop=1.0)
     assert a.status == "terminated" and abs(a["time"][-1] - 0.35) < 1e-12
     assert_same(a, b)

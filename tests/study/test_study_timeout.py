@@ -10,7 +10,7 @@ import pytest
 
 from cosim import watchdog
 from cosim.cli import main
-from fmus.build import build_fmu
+from fmus.build import build_cached
 
 MODELS = Path(__file__).resolve().parents[1] / "master" / "models"
 
@@ -44,7 +44,7 @@ signal = "plant.x"
 
 @pytest.fixture
 def sweep_file(tmp_path_factory, tmp_path):
-    fmu = build_fmu(MODELS / "StepCrash", tmp_path_factory.mktemp("fmu"), 2)
+    fmu = build_cached(MODELS / "StepCrash", 2)
     (tmp_path / "base.toml").write_text(BASE.format(fmu=fmu))
     (tmp_path / "sweep.toml").write_text(SWEEP)
     return tmp_path / "sweep.toml"
