@@ -91,7 +91,8 @@ def _sweep(args: argparse.Namespace) -> int:
                                progress=False if args.no_progress else None,
                                timeout=args.timeout)
     except watchdog.RunInterrupted as exc:  # SIGINT / SIGTERM (cosim.cli handles them)
-        stored = len(list((out / "points").glob("*.json")))
+        stored = sum(1 for p in (out / "points").glob("*.json")
+                     if not p.name.startswith("."))  # not a write's temporary file
         print(f"cosim: {exc}; {stored} points stored in {out / 'points'}, the same command "
               f"computes the others", file=sys.stderr)
         return exc.exit_code

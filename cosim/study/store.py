@@ -110,5 +110,6 @@ class PointStore:
         self.corrupt.pop(record["key"], None)
 
     def keys(self) -> set[str]:
-        """Keys of every stored record."""
-        return {p.stem for p in self.root.glob("*.json")}
+        """Keys of every stored record (not the hidden temporary files of a write in
+        progress or cut short: ``.KEY.json.PID.XXXX.tmp.json``)."""
+        return {p.stem for p in self.root.glob("*.json") if not p.name.startswith(".")}

@@ -56,7 +56,8 @@ def wait_until(condition, proc, what):
 
 
 def stored(out):
-    return lambda: len(list((out / "points").glob("*.json")))
+    """The points stored (not a write's hidden temporary file)."""
+    return lambda: len([p for p in (out / "points").glob("*.json") if not p.name.startswith(".")])
 
 
 def catches_sigterm(proc):
