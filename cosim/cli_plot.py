@@ -210,6 +210,15 @@ def _labelled(runs: list[LoadedRun]) -> dict:
     return out
 
 
+def _title(runs: list[LoadedRun], stored: dict) -> str:
+    """The first run's plot title, or, when the runs come from scenarios of different
+    titles, each of those titles on its own line."""
+    titles = list(dict.fromkeys(r.result.metadata.get("title", "") for r in runs))
+    if len([t for t in titles if t]) > 1:
+        return "\n".join(t for t in titles if t)
+    return stored.get("title") or runs[0].result.metadata.get("title", "")
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     """Draw the figure; return the exit code.
 
@@ -244,11 +253,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
         window = (args.t_from, args.t_to)
     meta = runs[0].result.metadata
     stored = (meta.get("config", {}).get("plots") or [{}])[0] if not args.panel else {}
-    title = args.title if args.title is not None else (stored.get("title")
-                                                       or meta.get("title", ""))
+    title = args.title if args.title is not None else _title(runs, stored)
     results = _labelled(runs)
     info = result_signal_info(results, stored.get("signal_info"))
-    plot_signals(results, panels, out, title=title, window=window, info=info)
+    plot_signals(results, panels, out, title=title, window=window, info=info,
+                 styles=stored.get("style"), runs=stored.get("runs", "overlay"))
     print(f"wrote {out} ({len(runs)} run{'s' if len(runs) > 1 else ''}, "
           f"{len(panels)} panel{'s' if len(panels) > 1 else ''})")
     return 0

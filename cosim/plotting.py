@@ -8,6 +8,15 @@ Every line of a panel has its own colour; each run has its own line style (when 
 run is drawn, each line has), so that figures stay readable in grey.  ``cosim run``, ``cosim plot`` and the gallery all use
 :func:`signal_figure`; sweeps use the same :data:`STYLE`.
 
+How each signal is drawn (:data:`DRAW_STYLES`, a plot table's ``style``): a signal that
+chatters (:func:`chatters`: its increments change sign at many samples and are not
+negligible against its range) is drawn as a faint thin band of its samples behind a line of
+its moving mean (:mod:`cosim.chatter`), so that the band of one run does not hide
+another run's trace; ``reference`` signals (set points, disturbances) are dark dashed
+lines on top.  A trace that is the same in every run (a disturbance source, a
+reference) is drawn once.  ``runs = "separate"`` draws one column of panels per run
+(one law per panel) instead of overlaying them.
+
 Figures are :class:`matplotlib.figure.Figure` objects made without pyplot: importing
 cosim or drawing its figures changes no global state (no backend switch, no figure
 registered with pyplot, nothing to close), so a notebook's own pyplot figures still show
@@ -26,13 +35,17 @@ import matplotlib
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+import numpy as np
+
+from .chatter import (DRAW_STYLES, RUN_LAYOUTS, chatters, mean_window, moving_envelope,
+                      moving_mean)
 from .errors import ConfigError
 from .results import RunResult, _inline_figure_class
 from .signals import SignalInfo, info_from_dict, merge_info
 
-__all__ = ["STYLE", "LINE_STYLES", "FIGURE_FORMATS", "figure_style", "new_figure",
-           "line_colours", "signal_figure", "save_figure", "plot_signals", "plot_scenario",
-           "result_signal_info"]
+__all__ = ["STYLE", "LINE_STYLES", "FIGURE_FORMATS", "DRAW_STYLES", "RUN_LAYOUTS",
+           "figure_style", "new_figure", "line_colours", "signal_figure", "save_figure",
+           "plot_signals", "plot_scenario", "result_signal_info", "chatters"]
 
 #: Paper-size figure style (6.5 in wide, 9 pt text) shared by runs and sweeps.
 STYLE = {
@@ -46,6 +59,10 @@ STYLE = {
 #: Line styles: run j of several has style j in every panel (and line k of a panel
 #: colour k); the lines of a single run have colour k and style k.
 LINE_STYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (1, 1)))
+
+#: Dash patterns of the references of a panel (dark grey, drawn over the runs).
+REFERENCE_STYLES = ((0, (4, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)))
+REFERENCE_ZORDER = 4
 
 #: File formats a figure may be written in (by the file's suffix).
 FIGURE_FORMATS = (".png", ".pdf", ".svg")
@@ -141,7 +158,9 @@ def _window_mask(time, window):
 
 def signal_figure(results: Mapping[str, RunResult], panels: Sequence[Sequence[str]], *,
                   title: str = "", info: Mapping[str, SignalInfo] | None = None,
-                  window: tuple[float | None, float | None] | None = None) -> Figure:
+                  window: tuple[float | None, float | None] | None = None,
+                  styles: Mapping[str, str] | None = None,
+                  runs: str = "overlay") -> Figure:
     """The figure of ``panels`` of signals of one or several runs (not saved).
 
     Parameters
@@ -156,6 +175,11 @@ def signal_figure(results: Mapping[str, RunResult], panels: Sequence[Sequence[st
         Labels of the columns (default: :func:`result_signal_info` of ``results``).
     window : (t_start, t_end), optional
         Time window shown (``None`` for an open end).
+    styles : mapping of str to str, optional
+        Column -> one of :data:`DRAW_STYLES` (default ``"auto"``: a chattering signal
+        as a faint band of its samples under its moving mean, others as lines).
+    runs : {"overlay", "separate"}
+        ``separate``: one column of panels per run, titled with its label.
 
     Returns
     -------
@@ -165,26 +189,61 @@ def signal_figure(results: Mapping[str, RunResult], panels: Sequence[Sequence[st
     Raises
     ------
     ConfigError
-        A signal that no run recorded.
+        A signal that no run recorded, an unknown style or layout.
     """
     info = dict(info) if info is not None else result_signal_info(results)
-    multi = len(results) > 1
+    styles = dict(styles or {})
+    _check_options(styles, runs)
     panels = _numeric_panels(results, panels)
+    columns = ([{label: r} for label, r in results.items()]
+               if runs == "separate" and len(results) > 1 else [dict(results)])
+    multi = len(columns[0]) > 1
+    notes: dict[str, None] = {}
     with figure_style():
         fig = new_figure(WIDTH_IN, 1.0 + 1.55 * len(panels))
-        axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)
-        for k, (ax, signals) in enumerate(zip(axes[:, 0], panels)):
-            _draw_panel(ax, results, signals, info, window, multi)
-            if len(signals) > 1 or (multi and k == 0):
-                ax.legend(loc="best")  # runs: the same in every panel, shown once
-        axes[-1, 0].set_xlabel("time t [s]")
+        axes = fig.subplots(len(panels), len(columns), sharex=True, sharey="row",
+                            squeeze=False)
+        for c, shown in enumerate(columns):
+            for k, (ax, signals) in enumerate(zip(axes[:, c], panels)):
+                notes.update(dict.fromkeys(_draw_panel(ax, shown, signals, info, window,
+                                                       multi, styles)))
+                if c == 0:
+                    ax.set_ylabel(_panel_label([_info(info, s) for s in signals]))
+                if c == 0 and _legend_wanted(ax, signals, multi, k):
+                    ax.legend(loc="best")  # runs: the same in every panel, shown once
+            if len(columns) > 1:
+                axes[0, c].set_title(next(iter(shown)))
+            axes[-1, c].set_xlabel("time t [s]")
         if window is not None:
             axes[-1, 0].set_xlim(*window)
         if title:
             fig.suptitle(title)
         fig.align_ylabels(axes[:, 0])
-        fig.tight_layout()
+        if notes:  # what the faint bands and their lines are, under the time axis
+            fig.text(0.01, 0.005, "; ".join(notes), fontsize=7, color="0.3", va="bottom",
+                     wrap=True)
+            fig.tight_layout(rect=(0, 0.25 / fig.get_figheight(), 1, 1))
+        else:
+            fig.tight_layout()
     return fig
+
+
+def _check_options(styles: Mapping[str, str], runs: str) -> None:
+    for sig, style in styles.items():
+        if style not in DRAW_STYLES:
+            raise ConfigError(f"expected one of {', '.join(DRAW_STYLES)}",
+                              key=f"style.{sig}", value=style)
+    if runs not in RUN_LAYOUTS:
+        raise ConfigError(f"expected one of {', '.join(RUN_LAYOUTS)}", key="runs", value=runs)
+
+
+def _legend_wanted(ax, signals, multi: bool, k: int) -> bool:
+    labelled = [h for h in ax.get_legend_handles_labels()[1]]
+    return len(labelled) > 1 and (len(signals) > 1 or (multi and k == 0))
+
+
+def _info(info: Mapping[str, SignalInfo], sig: str) -> SignalInfo:
+    return info.get(sig, SignalInfo(symbol=sig.partition(".")[2] or sig))
 
 
 def _numeric_panels(results: Mapping[str, RunResult],
@@ -206,34 +265,77 @@ def _numeric_panels(results: Mapping[str, RunResult],
     return [p for p in kept if p] or [["time"]]
 
 
-def _draw_panel(ax, results, signals, info, window, multi) -> None:
-    infos = []
+def _draw_panel(ax, results, signals, info, window, multi, styles) -> list[str]:
+    """Draw ``signals`` of ``results`` into ``ax``; return the notes on smoothed traces."""
     colours = line_colours()
+    notes = []
     k = 0
     for sig in signals:
         if not any(sig in r.data.dtype.names for r in results.values()):
             raise ConfigError("signal not recorded; add it to recording.signals",
                               key="plots", value=sig)
-        sinfo = info.get(sig, SignalInfo(symbol=sig.partition(".")[2] or sig))
-        infos.append(sinfo)
-        for j, (label, r) in enumerate(results.items()):
-            if sig not in r.data.dtype.names:
-                continue
+        sinfo = _info(info, sig)
+        drawn = [(j, label, r) for j, (label, r) in enumerate(results.items())
+                 if sig in r.data.dtype.names]
+        once = multi and len(drawn) > 1 and _same_trace([r for _, _, r in drawn], sig)
+        for j, label, r in drawn[:1] if once else drawn:
             m = _window_mask(r.data["time"], window)
+            by_run = multi and not once
             if len(signals) == 1:
-                name = label if multi else sinfo.symbol
+                name = label if by_run else sinfo.symbol
             else:
-                name = f"{sinfo.symbol}, {label}" if multi else sinfo.symbol
+                name = f"{sinfo.symbol}, {label}" if by_run else sinfo.symbol
             # integer and boolean signals (metadata["signal_types"]) are piecewise
             # constant: drawn as steps held from each point to the next
             types = r.metadata.get("signal_types", {}) if isinstance(r.metadata, Mapping) \
                 else {}
-            ax.plot(r.data["time"][m], r.data[sig][m], label=name,
-                    color=colours[k % len(colours)],
-                    ls=LINE_STYLES[(j if multi else k) % len(LINE_STYLES)],
-                    drawstyle="steps-post" if sig in types else "default")
-            k += 1
-    ax.set_ylabel(_panel_label(infos))
+            look = {"color": colours[k % len(colours)],
+                    "ls": LINE_STYLES[(j if by_run else k) % len(LINE_STYLES)],
+                    "drawstyle": "steps-post" if sig in types else "default"}
+            style = styles.get(sig, "auto")
+            note = _draw_trace(ax, r.data["time"][m], r.data[sig][m], style, name, look,
+                               sinfo.symbol)
+            if note:
+                notes.append(note)
+            k += style != "reference"  # references have their own colour and dashes
+    return notes
+
+
+def _same_trace(runs: Sequence[RunResult], sig: str) -> bool:
+    """Whether every run recorded the same samples of ``sig`` at the same times."""
+    first = runs[0].data
+    return all(len(r.data) == len(first)
+               and np.array_equal(r.data["time"], first["time"])
+               and np.array_equal(r.data[sig], first[sig], equal_nan=True) for r in runs[1:])
+
+
+def _draw_trace(ax, t, y, style: str, name: str, look: dict, symbol: str) -> str:
+    """One signal of one run in ``style``; the note saying what a smoothed trace shows."""
+    if style == "auto":
+        style = "band" if chatters(y) else "line"
+    if style == "line" or len(y) < 3:
+        ax.plot(t, y, label=name, zorder=2, **look)
+        return ""
+    if style == "reference":
+        n = sum(ln.get_zorder() == REFERENCE_ZORDER for ln in ax.lines)
+        ax.plot(t, y, label=name, color=("0.1", "0.45")[n % 2],
+                ls=REFERENCE_STYLES[n % len(REFERENCE_STYLES)], lw=1.0,
+                zorder=REFERENCE_ZORDER, drawstyle=look["drawstyle"])
+        return ""
+    size = mean_window(len(y))
+    if style == "envelope":
+        lo, hi = moving_envelope(y, size)
+        ax.fill_between(t, lo, hi, color=look["color"], alpha=0.25, lw=0, zorder=1,
+                        label=f"_{name} (moving range)")
+        what = "band = moving min..max"
+    else:
+        ax.plot(t, y, color=look["color"], lw=0.4, alpha=0.3, zorder=1,
+                drawstyle=look["drawstyle"], label=f"_{name} (samples)")
+        what = "faint = samples"
+    ax.plot(t, moving_mean(y, size), label=name, lw=1.5, zorder=3, color=look["color"],
+            ls=look["ls"])
+    span = float(t[-1] - t[0]) * (size - 1) / max(len(t) - 1, 1)
+    return f"{symbol}: {what}, line = moving mean over {span:.2g} s"
 
 
 def save_figure(fig: Figure, path: str | pathlib.Path) -> pathlib.Path:
@@ -261,7 +363,9 @@ def save_figure(fig: Figure, path: str | pathlib.Path) -> pathlib.Path:
 def plot_signals(results: Mapping[str, RunResult], panels: Sequence[Sequence[str]],
                  path: str | pathlib.Path, *, title: str = "",
                  info: Mapping[str, SignalInfo] | None = None,
-                 window: tuple[float | None, float | None] | None = None) -> pathlib.Path:
+                 window: tuple[float | None, float | None] | None = None,
+                 styles: Mapping[str, str] | None = None,
+                 runs: str = "overlay") -> pathlib.Path:
     """Draw ``panels`` of signals of one or several runs into ``path``.
 
     Parameters
@@ -278,6 +382,10 @@ def plot_signals(results: Mapping[str, RunResult], panels: Sequence[Sequence[str
         Labels of the columns (default: from the runs' metadata).
     window : (t_start, t_end), optional
         Time window shown.
+    styles : mapping of str to str, optional
+        Column -> one of :data:`DRAW_STYLES` (see :func:`signal_figure`).
+    runs : {"overlay", "separate"}
+        Runs in the same panels, or one column of panels per run.
 
     Returns
     -------
@@ -287,9 +395,10 @@ def plot_signals(results: Mapping[str, RunResult], panels: Sequence[Sequence[str
     Raises
     ------
     ConfigError
-        A signal that no run recorded.
+        A signal that no run recorded, an unknown style or layout.
     """
-    fig = signal_figure(results, panels, title=title, info=info, window=window)
+    fig = signal_figure(results, panels, title=title, info=info, window=window,
+                        styles=styles, runs=runs)
     return save_figure(fig, path)
 
 
@@ -324,5 +433,7 @@ def plot_scenario(plots, results: Mapping[str, RunResult], out_dir: str | pathli
         name = p.stem + suffix + p.suffix
         info = result_signal_info(results, getattr(spec, "signal_info", None))
         written.append(plot_signals(results, spec.panels, pathlib.Path(out_dir) / name,
-                                    title=(spec.title or title) + title_suffix, info=info))
+                                    title=(spec.title or title) + title_suffix, info=info,
+                                    styles=getattr(spec, "style", None),
+                                    runs=getattr(spec, "runs", "overlay")))
     return written

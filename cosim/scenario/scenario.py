@@ -200,7 +200,8 @@ class Scenario:
             if not conn["effects"]["to_integer"]:
                 del conn["effects"]["to_integer"]
         for plot in spec["plots"]:
-            plot.pop("signal_info")  # presentation only, as the label
+            for presentation in ("signal_info", "style", "runs"):  # as the label
+                plot.pop(presentation)
         for comp in spec["components"]:  # keys stay those of scenarios before local classes
             for k in ("base_dir", "source_digest"):
                 if not comp[k]:

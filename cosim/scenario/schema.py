@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .. import effects, loops
+from ..chatter import DRAW_STYLES, RUN_LAYOUTS
 from ..effects import EffectConfig
 from ..errors import ConfigError, ConnectionError_
 from ..loops import LoopSolverOptions
@@ -53,7 +54,7 @@ CONNECTION_FIELDS = {"from": None, "to": None, "delay": Number(minimum=0.0),
                      "break_loop": Boolean(), "convert": Choice(master_options.CONVERSIONS)}
 RECORDING_FIELDS = {"signals": None, "every": Integer(minimum=1)}
 PLOT_FIELDS = {"file": Text(), "signals": None, "panels": None, "title": Text(),
-               "signal_info": None}
+               "signal_info": None, "style": None, "runs": Choice(RUN_LAYOUTS)}
 SIGNAL_INFO_FIELDS = {"quantity": Text(), "symbol": Text(), "unit": Text()}
 #: Top-level keys that only sweep files have.
 SWEEP_KEYS = ("base", "axis", "runner", "metric", "critical", "plot", "derived", "combine",
@@ -121,6 +122,10 @@ class PlotSpec:
     title: str = ""
     #: column -> {"quantity", "symbol", "unit"} replacing the declared labels
     signal_info: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
+    #: column -> how it is drawn (:data:`cosim.chatter.DRAW_STYLES`; default "auto")
+    style: Mapping[str, str] = field(default_factory=dict)
+    #: "overlay" (runs in the same panels) or "separate" (one column of panels per run)
+    runs: str = "overlay"
 
 
 @dataclass(frozen=True)
@@ -377,8 +382,22 @@ def _plots(c: Checker, doc: Mapping) -> tuple[PlotSpec, ...]:
                           f"{key}.{'signals' if 'signals' in p else 'panels'}",
                           p.get("signals", p.get("panels")))
         out.append(PlotSpec(p["file"], tuple(tuple(pl) for pl in panels), p.get("title", ""),
-                            _signal_info(c, p.get("signal_info", {}), f"{key}.signal_info")))
+                            _signal_info(c, p.get("signal_info", {}), f"{key}.signal_info"),
+                            _styles(c, p.get("style", {}), panels, f"{key}.style"),
+                            p.get("runs", "overlay")))
     return tuple(out)
+
+
+def _styles(c: Checker, raw: Any, panels: list, key: str) -> dict[str, str]:
+    """A plot table's ``style``: signals of its panels -> one of DRAW_STYLES."""
+    plotted = [sig for panel in panels for sig in panel]
+    out = {}
+    for sig, style in c.table(raw, key).items():
+        if sig not in plotted:
+            raise c.error(f"not a signal of this plot's panels; expected one of "
+                          f"{', '.join(plotted)}", f"{key}.{sig}", sig)
+        out[sig] = c.choice(style, f"{key}.{sig}", DRAW_STYLES)
+    return out
 
 
 def _signal_info(c: Checker, raw: Any, key: str) -> dict[str, dict[str, str]]:

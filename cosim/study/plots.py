@@ -1,43 +1,90 @@
 """Plots of a metric against a swept value (log axes, one line per variant).
 
-A line is a variant together with the values of the other axes.  Points with no value
-(a failed or diverged run) leave a gap and are marked with ``x`` along the top edge.
-When the plotted axis is a criterion's axis, each line's critical value (when
-bracketed) is marked by a vertical line of the line's colour, one line style per
-criterion (the criteria on the plotted metric, else the first criterion), and the
-thresholds of the criteria on the plotted metric are drawn as horizontal lines.
+A line is a variant together with the values of the other axes; each line has its own
+colour, marker and line style, open markers of decreasing size so that coinciding
+points stay visible.  Points with no value (a failed or diverged run) leave a gap and
+are marked with ``x`` along the top edge.  When the plotted axis is a criterion's axis,
+each line's critical value (when bracketed) is a vertical dashed line of the line's
+colour, annotated with its value, one dash pattern per criterion (the criteria on the
+plotted metric, else the first criterion); the thresholds of the criteria on the
+plotted metric are solid grey horizontal lines annotated with their value.  The legend
+lists only what is drawn.  Both axes use one tick format each (:class:`LogTickFormatter`).
+The title is the plot's ``title``, else the base scenario's title (else the sweep's
+description, else its name).  A plot with no value at all says so in its middle.
 """
 
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 from matplotlib.lines import Line2D
-from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+from matplotlib.ticker import Formatter, LogLocator, NullFormatter
 from matplotlib.transforms import blended_transform_factory
 
 from ..plotting import LINE_STYLES, WIDTH_IN, figure_style, line_colours, new_figure, save_figure
 from .config import PlotSpec
-from .labels import base_signal_info, metric_axis_label
+from .labels import base_signal_info, base_title, metric_axis_label
 
-__all__ = ["plot_metric", "metric_figure", "MARKERS"]
+__all__ = ["plot_metric", "metric_figure", "MARKERS", "LogTickFormatter", "tick_text",
+           "value_text",
+           "CRITICAL_STYLES", "THRESHOLD_STYLE"]
 
 #: Markers cycled with colours and line styles: line k has colour k, marker k, style k.
 MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
+#: Dash patterns of the critical-value lines, one per criterion marked.
+CRITICAL_STYLES = ("--", (0, (1, 1.5)), "-.", (0, (6, 2, 1, 2, 1, 2)))
+#: Threshold lines: solid grey (never a dash pattern of the critical lines).
+THRESHOLD_STYLE = {"color": "0.35", "ls": "-", "lw": 0.9, "alpha": 0.8}
 
 
-def _tick(value: float, _pos=None) -> str:
-    return f"{value:g}"
+def tick_text(value: float, scientific: bool) -> str:
+    """A tick's text: plain (``0.002``) or scientific (``2e-3``, ``1.5e-4``).
+
+    Parameters
+    ----------
+    value : float
+    scientific : bool
+
+    Returns
+    -------
+    str
+    """
+    if not scientific or value == 0 or not math.isfinite(value):
+        return f"{value:g}"
+    exponent = math.floor(math.log10(abs(value)))
+    mantissa = float(f"{value / 10 ** exponent:.3g}")
+    if abs(mantissa) >= 10:
+        mantissa, exponent = mantissa / 10, exponent + 1
+    return f"{mantissa:g}e{exponent}"
+
+
+def value_text(value: float) -> str:
+    """A value annotated in a plot, to 3 digits (``0.667``, ``3.1e-5``)."""
+    scientific = not 1e-3 <= abs(value) < 1e4
+    return tick_text(value, True) if scientific else f"{value:.3g}"
+
+
+class LogTickFormatter(Formatter):
+    """Ticks of a log axis in one format: plain numbers when every value shown lies in
+    ``[0.001, 10000)``, else all in scientific notation (``5e-5``, ``1e-4``), never
+    ``0.0001`` beside ``5e-05``; major and minor ticks alike."""
+
+    def __call__(self, x, pos=None) -> str:
+        lo, hi = sorted(self.axis.get_view_interval()) if self.axis is not None else (x, x)
+        plain = lo >= 1e-3 * (1 - 1e-9) and hi < 1e4
+        return tick_text(x, not plain)
 
 
 def format_log_axis(axis, lo: float, hi: float) -> None:
-    """Plain-number ticks (``0.001``, ``1.2``, not ``1.2x10^0``) on a log axis spanning
-    ``lo..hi``: labelled minor ticks at 2 and 5 when it spans under two decades."""
-    axis.set_major_formatter(FuncFormatter(_tick))
-    if lo > 0 and hi / lo < 100:
+    """One tick format on a log axis spanning ``lo..hi`` (:class:`LogTickFormatter`):
+    labelled minor ticks at 2 and 5 only when it spans under one decade (fewer, wider
+    labels would crowd)."""
+    axis.set_major_formatter(LogTickFormatter())
+    if lo > 0 and hi / lo < 10:
         axis.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0)))
-        axis.set_minor_formatter(FuncFormatter(_tick))
+        axis.set_minor_formatter(LogTickFormatter())
     else:
         axis.set_minor_formatter(NullFormatter())
 
@@ -58,7 +105,7 @@ def _marked_criteria(cfg, spec: PlotSpec):
     """Criteria marked: those of this metric along x, else the first one along x."""
     along = [c for c in cfg.criteria if c.axis == spec.x]
     marked = [c for c in along if c.metric == spec.metric] or along[:1]
-    return marked, dict(zip([c.name for c in marked], ["--", "-.", ":", (0, (1, 3))] * 4))
+    return marked, dict(zip([c.name for c in marked], CRITICAL_STYLES * 4))
 
 
 def _line_label(line, others, axes, fixed, shown) -> str:
@@ -119,72 +166,115 @@ def metric_figure(result, spec: PlotSpec, info=None):
     with figure_style():
         fig = new_figure(WIDTH_IN, 4.8)
         ax = fig.subplots()
-        values, labels, xs, failed = _draw_lines(ax, lines, spec, others, axes, fixed, shown,
-                                                 crit_by_line, styles)
-        handles = _criterion_entries(ax, cfg, spec, marked, styles, failed)
+        drawn = _draw_lines(ax, lines, spec, others, axes, fixed, shown, crit_by_line, styles)
         ax.set_xscale("log")
-        if xs:
-            format_log_axis(ax.xaxis, min(xs), max(xs))
-        if spec.logy and values and min(values) > 0:
-            ax.set_yscale("log")
-            format_log_axis(ax.yaxis, min(values), max(values))
+        if drawn.xs:
+            format_log_axis(ax.xaxis, min(drawn.xs), max(drawn.xs))
+        if not drawn.values:
+            _say_nothing_to_plot(ax, drawn)
+        else:
+            handles = _criterion_entries(ax, cfg, spec, marked, styles, drawn)
+            if spec.logy and min(drawn.values) > 0:
+                ax.set_yscale("log")
+                format_log_axis(ax.yaxis, min(drawn.values), max(drawn.values))
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(handles=ax.get_legend_handles_labels()[0] + handles, loc="upper center",
+                      bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=7.5)
         ax.set_xlabel(axes[spec.x].title if axes[spec.x].name else spec.x)
         ax.set_ylabel(metric_axis_label(metric, info))
         ax.set_title(_title(cfg, spec, axes, fixed, shown))
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(handles=ax.get_legend_handles_labels()[0] + handles, loc="upper center",
-                  bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=7.5)
         fig.tight_layout()
-    return fig, labels
+    return fig, drawn.labels
 
 
-def _draw_lines(ax, lines, spec, others, axes, fixed, shown, crit_by_line, styles):
+class _Drawn:
+    """What :func:`_draw_lines` drew: values, line labels, x values, failed points,
+    critical values per criterion."""
+
+    def __init__(self) -> None:
+        self.values: list[float] = []
+        self.labels: list[str] = []
+        self.xs: list[float] = []
+        self.failed = 0
+        self.failed_on_lines = 0  # failed points of lines that also have values
+        self.critical: dict[str, list[float]] = {}
+
+
+def _draw_lines(ax, lines, spec, others, axes, fixed, shown, crit_by_line, styles) -> _Drawn:
     top = blended_transform_factory(ax.transData, ax.transAxes)
     colours = line_colours()
-    values, labels, xs, failed = [], [], [], False
+    drawn = _Drawn()
     for k, (line, rows) in enumerate(lines.items()):
         rows = sorted(rows, key=lambda r: r[spec.x])
         x = [r[spec.x] for r in rows]
         y = [r[spec.metric] for r in rows]
-        xs += x
-        values += [v for v in y if math.isfinite(v)]
+        drawn.xs += x
+        drawn.values += [v for v in y if v is not None and math.isfinite(v)]
         label = _line_label(line, others, axes, fixed, shown)
-        labels.append(label)
+        drawn.labels.append(label)
         colour = colours[k % len(colours)]
-        # open markers of decreasing size: coinciding lines stay visible under each other
-        ax.plot(x, y, marker=MARKERS[k % len(MARKERS)], ms=max(3.0, 7.5 - 0.6 * k),
-                mfc="none", mew=1.1, lw=1.2, ls=LINE_STYLES[k % 4], color=colour, label=label)
+        has_value = any(v is not None and math.isfinite(v) for v in y)
+        if has_value:
+            # open markers of decreasing size, each line above the previous one:
+            # coinciding points stay visible inside each other
+            ax.plot(x, y, marker=MARKERS[k % len(MARKERS)], ms=max(3.5, 8.5 - 1.0 * k),
+                    mfc="none", mew=1.1, lw=1.2, ls=LINE_STYLES[k % 4], color=colour,
+                    label=label, zorder=2 + 0.01 * k)
         bad = [xi for xi, r in zip(x, rows) if r["status"] != "ok"]
         if bad:
-            failed = True
+            drawn.failed += len(bad)
+            drawn.failed_on_lines += len(bad) if has_value else 0
             ax.plot(bad, [0.98] * len(bad), ls="none", marker="x", color=colour,
-                    transform=top, clip_on=False)
+                    transform=top, clip_on=False,
+                    label="_failed" if has_value else f"{label}: no value (failed or diverged)")
         for name, res in crit_by_line.get(line, []):
             if res.critical is not None and res.status == "bracketed":
-                ax.axvline(res.critical, color=colour, ls=styles[name], lw=1.0)
-    return values, labels, xs, failed
+                ax.axvline(res.critical, color=colour, ls=styles[name], lw=1.0,
+                           label=f"_critical {name}")
+                ax.annotate(value_text(res.critical),
+                            (res.critical, 0.02), xycoords=top, rotation=90, ha="right",
+                            va="bottom", fontsize=7, color=colour,
+                            xytext=(-2, 0), textcoords="offset points")
+                drawn.critical.setdefault(name, []).append(res.critical)
+    return drawn
 
 
-def _criterion_entries(ax, cfg, spec, marked, styles, failed) -> list:
-    """Threshold lines, and legend entries saying what the vertical lines and x mark."""
+def _say_nothing_to_plot(ax, drawn: _Drawn) -> None:
+    """An all-failed plot: a sentence in the middle instead of empty axes."""
+    n = drawn.failed
+    ax.text(0.5, 0.5, f"nothing to plot: all {n} point{'s' if n != 1 else ''} failed or "
+            f"diverged\n(their reasons: the report's failed points, summary.csv)"
+            if n else "nothing to plot: no point of the sweep matches this plot",
+            transform=ax.transAxes, ha="center", va="center", fontsize=9, color="#b00020")
+    ax.set_yticks([])
+    ax.grid(False)
+
+
+def _criterion_entries(ax, cfg, spec, marked, styles, drawn: _Drawn) -> list:
+    """Threshold lines, and legend entries of what is drawn: the thresholds, the
+    critical lines (one entry per criterion with a line), the failed points."""
     handles = []
     xname = next(a.title for a in cfg.axes if a.key == spec.x).split(" [")[0]
+    right = blended_transform_factory(ax.transAxes, ax.transData)
     for c in marked:
         if c.metric == spec.metric:
             thr = c.below if c.below is not None else c.above
-            ax.axhline(thr, color="0.3", ls=styles[c.name], lw=0.8,
-                       label=f"threshold {c.name}: {c.describe()}")
-        handles.append(Line2D([], [], color="0.3", ls=styles[c.name], lw=1.0,
-                              label=f"critical {xname} ({c.name}: {c.describe()})"))
-    if failed:
+            ax.axhline(thr, label=f"threshold {c.name}: {c.describe()}", zorder=1.5,
+                       **THRESHOLD_STYLE)
+            ax.annotate(value_text(thr), (1.0, thr), xycoords=right, ha="right", va="bottom",
+                        fontsize=7, color="0.3", xytext=(-2, 1), textcoords="offset points")
+        if drawn.critical.get(c.name):
+            handles.append(Line2D([], [], color="0.3", ls=styles[c.name], lw=1.0,
+                                  label=f"critical {xname} ({c.name}: {c.describe()})"))
+    if drawn.failed_on_lines:
         handles.append(Line2D([], [], color="0.3", ls="none", marker="x",
                               label="failed or diverged"))
     return handles
 
 
 def _title(cfg, spec, axes, fixed, shown) -> str:
-    title = spec.title or cfg.name
+    title = spec.title or base_title(cfg) or cfg.description or cfg.name
     if fixed and not spec.title:
         title += " (" + ", ".join(f"{axes[k].title}={axes[k].label(v)}" for k, v in fixed.items()
                                   if k in shown) + ")"
-    return title
+    return textwrap.fill(title, 90)

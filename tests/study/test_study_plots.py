@@ -24,7 +24,7 @@ def test_sweep_plot_axes(scenario_sweep, tmp_path):
     spec = result.config.plots[0]
     fig, labels = metric_figure(result, spec)
     (ax,) = fig.axes
-    assert ax.get_ylabel() == "max |x|, last 5 s"   # loop_scenario declares no units
+    assert ax.get_ylabel() == "max |x - 1|, last 5 s"   # loop_scenario declares no units
     assert ax.get_xlabel() == "components.ctrl.sample_period"
     data_lines = [ln for ln in ax.lines if ln.get_label() in labels]
     looks = {(ln.get_color(), ln.get_marker(), str(ln.get_linestyle())) for ln in data_lines}
