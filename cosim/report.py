@@ -4,14 +4,18 @@ Everything is inside the file: figures as ``data:`` URIs (PNG; SVG figures as SV
 tables, the configuration, versions, status and failures; no script, no style
 sheet to fetch, so the page opens from the file system, by mail or in an archive.
 
-* :func:`write_run_report`: what ``cosim run`` writes next to ``result.csv``: one row
-  per run (status, points, time span, wall time, message), for every recorded signal
-  its unit, minimum, maximum and final value per run, the figures, the scenario file
-  and overrides, the versions.
+* :func:`write_run_report`: what ``cosim run`` writes next to ``result.csv``: the
+  status, the figures, one row per run (status, points, time span, wall time,
+  message), for every recorded signal its unit, minimum, maximum and final value per
+  run, the scenario file and overrides, the versions.
 * :func:`write_sweep_report`: what ``cosim sweep`` writes next to ``summary.csv``:
-  counts and wall time, the critical values (``critical.csv``), the failed or
-  diverged points with their reasons, the summary table (``summary.csv``), the
-  figures, the sweep file and its base scenario, the versions.
+  counts and wall time, the figures, the critical values (``critical.csv``), the
+  failed or diverged points with their reasons, the summary table (``summary.csv``),
+  the sweep file and its base scenario, the versions.
+
+Figures come first, tables after.  Nothing is wider than the page: text cells
+(messages, reasons) wrap, a table wider than the page scrolls inside its own box, a
+long one (more than :data:`SCROLL_ROWS` rows) too.
 
 Numbers are shown to 6 significant digits; each table cell of a float carries the
 exact value written in the CSV files in its ``title`` attribute.
@@ -34,15 +38,23 @@ REPORT_FILE = "report.html"
 #: The files of a sweep's folder the report links to.
 SWEEP_FILES = ("summary.csv", "critical.csv", "critical.json", "refinement.csv", "sweep.json")
 
+#: Tables of more rows than this scroll in a box of about this many rows.
+SCROLL_ROWS = 25
+
 _CSS = """
-body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;
+overflow-wrap:break-word}
 h1{font-size:1.4em} h2{font-size:1.15em;border-bottom:1px solid #ccc;padding-bottom:.2em}
-table{border-collapse:collapse;font-size:.85em;margin:.5em 0}
-td,th{border:1px solid #ccc;padding:.2em .5em;text-align:right}
-th{background:#f2f2f2} td.text{text-align:left}
+.table{max-width:100%;overflow-x:auto;margin:.5em 0}
+table{border-collapse:collapse;font-size:.85em}
+td,th{border:1px solid #ccc;padding:.2em .5em;text-align:right;vertical-align:top;
+white-space:nowrap}
+th{background:#f2f2f2;position:sticky;top:0} td.text{text-align:left}
+td.wrap{min-width:16em;max-width:40em;white-space:normal;overflow-wrap:anywhere}
 .ok{color:#176f2c}.diverged{color:#a65e00}.failed{color:#b00020}
-pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.8em}
-img{max-width:100%;border:1px solid #eee}
+pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.8em;white-space:pre-wrap}
+img{max-width:100%;height:auto;border:1px solid #eee}
+figure{margin:1em 0}
 .scroll{max-height:30em;overflow:auto}
 """
 
@@ -63,10 +75,13 @@ def _number(value: object) -> float | None:
 
 
 def _cell(value: object) -> str:
-    """One ``<td>``: numbers to 6 digits with the exact text in ``title``."""
+    """One ``<td>``: numbers to 6 digits with the exact text in ``title``; a text of
+    several words (a message, a reason) wraps."""
     number = _number(value)
     if number is None or isinstance(value, int):
         cls = f" {value}" if value in ("ok", "diverged", "failed") else ""
+        if isinstance(value, str) and len(value) > 30:
+            cls += " wrap"
         return f'<td class="text{cls}">{_esc(value)}</td>'
     exact = value if isinstance(value, str) else repr(value)
     return f'<td title="{_esc(exact)}">{number:.6g}</td>'
@@ -91,8 +106,10 @@ def html_table(columns: Sequence[str], rows: Iterable[Sequence[object]],
     """
     ident = f' id="{_esc(table_id)}"' if table_id else ""
     head = "".join(f"<th>{_esc(c)}</th>" for c in columns)
-    body = "\n".join("<tr>" + "".join(_cell(v) for v in row) + "</tr>" for row in rows)
-    return f"<table{ident}>\n<tr>{head}</tr>\n{body}\n</table>"
+    lines = ["<tr>" + "".join(_cell(v) for v in row) + "</tr>" for row in rows]
+    box = "table scroll" if len(lines) > SCROLL_ROWS else "table"
+    body = "\n".join(lines)
+    return f'<div class="{box}"><table{ident}>\n<tr>{head}</tr>\n{body}\n</table></div>'
 
 
 def _image(path: pathlib.Path) -> str:
@@ -106,8 +123,8 @@ def _image(path: pathlib.Path) -> str:
             f"<figcaption>{_esc(path.name)}</figcaption></figure>")
 
 
-def _page(title: str, sections: Sequence[tuple[str, str]]) -> str:
-    body = "\n".join(f'<h2 id="{_esc(ident)}">{_esc(head)}</h2>\n{content}'
+def _page(title: str, sections: Sequence[tuple[str, str]], intro: str = "") -> str:
+    body = intro + "\n".join(f'<h2 id="{_esc(ident)}">{_esc(head)}</h2>\n{content}'
                      for ident, head, content in
                      ((h.lower().replace(" ", "-"), h, c) for h, c in sections))
     return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
@@ -208,15 +225,15 @@ def write_run_report(scenario, results: Mapping[str, object], out_dir: str | pat
     figs = "\n".join(_image(pathlib.Path(f)) for f in figures if pathlib.Path(f).is_file())
     overrides = json.dumps(scenario.document.get("variants", {}), indent=1)
     sections = [
-        ("Runs", head + _runs_table(results)),
         ("Figures", figs or "<p>(no figures)</p>"),
+        ("Runs", _runs_table(results)),
         ("Signals", _signals_table(results)),
         ("Configuration", _file_text(scenario.file)
          + f"<p>Overrides (--set): {_esc(json.dumps(_overrides(results)))}</p>"
          + f"<p>Variants:</p><pre>{_esc(overrides)}</pre>"),
         ("Versions", _versions_table(versions())),
     ]
-    return _write(out_dir, _page(scenario.title, sections))
+    return _write(out_dir, _page(scenario.title, sections, intro=head))
 
 
 def _overrides(results: Mapping[str, object]) -> dict:
@@ -268,11 +285,10 @@ def write_sweep_report(result, out_dir: str | pathlib.Path | None = None) -> pat
         ("Status", f"<p>{_esc(result.summary_line())}</p><p>Files: "
          + ", ".join(f'<a href="{n}">{n}</a>' for n in SWEEP_FILES if (out / n).is_file())
          + "</p>"),
-        ("Critical values", html_table(ccols, crows, "critical")),
         ("Figures", figs or "<p>(no plots)</p>"),
+        ("Critical values", html_table(ccols, crows, "critical")),
         ("Failed or diverged points", failures),
-        ("Summary table", '<div class="scroll">' + html_table(cols, rows, "summary")
-         + "</div>"),
+        ("Summary table", html_table(cols, rows, "summary")),
         ("Configuration", _file_text(cfg.file)
          + ("" if cfg.base is None else "<p>Base scenario:</p>" + _file_text(cfg.base))),
         ("Versions", _versions_table(versions())),

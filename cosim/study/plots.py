@@ -9,8 +9,8 @@ colour, annotated with its value, one dash pattern per criterion (the criteria o
 plotted metric, else the first criterion); the thresholds of the criteria on the
 plotted metric are solid grey horizontal lines annotated with their value.  The legend
 lists only what is drawn.  Both axes use one tick format each (:class:`LogTickFormatter`).
-The title is the plot's ``title``, else the base scenario's title (else the sweep's
-description, else its name).  A plot with no value at all says so in its middle.
+The title is the plot's ``title``, else the sweep's ``description`` (else the base
+scenario's title, else the sweep's name).  A plot with no value at all says so in its middle.
 """
 
 from __future__ import annotations
@@ -231,8 +231,11 @@ def _draw_lines(ax, lines, spec, others, axes, fixed, shown, crit_by_line, style
             if res.critical is not None and res.status == "bracketed":
                 ax.axvline(res.critical, color=colour, ls=styles[name], lw=1.0,
                            label=f"_critical {name}")
+                # critical values within 5 % of each other: labels stacked upwards
+                near = sum(abs(v - res.critical) <= 0.05 * abs(res.critical)
+                           for vs in drawn.critical.values() for v in vs)
                 ax.annotate(value_text(res.critical),
-                            (res.critical, 0.02), xycoords=top, rotation=90, ha="right",
+                            (res.critical, 0.02 + 0.16 * near), xycoords=top, rotation=90, ha="right",
                             va="bottom", fontsize=7, color=colour,
                             xytext=(-2, 0), textcoords="offset points")
                 drawn.critical.setdefault(name, []).append(res.critical)
@@ -273,7 +276,7 @@ def _criterion_entries(ax, cfg, spec, marked, styles, drawn: _Drawn) -> list:
 
 
 def _title(cfg, spec, axes, fixed, shown) -> str:
-    title = spec.title or base_title(cfg) or cfg.description or cfg.name
+    title = spec.title or cfg.description or base_title(cfg) or cfg.name
     if fixed and not spec.title:
         title += " (" + ", ".join(f"{axes[k].title}={axes[k].label(v)}" for k, v in fixed.items()
                                   if k in shown) + ")"
