@@ -10,6 +10,7 @@ from __future__ import annotations
 
 __all__ = [
     "CosimError",
+    "MissingDependency",
     "UserError",
     "ConfigError",
     "ConnectionError_",
@@ -255,3 +256,13 @@ class BuildError(CosimError):
 
 class RollbackNotSupported(CosimError, NotImplementedError):
     """The component cannot save and restore its state."""
+
+
+class MissingDependency(CosimError, ImportError):
+    """An optional package a method needs is not installed (``to_pandas`` without
+    pandas); the message names the method, the package and how to install it."""
+
+    def __init__(self, what: str, package: str) -> None:
+        super().__init__(f"{what} needs {package}, which is not installed: "
+                         f"pip install {package} (or the 'test' extra: pip install -e .[test])")
+        self.package = package

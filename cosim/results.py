@@ -105,6 +105,17 @@ def _inline_figure_class() -> type:
     return InlineFigure
 
 
+def _pandas(what: str):
+    """pandas, imported when first needed (an optional dependency)."""
+    try:
+        import pandas
+    except ImportError:
+        from .errors import MissingDependency
+
+        raise MissingDependency(what, "pandas") from None
+    return pandas
+
+
 @dataclass
 class RunResult:
     """The outcome of one run.
@@ -209,33 +220,66 @@ class RunResult:
     def plot(self, *signals: str, title: str = ""):
         """A figure of ``signals`` against time, one panel each (default: every column).
 
-        In a Jupyter notebook the returned figure displays inline; elsewhere save it
-        with ``fig.savefig("x.png")``.  No window is opened (no pyplot).
+        Drawn by :func:`cosim.plotting.signal_figure`, as ``cosim run`` draws: axes
+        labelled with the symbols and units of the metadata (``q6 [m]``, ``time t
+        [s]``), chattering signals as a band under their moving mean.  In a Jupyter
+        notebook the returned figure displays inline; elsewhere save it with
+        ``fig.savefig("x.png")``.  No window is opened (no pyplot).
 
         Parameters
         ----------
         *signals : str
-            Column names; none: every column but ``time``.
+            Column names; none: every numeric column but ``time``.
         title : str
-            Figure title.
+            Figure title (default: the run's title in the metadata).
 
         Returns
         -------
         matplotlib.figure.Figure
         """
-        signals = signals or tuple(n for n in self.names if n != "time")
+        from .plotting import signal_figure
+
+        signals = signals or tuple(n for n in self.names
+                                   if n != "time" and self.data.dtype[n] != object)
         for s in signals:
             self[s]  # KeyError naming the columns
-        fig = _inline_figure_class()(figsize=(8, 1.2 + 1.8 * len(signals)), layout="constrained")
-        axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
-        for ax, s in zip(axes, signals):
-            ax.plot(self.time, self[s], label=s)
-            ax.set_ylabel(s)
-            ax.grid(True, alpha=0.3)
-        axes[-1].set_xlabel("time [s]")
-        if title:
-            fig.suptitle(title)
-        return fig
+        label = self.metadata.get("label") or "run"
+        return signal_figure({label: self}, [[s] for s in signals],
+                             title=title or self.metadata.get("title", ""))
+
+    def to_pandas(self):
+        """The columns as a :class:`pandas.DataFrame` indexed by ``time``; the units
+        (from the metadata) in ``df.attrs["units"]``, the status in
+        ``df.attrs["status"]``.
+
+        Returns
+        -------
+        pandas.DataFrame
+
+        Raises
+        ------
+        cosim.errors.MissingDependency
+            pandas is not installed (it is optional: ``pip install pandas``).
+        """
+        pd = _pandas("RunResult.to_pandas()")
+        frame = pd.DataFrame({n: np.array(self.data[n]) for n in self.names if n != "time"},
+                             index=pd.Index(np.array(self.time), name="time"))
+        declared = self.metadata.get("signals", {})
+        frame.attrs["units"] = {n: (declared.get(n) or {}).get("unit", "")
+                                for n in frame.columns}
+        frame.attrs["status"] = self.status
+        return frame
+
+    def __repr__(self) -> str:
+        from .display import run_text
+
+        return run_text(self)
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: status, points, time span, each signal's unit and range."""
+        from .display import run_html
+
+        return run_html(self)
 
     def write(self, out_dir: str | pathlib.Path, stem: str = "result") -> pathlib.Path:
         """Write ``out_dir/<stem>.csv`` and ``out_dir/<stem>.json`` (metadata).

@@ -216,6 +216,12 @@ class Scenario:
         v = f", variant={self.variant!r}" if self.variant else ""
         return f"Scenario({self.file or '<dict>'!r}{v})"
 
+    def _repr_html_(self) -> str:
+        """Jupyter's display: title, file, time span, components, variants."""
+        from ..display import scenario_html
+
+        return scenario_html(self)
+
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Scenario) and self.key() == other.key()
 

@@ -29,7 +29,7 @@ import logging
 import math
 import os
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -116,6 +116,83 @@ class SweepResult:
             else:
                 dtype.append((c, object))
         return np.array([tuple(r[c] for c in self.columns) for r in self.rows], dtype=dtype)
+
+    def plot(self, metric: str | None = None, x: str | None = None, *,
+             where: dict | None = None, variants: Sequence[str] | None = None,
+             logy: bool = True, title: str | None = None):
+        """The figure of ``metric`` against axis ``x`` (as ``cosim sweep`` draws its
+        ``[[plot]]`` tables; in a notebook it displays inline, nothing is saved).
+
+        Parameters
+        ----------
+        metric : str, optional
+            A metric's name (default: the first ``[[plot]]``'s, else the first metric).
+        x : str, optional
+            An axis key (default: the first ``[[plot]]``'s, else the criterion's axis,
+            else the first axis).
+        where : dict, optional
+            Axis key -> value: only the rows with these values.
+        variants : sequence of str, optional
+            Only these variants.
+        logy : bool
+            Log y axis (when every value is positive).
+        title : str, optional
+            Default: the sweep's description.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Raises
+        ------
+        ConfigError
+            An unknown metric or axis, naming the known ones.
+        """
+        from .config import PlotSpec
+        from .plots import metric_figure
+
+        cfg = self.config
+        first = cfg.plots[0] if cfg.plots else None
+        metric = metric or (first.metric if first else cfg.metrics[0].name)
+        default_x = cfg.critical.axis if cfg.critical else cfg.axis_keys[0]
+        x = x or (first.x if first else default_x)
+        names = [m.name for m in cfg.metrics]
+        if metric not in names:
+            raise ConfigError(f"not a metric of the sweep (metrics: {', '.join(names)})",
+                              key="metric", value=metric)
+        if x not in cfg.axis_keys:
+            raise ConfigError(f"not an axis of the sweep (axes: {', '.join(cfg.axis_keys)})",
+                              key="x", value=x)
+        spec = PlotSpec(metric, x, f"{metric}.png", logy, title, tuple((where or {}).items()),
+                        None if variants is None else tuple(variants))
+        return metric_figure(self, spec)[0]
+
+    def to_pandas(self):
+        """The summary table as a :class:`pandas.DataFrame` (one row per grid point).
+
+        Returns
+        -------
+        pandas.DataFrame
+
+        Raises
+        ------
+        cosim.errors.MissingDependency
+            pandas is not installed (it is optional: ``pip install pandas``).
+        """
+        from ..results import _pandas
+
+        return _pandas("SweepResult.to_pandas()").DataFrame(self.rows, columns=self.columns)
+
+    def __repr__(self) -> str:
+        from ..display import sweep_text
+
+        return sweep_text(self)
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: counts, axes, metrics, critical values."""
+        from ..display import sweep_html
+
+        return sweep_html(self)
 
     def count(self, status: str) -> int:
         """Number of grid rows with ``status``."""

@@ -30,7 +30,7 @@ SCENARIOS = {
     "rascon2012_fig4.toml": (["q6 [m]", "q7 [m/s]", "s [m]", "u [N]"], None),
     "rascon2012_fig5.toml": (["q6 [m]", "q7 [m/s]", "s [m]", "u [N]"],
                              ["SMC", "SMC + H-infinity"]),
-    "rascon2012_fig6.toml": (["q6 [m]", "q7 [m/s]", "s [m]", "u [N]"],
+    "rascon2012_fig6.toml": (["q6 [m]", "q7 [m/s]", "s [m]", "u [N]", "w1, w2 [N]"],
                              ["SMC", "SMC + H-infinity"]),
     "two_mass_open_loop.toml": (["y [N]", "x1, x2 [m]", "v1, v2 [m/s]", "f [N]"],
                                 ["base", "push"]),

@@ -17,7 +17,7 @@ def test_fig5_report(tmp_path, capsys):
     assert main(["run", str(ROOT / "scenarios" / "rascon2012_fig5.toml"), "--out",
                  str(tmp_path), "--set", "simulation.stop=0.3"]) == 0
     report = parse_report(tmp_path / "report.html")
-    assert report.headings == ["Runs", "Figures", "Signals", "Configuration", "Versions"]
+    assert report.headings == ["Figures", "Runs", "Signals", "Configuration", "Versions"]
     (src,) = report.images                                 # the overlaid figure
     mime, png = decode_data_uri(src)
     assert mime == "image/png" and png == (tmp_path / "rascon2012_fig5.png").read_bytes()

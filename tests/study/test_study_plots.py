@@ -39,4 +39,4 @@ def test_sweep_plot_axes(scenario_sweep, tmp_path):
     assert ticks and not any("10^" in t or "times" in t for t in ticks), ticks
     metric = next(m for m in result.config.metrics if m.name == "iae")
     from cosim.signals import SignalInfo
-    assert metric_axis_label(metric, {"plant.x": SignalInfo("", "x", "m")}) == "IAE of x [m s]"
+    assert metric_axis_label(metric, {"plant.x": SignalInfo("", "x", "m")}) == "IAE of (x - 1) [m s]"

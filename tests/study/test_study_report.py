@@ -23,7 +23,7 @@ def _csv(path):
 
 def check_sweep_report(out: pathlib.Path, n_plots: int) -> None:
     report = parse_report(out / "report.html")
-    assert report.headings == ["Status", "Critical values", "Figures",
+    assert report.headings == ["Status", "Figures", "Critical values",
                                "Failed or diverged points", "Summary table", "Configuration",
                                "Versions"]
     assert len(report.images) == n_plots
