@@ -67,24 +67,31 @@ def value_text(value: float) -> str:
 
 
 class LogTickFormatter(Formatter):
-    """Ticks of a log axis in one format: plain numbers when every value shown lies in
-    ``[0.001, 10000)``, else all in scientific notation (``5e-5``, ``1e-4``), never
-    ``0.0001`` beside ``5e-05``; major and minor ticks alike."""
+    """Ticks of a log axis in one format: plain numbers when the values plotted,
+    ``lo..hi``, lie in ``[0.001, 10000)``, else all in scientific notation (``5e-5``,
+    ``1e-4``), never ``0.0001`` beside ``5e-05``; major and minor ticks alike.
+
+    Parameters
+    ----------
+    lo, hi : float
+        The range of the values plotted along the axis.
+    """
+
+    def __init__(self, lo: float, hi: float) -> None:
+        self.scientific = not (lo >= 1e-3 and hi < 1e4)
 
     def __call__(self, x, pos=None) -> str:
-        lo, hi = sorted(self.axis.get_view_interval()) if self.axis is not None else (x, x)
-        plain = lo >= 1e-3 * (1 - 1e-9) and hi < 1e4
-        return tick_text(x, not plain)
+        return tick_text(x, self.scientific)
 
 
 def format_log_axis(axis, lo: float, hi: float) -> None:
     """One tick format on a log axis spanning ``lo..hi`` (:class:`LogTickFormatter`):
     labelled minor ticks at 2 and 5 only when it spans under one decade (fewer, wider
     labels would crowd)."""
-    axis.set_major_formatter(LogTickFormatter())
+    axis.set_major_formatter(LogTickFormatter(lo, hi))
     if lo > 0 and hi / lo < 10:
         axis.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0)))
-        axis.set_minor_formatter(LogTickFormatter())
+        axis.set_minor_formatter(LogTickFormatter(lo, hi))
     else:
         axis.set_minor_formatter(NullFormatter())
 
