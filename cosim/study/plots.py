@@ -61,7 +61,16 @@ def tick_text(value: float, scientific: bool) -> str:
 
 
 def value_text(value: float) -> str:
-    """A value annotated in a plot, to 3 digits (``0.667``, ``3.1e-5``)."""
+    """A value annotated in a plot, to 3 digits (``0.667``, ``3.1e-5``).
+
+    Parameters
+    ----------
+    value : float
+
+    Returns
+    -------
+    str
+    """
     scientific = not 1e-3 <= abs(value) < 1e4
     return tick_text(value, True) if scientific else f"{value:.3g}"
 
