@@ -61,7 +61,7 @@ STYLE = {
 LINE_STYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (1, 1)))
 
 #: Dash patterns of the references of a panel (dark grey, drawn over the runs).
-REFERENCE_STYLES = ((0, (4, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)))
+REFERENCE_STYLES = ("--", ":", "-.")
 REFERENCE_ZORDER = 4
 
 #: File formats a figure may be written in (by the file's suffix).

@@ -7,7 +7,8 @@ are marked with ``x`` along the top edge.  When the plotted axis is a criterion'
 each line's critical value (when bracketed) is a vertical dashed line of the line's
 colour, annotated with its value, one dash pattern per criterion (the criteria on the
 plotted metric, else the first criterion); the thresholds of the criteria on the
-plotted metric are solid grey horizontal lines annotated with their value.  The legend
+plotted metric are solid grey horizontal lines (one grey per criterion) annotated with
+their value.  The legend
 lists only what is drawn.  Both axes use one tick format each (:class:`LogTickFormatter`).
 The title is the plot's ``title``, else the sweep's ``description`` (else the base
 scenario's title, else the sweep's name).  A plot with no value at all says so in its middle.
@@ -29,14 +30,16 @@ from .labels import base_signal_info, base_title, metric_axis_label
 
 __all__ = ["plot_metric", "metric_figure", "MARKERS", "LogTickFormatter", "tick_text",
            "value_text",
-           "CRITICAL_STYLES", "THRESHOLD_STYLE"]
+           "CRITICAL_STYLES", "THRESHOLD_STYLE", "THRESHOLD_GREYS"]
 
 #: Markers cycled with colours and line styles: line k has colour k, marker k, style k.
 MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
 #: Dash patterns of the critical-value lines, one per criterion marked.
 CRITICAL_STYLES = ("--", (0, (1, 1.5)), "-.", (0, (6, 2, 1, 2, 1, 2)))
-#: Threshold lines: solid grey (never a dash pattern of the critical lines).
-THRESHOLD_STYLE = {"color": "0.35", "ls": "-", "lw": 0.9, "alpha": 0.8}
+#: Threshold lines: solid (never a dash pattern of the critical lines), one grey per
+#: criterion (:data:`THRESHOLD_GREYS`).
+THRESHOLD_STYLE = {"ls": "-", "lw": 0.9, "alpha": 0.8}
+THRESHOLD_GREYS = ("0.3", "0.6", "0.45", "0.75")
 
 
 def tick_text(value: float, scientific: bool) -> str:
@@ -275,11 +278,11 @@ def _criterion_entries(ax, cfg, spec, marked, styles, drawn: _Drawn) -> list:
     handles = []
     xname = next(a.title for a in cfg.axes if a.key == spec.x).split(" [")[0]
     right = blended_transform_factory(ax.transAxes, ax.transData)
-    for c in marked:
+    for n, c in enumerate(marked):
         if c.metric == spec.metric:
             thr = c.below if c.below is not None else c.above
             ax.axhline(thr, label=f"threshold {c.name}: {c.describe()}", zorder=1.5,
-                       **THRESHOLD_STYLE)
+                       color=THRESHOLD_GREYS[n % len(THRESHOLD_GREYS)], **THRESHOLD_STYLE)
             ax.annotate(value_text(thr), (1.0, thr), xycoords=right, ha="right", va="bottom",
                         fontsize=7, color="0.3", xytext=(-2, 1), textcoords="offset points")
         if drawn.critical.get(c.name):

@@ -143,7 +143,7 @@ def test_fig6_draws_the_disturbances_once(figures, tmp_path, capsys):
     assert [ln.get_label() for ln in dist.lines] == ["w1", "w2"]      # once, not per run
     assert {ln.get_zorder() for ln in dist.lines} == {4}
     assert [ln.get_color() for ln in dist.lines] == ["0.1", "0.45"]  # told apart in grey
-    assert len({ln._unscaled_dash_pattern for ln in dist.lines}) == 2  # and by their dashes
+    assert [ln.get_linestyle() for ln in dist.lines] == ["--", ":"]  # and by their dashes
     assert fig._suptitle.get_text().startswith("Fig. 6")
 
 

@@ -33,7 +33,7 @@ H = "h [s]"
 LABELS = {
     "rascon2012_fig4.png": (TIME, RASCON_PANELS),
     "rascon2012_fig5.png": (TIME, RASCON_PANELS),
-    "rascon2012_fig6.png": (TIME, RASCON_PANELS),
+    "rascon2012_fig6.png": (TIME, RASCON_PANELS + ["w1, w2 [N]"]),   # + the disturbances
     **{f"lian1998_fig2_4_{run}.png": (TIME, LIAN_PANELS)
        for run in ("base", "boundary_layer", "linear")},
     **{f"lian1998_fig2_4_errors_{run}.png": (TIME, LIAN_ERRORS)
@@ -46,8 +46,8 @@ LABELS = {
     "study_max_q6_exact_contact.png": (H, ["max |q6|, last 5 s [m]"]),
     "study_tv_u_undisturbed.png": (H, ["total variation rate of u [N/s]"]),
     "study_tv_u_disturbed.png": (H, ["total variation rate of u [N/s]"]),
-    "lian1998_study_max_e_q2.png": (H, ["max |e_q2|, last 6.28319 s [m]"]),
-    "lian1998_study_rms_e_lambda.png": (H, ["RMS of e_lambda, last 6.28319 s [N/m]"]),
+    "lian1998_study_max_e_q2.png": (H, ["max |e_q2|, last 6.28 s [m]"]),
+    "lian1998_study_rms_e_lambda.png": (H, ["RMS of e_lambda, last 6.28 s [N/m]"]),
     "lian1998_study_rms_e_q2.png": (H, ["RMS of e_q2 [m]"]),
 }
 
