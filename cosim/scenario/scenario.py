@@ -200,7 +200,8 @@ class Scenario:
             if not conn["effects"]["to_integer"]:
                 del conn["effects"]["to_integer"]
         for plot in spec["plots"]:
-            plot.pop("signal_info")  # presentation only, as the label
+            for presentation in ("signal_info", "style", "runs"):  # as the label
+                plot.pop(presentation)
         for comp in spec["components"]:  # keys stay those of scenarios before local classes
             for k in ("base_dir", "source_digest"):
                 if not comp[k]:
@@ -214,6 +215,12 @@ class Scenario:
     def __repr__(self) -> str:
         v = f", variant={self.variant!r}" if self.variant else ""
         return f"Scenario({self.file or '<dict>'!r}{v})"
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: title, file, time span, components, variants."""
+        from ..display import scenario_html
+
+        return scenario_html(self)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Scenario) and self.key() == other.key()

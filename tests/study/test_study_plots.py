@@ -24,7 +24,7 @@ def test_sweep_plot_axes(scenario_sweep, tmp_path):
     spec = result.config.plots[0]
     fig, labels = metric_figure(result, spec)
     (ax,) = fig.axes
-    assert ax.get_ylabel() == "max |x|, last 5 s"   # loop_scenario declares no units
+    assert ax.get_ylabel() == "max |x - 1|, last 5 s"   # loop_scenario declares no units
     assert ax.get_xlabel() == "components.ctrl.sample_period"
     data_lines = [ln for ln in ax.lines if ln.get_label() in labels]
     looks = {(ln.get_color(), ln.get_marker(), str(ln.get_linestyle())) for ln in data_lines}
@@ -39,4 +39,4 @@ def test_sweep_plot_axes(scenario_sweep, tmp_path):
     assert ticks and not any("10^" in t or "times" in t for t in ticks), ticks
     metric = next(m for m in result.config.metrics if m.name == "iae")
     from cosim.signals import SignalInfo
-    assert metric_axis_label(metric, {"plant.x": SignalInfo("", "x", "m")}) == "IAE of x [m s]"
+    assert metric_axis_label(metric, {"plant.x": SignalInfo("", "x", "m")}) == "IAE of (x - 1) [m s]"
