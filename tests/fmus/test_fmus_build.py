@@ -166,6 +166,7 @@ def _locate_in_child(tree, cache, queue):
     queue.put(str(locate("TwoMassContact", 2)))
 
 
+@pytest.mark.slow  # heavy end-to-end (seconds of CPU): python -m pytest -m slow
 def test_locate_concurrently(plant_tree, tmp_path):
     ctx = multiprocessing.get_context("fork")
     queue = ctx.Queue()
@@ -252,6 +253,7 @@ def _cli(argv):
     return args.func(args)
 
 
+@pytest.mark.slow  # heavy end-to-end (seconds of CPU): python -m pytest -m slow
 def test_cli_build_writes_both_versions(tmp_path, capsys):
     assert _cli(["fmus", "build", "--out", str(tmp_path / "out")]) == 0
     printed = capsys.readouterr().out.split()
@@ -282,6 +284,7 @@ def test_cli_unknown_model(tmp_path):
         _cli(["fmus", "build", "--out", str(tmp_path), "--model", "Nope"])
 
 
+@pytest.mark.slow  # heavy end-to-end (seconds of CPU): python -m pytest -m slow
 def test_readme_python_blocks_run(tmp_path, monkeypatch):
     """The Python examples of fmus/README.md run as written."""
     import re

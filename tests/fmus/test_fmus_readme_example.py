@@ -10,6 +10,7 @@ import shlex
 from pathlib import Path
 
 import numpy as np
+import pytest
 from fmpy.validation import validate_fmu
 
 import cosim
@@ -20,6 +21,7 @@ PAGE = (FMUS_DIR / "README.md").read_text()
 SECTION = PAGE.split("## Your own plant", 1)[1].split("## The plants of", 1)[0]
 
 
+@pytest.mark.slow  # heavy end-to-end (seconds of CPU): python -m pytest -m slow
 def test_readme_commands_and_worked_example(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     commands = re.search(r"```sh\n(.*?)```", SECTION, re.S).group(1)

@@ -70,6 +70,7 @@ def test_make_executor_choices():
         make_executor(0)
 
 
+@pytest.mark.slow  # heavy end-to-end (seconds of CPU): python -m pytest -m slow
 def test_cli_scheduler_address_runs_on_the_cluster(loop_sweep, tmp_path, dask_client, capsys):
     from test_study_cli import _main
 

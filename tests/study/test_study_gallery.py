@@ -127,6 +127,7 @@ def shortened_study(name: str, folder: pathlib.Path) -> gallery.GalleryEntry:
     return gallery.GalleryEntry(name, "study", folder)
 
 
+@pytest.mark.slow  # heavy end-to-end (seconds of CPU): python -m pytest -m slow
 def test_shortened_gallery_writes_every_figure_with_its_labels(drawn, tmp_path, monkeypatch,
                                                                 capsys):
     import cosim.scenario

@@ -259,6 +259,7 @@ def _reference_max_error(T: float, delay: int, *, m=1.0, d=0.5, kp=40.0, kd=8.0,
     return float(np.max(np.abs(xs[t >= stop - last - 1e-9] - r)))
 
 
+@pytest.mark.slow  # heavy end-to-end (seconds of CPU): python -m pytest -m slow
 def test_tutorial_runs_as_shown(tutorial):
     """Sections 1-7: install, plant, controller, scenario, run, sweep, critical period."""
     tutorial.run_until(7)
