@@ -25,11 +25,12 @@ in the master under their logger and level, it runs in its own process group and
 with the master.
 
 Cost: one round trip per call, without pickling: the inputs, the outputs and the step's
-time travel in shared memory and the request and the reply are one byte each through a
-pipe (:mod:`cosim.isolation_wire`).  For a component without direct feedthrough (a
-plant FMU), ``step`` returns the outputs after the step with its reply, so that the
-next ``evaluate`` is answered without a round trip: one round trip per communication
-step.  ``bench/bench_isolation.py`` measures it against the in-process component and
+time travel in shared memory, and each side either watches that memory for the other's
+answer or blocks until a byte through a pipe wakes it (:mod:`cosim.isolation_wire`),
+spinning only while that pays (:mod:`cosim.isolation_spin`).  For a component without
+direct feedthrough (a plant FMU), ``step`` returns the outputs after the step with its
+reply, so that the next ``evaluate`` is answered without a round trip: one round trip
+per communication step.  ``bench/bench_isolation.py`` measures it against the in-process component and
 the previous implementation (a pickled ``multiprocessing`` pipe).  Saved states
 (``get_state``) stay in the child; the parent holds handles.
 """
@@ -47,10 +48,10 @@ import numpy as np
 
 from .component import Component
 from .errors import CallTimedOut, ConfigError, StepFailed
+from .isolation_spin import ADAPTIVE, HIT, make_spin_policy, spin_until_changed
 from .isolation_wire import (CHILD_SLEEPS, ERROR, EVALUATE, FIRST_SLEEP, KIND,
                              LONGEST_SLEEP, MESSAGE, OK, OPERATION, PARENT_SLEEPS, REPLIED,
-                             REPLY, REQUEST, SPIN_SECONDS, STEP, STEP_AND_OUTPUTS,
-                             SharedBlock, wake)
+                             REPLY, REQUEST, STEP, STEP_AND_OUTPUTS, SharedBlock, wake)
 
 __all__ = ["ProcessIsolated", "DEFAULT_CALL_TIMEOUT", "POLL_SLICE"]
 
@@ -64,6 +65,7 @@ POLL_SLICE = 0.25
 TERMINATE_TIMEOUT = 10.0
 
 _POLLIN = select.POLLIN | select.POLLPRI
+_FIRST_SLEEP_MS = math.ceil(1000 * FIRST_SLEEP)   # a wake-up announced, not guaranteed
 
 
 class _ChildEnded(Exception):
@@ -87,12 +89,18 @@ class ProcessIsolated(Component):
         Seconds a call (setup, evaluate, step, ...) may take; after that the child's
         process group is killed and the call raises :class:`~cosim.errors.CallTimedOut`.
         Default :data:`DEFAULT_CALL_TIMEOUT`; ``None`` or ``inf``: no limit.
-    spin : float, optional
-        Seconds each side watches the shared memory for the other's answer before it
-        blocks (default :data:`cosim.isolation_wire.SPIN_SECONDS`, 0: block at once,
-        two pipe wake-ups per call).  Spinning (``1e-4``) saves the wake-ups when both
-        processes have a core of their own; on a machine whose cores are all busy it
-        costs more than it saves (``bench/bench_isolation.py``).
+    spin : None, "adaptive" or float, optional
+        How each side waits for the other's answer (:mod:`cosim.isolation_spin`).
+        ``None`` or ``"adaptive"`` (the default, :data:`cosim.isolation_wire.DEFAULT_SPIN`):
+        each side watches the shared memory (spins) only while that pays: after waits
+        that had to block anyway, or during which it lost its core, it stops spinning
+        for a growing number of calls, then tries again; the window is at most 100 us
+        (a few times the answer's recent latency); a process allowed on fewer than two
+        cores never spins.  ``0``: never spin (block at once, two pipe wake-ups per
+        call).  Seconds in ``(0, 1)``: spin that fixed window, then block (``1e-4``
+        saves the wake-ups when both processes have a core of their own, and costs
+        more than it saves on a machine whose cores are busy:
+        ``bench/bench_isolation.py``).  The results are the same bit for bit.
 
     Examples
     --------
@@ -102,7 +110,7 @@ class ProcessIsolated(Component):
 
     def __init__(self, component: Component,
                  call_timeout: float | None = DEFAULT_CALL_TIMEOUT,
-                 spin: float | None = None) -> None:
+                 spin: float | str | None = None) -> None:
         from .text_signals import TEXT_TYPES
 
         texts = [p for p, t in getattr(component, "signal_types", {}).items()
@@ -117,10 +125,10 @@ class ProcessIsolated(Component):
                 call_timeout, (int, float)) or not call_timeout > 0):
             raise ValueError(f"call_timeout must be a number of seconds > 0 or None "
                              f"(got {call_timeout!r})")
-        if spin is not None and (isinstance(spin, bool) or not isinstance(
-                spin, (int, float)) or not 0 <= spin < 1):
-            raise ValueError(f"spin must be a number of seconds in [0, 1) or None "
-                             f"(got {spin!r})")
+        if spin is not None and spin != ADAPTIVE and (isinstance(spin, bool) or not (
+                isinstance(spin, (int, float)) and 0 <= spin < 1)):
+            raise ValueError(f"spin must be a number of seconds in [0, 1), "
+                             f"{ADAPTIVE!r} or None (got {spin!r})")
         self.call_timeout = (None if call_timeout is None or call_timeout == float("inf")
                              else float(call_timeout))
         self._busy = False   # a request was sent and its answer not received
@@ -140,7 +148,8 @@ class ProcessIsolated(Component):
         self._outputs_known = False        # _y holds the outputs at the current instant
         self._control = self._shared.control
         self._seq = 0                      # number of the last request
-        self._spin = SPIN_SECONDS if spin is None else float(spin)
+        self._spin = ADAPTIVE if spin is None or spin == ADAPTIVE else float(spin)
+        self._policy = make_spin_policy(self._spin)   # this side's: the child has its own
         self._process = None               # cosim.isolation_process.ChildProcess
         self._wake_child = self._wake_me = None
         self._output = None                # cosim.isolation_process.ChildOutput
@@ -171,25 +180,31 @@ class ProcessIsolated(Component):
         if self._process is None:
             raise StepFailed(self.name, self._time, "not running", call=call,
                              log="the isolated component is not set up")
-        control = self._control
-        began = _time.monotonic()
+        control, policy = self._control, self._policy
+        window = policy.window()
+        began = _time.perf_counter()
         self._busy = True
         control[OPERATION] = op
+        # a side that will not spin says so before its message: the answer wakes it
+        control[PARENT_SLEEPS] = 0 if window else 1
         self._seq = seq = self._seq + 1
         control[REQUEST] = seq
         try:
-            if control[CHILD_SLEEPS] or not self._spin:
+            if control[CHILD_SLEEPS] or policy.always_wake:
                 wake(self._wake_child)
-            if not self._spin:    # the hot path: one poll, one read of the wake-up
-                ready = self._poller.poll(self._first_wait_ms)
+            hit = False
+            if window:
+                hit = (spin_until_changed(control, REPLIED, seq - 1, window) == HIT
+                       and control[REPLIED] == seq)
+            else:    # the hot path when blocking: one poll, one read of the wake-up
+                ready = self._poller.poll(self._first_wait_ms if policy.always_wake
+                                          else _FIRST_SLEEP_MS)
                 if len(ready) == 1 and ready[0][0] == self._wake_me:
                     self._drain_wake_ups()
-            if control[REPLIED] != seq:    # spin, then block
-                clock, spin_end = _time.monotonic, began + self._spin
-                while control[REPLIED] != seq:
-                    if clock() >= spin_end:
-                        self._sleep_until_replied(seq, call, began)
-                        break
+            if not hit and control[REPLIED] != seq:
+                self._sleep_until_replied(seq, call, began)
+            control[PARENT_SLEEPS] = 0
+            policy.record(window, hit, _time.perf_counter() - began)
             kind = control[KIND]
             if kind == OK:
                 self._busy = False
@@ -229,12 +244,13 @@ class ProcessIsolated(Component):
         control, process, wake_me = self._control, self._process, self._wake_me
         end = None if self.call_timeout is None else began + self.call_timeout
         sleep = FIRST_SLEEP
+        clock = _time.perf_counter
         try:
             while True:
                 control[PARENT_SLEEPS] = 1
                 if control[REPLIED] == seq:
                     return
-                now = _time.monotonic()
+                now = clock()
                 if end is not None and now >= end:
                     self._kill()
                     raise CallTimedOut(self.name, self._time, call, self.call_timeout,
@@ -309,6 +325,7 @@ class ProcessIsolated(Component):
             self.terminate()
         for word in range(len(self._control)):
             self._control[word] = 0
+        self._control[CHILD_SLEEPS] = 1   # the first request (setup) wakes the child
         self._seq = 0
         self._process, self._wake_child, self._wake_me, self._output = start_child(
             self.inner, self._shared, self._spin)

@@ -25,9 +25,11 @@ import sys
 import time as _time
 
 from .errors import InitializationRejected, StepFailed
+from .isolation_spin import (ADAPTIVE, HIT, PREEMPTED, make_spin_policy,
+                             spin_until_changed)
 from .isolation_wire import (CHILD_SLEEPS, ERROR, EVALUATE, FIRST_SLEEP, KIND, LONGEST_SLEEP,
                              MESSAGE, MESSAGE_BYTES, OK, OPERATION, PARENT_SLEEPS, REPLIED,
-                             REPLY, REQUEST, SPIN_SECONDS, STEP, STEP_AND_OUTPUTS, wake)
+                             REPLY, REQUEST, STEP, STEP_AND_OUTPUTS, wake)
 
 __all__ = ["run_child", "detach", "serve", "LOG_MARK", "STEP_FAILED_KINDS"]
 
@@ -41,7 +43,7 @@ _CHANNEL_FLOOR = 1000   # the channel descriptors are moved to the first free on
 
 
 def run_child(component, shared, wake_in: int, wake_out: int, output: int,
-              parent_pid: int, spin: float) -> None:
+              parent_pid: int, spin) -> None:
     """Detach the freshly forked process and serve ``component``; never returns.
 
     Parameters
@@ -56,8 +58,8 @@ def run_child(component, shared, wake_in: int, wake_out: int, output: int,
         The write end of the pipe that becomes standard output and error.
     parent_pid : int
         The master's process id (the child leaves if it is no longer its parent).
-    spin : float
-        Seconds to watch the shared memory before blocking.
+    spin : float or "adaptive"
+        The spin setting (:func:`cosim.isolation_spin.make_spin_policy`).
     """
     code = 0
     try:
@@ -191,17 +193,15 @@ def _encode_error(exc: BaseException, time: float, call: str, name: str):
                 (name, time, type(exc).__name__, call, " ".join(str(exc).split())))
 
 
-def _await_request(control, seen: int, wake_in: int, spin: float) -> None:
-    """Return once the parent posted a request after ``seen`` (spin, then block)."""
-    if control[REQUEST] != seen:
-        return
-    clock = _time.perf_counter
-    end = clock() + spin
-    while control[REQUEST] == seen:
-        if clock() >= end:
-            break
-    else:
-        return
+def _await_request(control, seen: int, wake_in: int, window: float) -> bool:
+    """Return once the parent posted a request after ``seen``: spin ``window`` seconds
+    on the shared memory, then block; whether it came while spinning."""
+    if window:
+        outcome = spin_until_changed(control, REQUEST, seen, window)
+        if outcome == HIT:
+            return True
+        if outcome == PREEMPTED and control[REQUEST] != seen:
+            return False
     poller = select.poll()
     poller.register(wake_in, select.POLLIN)
     sleep = FIRST_SLEEP
@@ -209,7 +209,7 @@ def _await_request(control, seen: int, wake_in: int, spin: float) -> None:
         while True:
             control[CHILD_SLEEPS] = 1
             if control[REQUEST] != seen:
-                return
+                return False
             if poller.poll(math.ceil(sleep * 1000)):
                 try:
                     if not os.read(wake_in, 4096):
@@ -221,7 +221,7 @@ def _await_request(control, seen: int, wake_in: int, spin: float) -> None:
         control[CHILD_SLEEPS] = 0
 
 
-def serve(component, shared, wake_in: int, wake_out: int, spin: float = SPIN_SECONDS) -> None:
+def serve(component, shared, wake_in: int, wake_out: int, spin=ADAPTIVE) -> None:
     """Answer the parent's requests on ``component`` until terminate or the parent's
     end (:class:`EOFError`).
 
@@ -233,8 +233,9 @@ def serve(component, shared, wake_in: int, wake_out: int, spin: float = SPIN_SEC
         The memory shared with the parent.
     wake_in, wake_out : int
         This process's wake-up pipe (read end), the parent's (write end).
-    spin : float, optional
-        Seconds to watch the shared memory before blocking.
+    spin : float or "adaptive", optional
+        The spin setting (:func:`cosim.isolation_spin.make_spin_policy`): this side's
+        policy for the wait of each request.
     """
     control, header, inputs, outputs = (shared.control, shared.header, shared.inputs,
                                         shared.outputs)
@@ -243,17 +244,27 @@ def serve(component, shared, wake_in: int, wake_out: int, spin: float = SPIN_SEC
     next_handle = 0
     time = 0.0
     seen = 0   # the parent zeroed the control words before the fork
+    policy = make_spin_policy(spin)
+    clock = _time.perf_counter
+    window = policy.window()
 
     def answer(kind: int, payload: bytes | None = None) -> None:
+        nonlocal window, replied
         if payload is not None:
             shared.put_message(payload)
+        window = policy.window()
+        # a side that will not spin says so before its message: the request wakes it
+        control[CHILD_SLEEPS] = 0 if window else 1
         control[KIND] = kind
         control[REPLIED] = seen
-        if control[PARENT_SLEEPS] or not spin:
+        if control[PARENT_SLEEPS] or policy.always_wake:
             wake(wake_out)
+        replied = clock()
 
+    replied = clock()
     while True:
-        _await_request(control, seen, wake_in, spin)
+        hit = _await_request(control, seen, wake_in, window)
+        policy.record(window, hit, clock() - replied)
         seen = control[REQUEST]
         op = control[OPERATION]
         call = "evaluate"

@@ -216,7 +216,7 @@ class ChildProcess:
             self.pidfd = None
 
 
-def start_child(component, shared, spin: float) -> tuple[ChildProcess, int, int, ChildOutput]:
+def start_child(component, shared, spin) -> tuple[ChildProcess, int, int, ChildOutput]:
     """Fork the child that serves ``component`` over ``shared`` and two wake-up pipes.
 
     Parameters
@@ -225,8 +225,8 @@ def start_child(component, shared, spin: float) -> tuple[ChildProcess, int, int,
         The component, not set up yet.
     shared : cosim.isolation_wire.SharedBlock
         The memory the two processes share.
-    spin : float
-        Seconds the child watches the shared memory before it blocks.
+    spin : float or "adaptive"
+        The child's spin setting (:func:`cosim.isolation_spin.make_spin_policy`).
 
     Returns
     -------

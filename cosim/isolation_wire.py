@@ -7,14 +7,20 @@ messages (setup, states, terminate, an error).  A call is: the parent writes the
 request code (:data:`EVALUATE`, :data:`STEP`, :data:`STEP_AND_OUTPUTS`, :data:`MESSAGE`)
 and then a new request number; the child answers with the reply code (:data:`OK`,
 :data:`REPLY`, :data:`ERROR`) and the request's number.  Each side waits for the other
-spin-then-block: it watches the number for :data:`SPIN_SECONDS`, then announces that it
-sleeps (``CHILD_SLEEPS`` / ``PARENT_SLEEPS``) and blocks in ``poll`` on its wake-up
-pipe; the other side writes one byte into that pipe only when the sleeper announced
-itself (with no spinning, always).  Nothing is pickled on the hot path (evaluate, step), and while both sides keep
-up no system call is made.  The pipes carry no data: a byte that is not a wake-up (an
-FMU writing into a descriptor it does not own) is only an early wake-up.  A wake-up
-missed (the announcement and the number crossing) costs one poll period
-(:data:`FIRST_SLEEP`, doubling to :data:`LONGEST_SLEEP`), never a hang.
+as its spin policy says (:mod:`cosim.isolation_spin`; adaptive by default): it watches
+the number for the policy's window, then announces that it sleeps (``CHILD_SLEEPS`` /
+``PARENT_SLEEPS``) and blocks in ``poll`` on its wake-up pipe; the other side writes one
+byte into that pipe only when the sleeper announced itself (with ``spin=0``, always).
+A side that will not spin at all announces itself *before* it posts its own message
+(the request, the reply), so the other side, which reads that message first, cannot
+miss it.  Nothing is pickled on the hot path (evaluate, step), and while both sides
+spin and keep up no system call is made.  The pipes carry no data: a byte that is not
+a wake-up (an FMU writing into a descriptor it does not own) is only an early wake-up.
+The words are plain loads and stores, without a memory fence: a side that spun and
+then blocks announces itself while the other may be posting its message, and the two
+can cross (each reads the other's word before its own store is seen).  Such a missed
+wake-up costs one poll period (:data:`FIRST_SLEEP`, doubling to :data:`LONGEST_SLEEP`),
+never a hang.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ import os
 import numpy as np
 
 __all__ = ["EVALUATE", "STEP", "STEP_AND_OUTPUTS", "MESSAGE", "OK", "REPLY", "ERROR",
-           "SPIN_SECONDS", "FIRST_SLEEP", "LONGEST_SLEEP", "MESSAGE_BYTES", "SharedBlock",
+           "DEFAULT_SPIN", "FIRST_SLEEP", "LONGEST_SLEEP", "MESSAGE_BYTES", "SharedBlock",
            "wake"]
 
 # request codes (written by the parent)
@@ -38,10 +44,9 @@ OK = 1                #: done; the results (if any) are in the shared block
 REPLY = 2             #: done; a pickled return value in the message area
 ERROR = 3             #: failed; the encoded exception (pickled) in the message area
 
-#: Seconds a side watches the shared block before it blocks (0: block at once, and
-#: always wake the other side: no wake-up can be missed).  Spinning pays when both
-#: processes have a core of their own; on a loaded machine it costs more than it saves.
-SPIN_SECONDS = 0.0
+#: The spin setting of ``ProcessIsolated`` by default: each side spins on the shared
+#: block only while that pays (:class:`cosim.isolation_spin.AdaptiveSpin`).
+DEFAULT_SPIN = "adaptive"
 #: First and longest poll period (s) of a side that sleeps (a missed wake-up costs one).
 FIRST_SLEEP, LONGEST_SLEEP = 1e-3, 0.05
 #: Size of the message area (bytes): call names, handles, messages.

@@ -373,8 +373,8 @@ def test_spinning_channel_gives_the_same_result(two_mass_fmu):
     spinning = _run(ProcessIsolated(FMUComponent("plant", two_mass_fmu[2]), spin=1e-4))
     for name in blocking.data.dtype.names:
         np.testing.assert_array_equal(blocking[name], spinning[name])
-    with pytest.raises(ValueError, match=r"spin must be a number of seconds in \[0, 1\) "
-                                         r"or None \(got -1\)"):
+    with pytest.raises(ValueError, match=r"spin must be a number of seconds in \[0, 1\), "
+                                         r"'adaptive' or None \(got -1\)"):
         ProcessIsolated(FMUComponent("plant", two_mass_fmu[2]), spin=-1)
 
 
