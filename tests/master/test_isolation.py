@@ -398,3 +398,211 @@ def test_fmu_log_records_reach_the_master_log(build_test_fmu, caplog):
     got = [(rec.name, rec.levelno, rec.getMessage()) for rec in caplog.records]
     assert got == [("cosim.fmu.plant", 30, "fmi2DoStep: step size too large"),
                    ("cosim.isolation", 20, "plant (isolated process) printed: plain output")]
+
+
+# ---------------------------------------------------------------- the spin policy
+# cosim.isolation_spin: the adaptive policy is a state machine fed with the outcome of
+# each wait (it reads no clock), so these tests drive it by hand.
+
+def _adaptive(**kw):
+    from cosim.isolation_spin import AdaptiveSpin
+
+    return AdaptiveSpin(**kw)
+
+
+def test_adaptive_spin_window_follows_the_recent_hits():
+    policy = _adaptive()
+    assert policy.window() == 1e-4          # nothing known yet: the longest window
+    policy.record(1e-4, True, 5e-6)
+    assert policy.window() == pytest.approx(2e-5)     # 4 x the longest recent hit
+    policy.record(2e-5, True, 1e-6)
+    assert policy.window() == pytest.approx(2e-5)     # still the 5 us hit of the history
+    for _ in range(8):                                # it leaves the history of 8
+        policy.record(policy.window(), True, 1e-6)
+    assert policy.window() == 1e-5                    # 4 us, raised to the shortest
+    policy.record(1e-5, True, 9e-5)
+    assert policy.window() == 1e-4                    # 360 us, cut to the longest
+    assert (policy.hits, policy.misses, policy.blocked) == (11, 0, 0)
+
+
+def test_adaptive_spin_backs_off_after_two_misses_and_probes_again():
+    policy = _adaptive()
+    policy.record(1e-4, True, 5e-6)
+    policy.record(2e-5, False, 3e-4)        # one miss: it keeps spinning
+    assert policy.spinning and policy.window() == pytest.approx(2e-5)
+    policy.record(2e-5, True, 5e-6)
+    policy.record(2e-5, False, 3e-4)        # the second among the last 8: back off
+    assert not policy.spinning
+    pattern = []
+    for _ in range(4 + 1 + 8 + 1 + 16 + 1):  # every wait misses or blocks
+        window = policy.window()
+        pattern.append(window > 0)
+        policy.record(window, False, 3e-4)
+    # blocked 4 waits, one probe (the longest window: the history was forgotten),
+    # then twice the pause after each probe that misses
+    assert pattern == [False] * 4 + [True] + [False] * 8 + [True] + [False] * 16 + [True]
+    assert (policy.hits, policy.misses, policy.blocked) == (2, 5, 28)
+
+
+def test_adaptive_spin_pause_is_bounded_and_a_probe_that_hits_resumes_spinning():
+    policy = _adaptive(first_pause=4, longest_pause=16)
+    policy.record(1e-4, False, 1.0)
+    policy.record(1e-4, False, 1.0)
+    pauses, run = [], 0
+    for _ in range(200):
+        window = policy.window()
+        if window:
+            pauses.append(run)
+            run = 0
+        else:
+            run += 1
+        policy.record(window, False, 1.0)
+    assert pauses[:5] == [4, 8, 16, 16, 16] and set(pauses[2:]) == {16}
+    while policy.window() == 0:
+        policy.record(0.0, False, 1.0)
+    policy.record(policy.window(), True, 5e-6)   # the probe hits: spinning again
+    assert policy.spinning
+    for _ in range(3):
+        policy.record(policy.window(), True, 5e-6)
+    policy.record(policy.window(), False, 1.0)
+    policy.record(policy.window(), False, 1.0)   # backs off for the doubled pause
+    waits = 0
+    while policy.window() == 0:
+        policy.record(0.0, False, 1.0)
+        waits += 1
+    assert waits == 16
+    policy.record(policy.window(), True, 5e-6)
+    for _ in range(8):                           # a whole history of hits: forgiven
+        policy.record(policy.window(), True, 5e-6)
+    policy.record(policy.window(), False, 1.0)
+    policy.record(policy.window(), False, 1.0)
+    waits = 0
+    while policy.window() == 0:
+        policy.record(0.0, False, 1.0)
+        waits += 1
+    assert waits == 4
+
+
+def test_adaptive_spin_parameters_are_checked():
+    with pytest.raises(ValueError, match=r"0 < shortest <= longest \(got 0.001, 0.0001\)"):
+        _adaptive(shortest=1e-3)
+    with pytest.raises(ValueError, match=r"misses_to_back_off must be in \[1, history = 8\] "
+                                         r"\(got 9\)"):
+        _adaptive(misses_to_back_off=9)
+    with pytest.raises(ValueError, match=r"1 <= first_pause <= longest_pause \(got 8, 4\)"):
+        _adaptive(first_pause=8, longest_pause=4)
+
+
+def test_spin_settings_make_their_policies(monkeypatch):
+    from cosim import isolation_spin
+    from cosim.isolation_spin import AdaptiveSpin, FixedSpin, NeverSpin, make_spin_policy
+
+    monkeypatch.setattr(isolation_spin, "cores_available", lambda: 2)
+    assert isinstance(make_spin_policy(None), AdaptiveSpin)
+    assert isinstance(make_spin_policy("adaptive"), AdaptiveSpin)
+    never = make_spin_policy(0)
+    assert isinstance(never, NeverSpin) and never.window() == 0 and never.always_wake
+    fixed = make_spin_policy(1e-4)
+    assert isinstance(fixed, FixedSpin) and fixed.window() == 1e-4
+    assert not fixed.always_wake
+    fixed.record(1e-4, False, 1.0)
+    assert fixed.window() == 1e-4                 # a fixed window learns nothing
+    monkeypatch.setattr(isolation_spin, "cores_available", lambda: 1)
+    assert isinstance(make_spin_policy(None), NeverSpin)   # one core: spinning never pays
+    assert isinstance(make_spin_policy(1e-4), FixedSpin)   # unless asked for
+
+
+class _Clock:
+    """A clock that advances ``tick`` seconds at each reading (``jump`` at reading
+    ``at``), and flips a control word at reading ``flip``."""
+
+    def __init__(self, control, tick=2.0 ** -24, flip=None, at=None, jump=0.0):
+        self.control, self.tick, self.flip, self.at, self.jump = control, tick, flip, at, jump
+        self.now, self.readings = 0.0, 0
+
+    def __call__(self):
+        self.readings += 1
+        self.now += self.jump if self.readings == self.at else self.tick
+        if self.readings == self.flip:
+            self.control[0] = 1
+        return self.now
+
+
+@pytest.mark.parametrize("flip,at,expected", [(None, None, "MISS"), (50, None, "HIT"),
+                                              (None, 30, "PREEMPTED"), (50, 30, "PREEMPTED"),
+                                              (50, 51, "PREEMPTED")])
+def test_spin_until_changed_outcomes(flip, at, expected):
+    from cosim import isolation_spin
+
+    control = [0]
+    clock = _Clock(control, flip=flip, at=at, jump=1e-3)   # ticks of 60 ns, exact
+    outcome = isolation_spin.spin_until_changed(control, 0, 0, 100 * clock.tick,
+                                                clock=clock)
+    assert outcome == getattr(isolation_spin, expected)
+    if expected == "MISS":
+        assert clock.readings == 1 + 100      # the start, 100 ticks, then given up
+    if expected == "HIT":
+        assert control[0] == 1 and clock.readings == 51
+    assert isolation_spin.spin_until_changed([1], 0, 0, 1e-5, clock=clock) == isolation_spin.HIT
+
+
+@pytest.mark.parametrize("spin", [None, 0, 1e-4, 1e-6])
+def test_results_are_bit_identical_whatever_the_spin(two_mass_fmu, build_test_fmu, spin):
+    """The plant (no feedthrough, one round trip a step) and a feedthrough FMU (two),
+    with the default adaptive policy, no spin, a fixed window and a window so short
+    that every wait blocks: the same numbers bit for bit as in process; every wait of
+    the parent is counted once by its policy."""
+    class Counted(ProcessIsolated):
+        exchanges = 0
+
+        def _exchange(self, op, call):
+            Counted.exchanges += 1
+            return super()._exchange(op, call)
+
+    direct = _run(FMUComponent("plant", two_mass_fmu[2]), stop=0.2)
+    plant = Counted(FMUComponent("plant", two_mass_fmu[2]), spin=spin)
+    isolated = _run(plant, stop=0.2)
+    for name in direct.data.dtype.names:
+        np.testing.assert_array_equal(direct[name], isolated[name])
+    # setup, the outputs at t = 0, 200 steps (their outputs come with the reply), terminate
+    assert Counted.exchanges == 1 + 1 + 200 + 1
+    if spin is None:
+        policy = plant._policy
+        assert policy.hits + policy.misses + policy.blocked == Counted.exchanges
+
+    def run(component):
+        return Master([Expression("src", expression="3*sin(20*t) + 1"), component],
+                      [Connection("src", "y", "plant", "u")],
+                      MasterOptions(stop=0.05, step=H)).run()
+    path = build_test_fmu("Feedthrough", 2)
+    direct = run(FMUComponent("plant", path))
+    isolated = run(ProcessIsolated(FMUComponent("plant", path), spin=spin))
+    for name in direct.data.dtype.names:
+        np.testing.assert_array_equal(direct[name], isolated[name])
+
+
+@pytest.mark.parametrize("spin", [None, 0, 1e-4])
+def test_a_stopped_child_is_bounded_by_the_call_timeout_whatever_the_spin(two_mass_fmu,
+                                                                          spin):
+    """The child SIGSTOPped from outside between two calls (while it waits for the
+    next request, spinning or blocked): the next call neither hangs nor spins
+    forever; it fails after call_timeout, the child's group killed and reaped."""
+    import signal
+
+    plant = _Watched(FMUComponent("plant", two_mass_fmu[2]), call_timeout=0.5, spin=spin)
+    plant.setup(0.0)
+    try:
+        plant.set_inputs(np.array([2.0, 0, 0, 0, 0]))
+        for k in range(20):
+            plant.step(k * H, H)
+        os.kill(plant.group, signal.SIGSTOP)
+        began = time.monotonic()
+        with pytest.raises(CallTimedOut) as exc:
+            plant.step(20 * H, H)
+        waited = time.monotonic() - began
+    finally:
+        plant.terminate()
+    assert 0.5 <= waited < 10, waited
+    assert (exc.value.call, exc.value.time, exc.value.seconds) == ("step", 20 * H, 0.5)
+    assert plant._process is None
+    assert _wait_group_gone(plant.group) == []
