@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 import os
 import pickle
+import platform
 import select
 import time as _time
 from typing import Any
@@ -65,7 +66,11 @@ POLL_SLICE = 0.25
 TERMINATE_TIMEOUT = 10.0
 
 _POLLIN = select.POLLIN | select.POLLPRI
-_FIRST_SLEEP_MS = math.ceil(1000 * FIRST_SLEEP)   # a wake-up announced, not guaranteed
+# Whether a word stored before another is seen before it by the other process (x86's
+# total store order): then the sleep a side announces before its message is always
+# seen, and its wake-up cannot be missed; elsewhere the wait is bounded by a poll period.
+_ANNOUNCEMENT_SEEN = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
+_FIRST_SLEEP_MS = math.ceil(1000 * FIRST_SLEEP)
 
 
 class _ChildEnded(Exception):
@@ -198,7 +203,7 @@ class ProcessIsolated(Component):
                        and control[REPLIED] == seq)
             else:    # the hot path when blocking: one poll, one read of the wake-up
                 ready = self._poller.poll(self._first_wait_ms if policy.always_wake
-                                          else _FIRST_SLEEP_MS)
+                                          or _ANNOUNCEMENT_SEEN else _FIRST_SLEEP_MS)
                 if len(ready) == 1 and ready[0][0] == self._wake_me:
                     self._drain_wake_ups()
             if not hit and control[REPLIED] != seq:

@@ -252,8 +252,10 @@ def serve(component, shared, wake_in: int, wake_out: int, spin=ADAPTIVE) -> None
         nonlocal window, replied
         if payload is not None:
             shared.put_message(payload)
-        window = policy.window()
-        # a side that will not spin says so before its message: the request wakes it
+        # spin for the next request only while the parent spins for this reply (both
+        # processes run at once); a side that will not spin says so before its
+        # message: the request wakes it
+        window = 0.0 if control[PARENT_SLEEPS] else policy.window()
         control[CHILD_SLEEPS] = 0 if window else 1
         control[KIND] = kind
         control[REPLIED] = seen

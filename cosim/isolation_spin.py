@@ -18,7 +18,10 @@ needs and the wait ends by blocking anyway.  A spin policy decides before each w
   pause of :attr:`~AdaptiveSpin.first_pause` waits, then spins once (a probe): a hit
   resumes spinning, a miss doubles the pause (up to :attr:`~AdaptiveSpin.longest_pause`
   waits).  The window is :attr:`~AdaptiveSpin.factor` times the longest recent hit's
-  latency, within ``[shortest, longest]`` (100 us at most).  A process allowed on fewer
+  latency, no longer than the median latency of the recent waits that blocked
+  (spinning longer than blocking takes cannot pay), within ``[shortest, longest]``
+  (100 us at most).  The child spins for a request only while the parent spins
+  for its reply (:func:`cosim.isolation_child.serve`).  A process allowed on fewer
   than two cores never spins (:func:`make_spin_policy`).
 
 A policy only reads what the waits tell it (:meth:`AdaptiveSpin.record`); it reads no
@@ -92,7 +95,8 @@ class AdaptiveSpin:
     longest, shortest : float, optional
         Bounds of the spin window in seconds (100 us and 10 us).
     factor : float, optional
-        The window is ``factor`` times the longest latency among the recent hits (4).
+        The window is ``factor`` times the longest latency among the recent hits (4),
+        at most the median latency of the recent waits that blocked.
     history : int, optional
         How many of the last spun waits are remembered (8).
     misses_to_back_off : int, optional
@@ -128,6 +132,7 @@ class AdaptiveSpin:
         self.first_pause, self.longest_pause = first_pause, longest_pause
         self._outcomes: collections.deque[bool] = collections.deque(maxlen=history)
         self._latencies: collections.deque[float] = collections.deque(maxlen=history)
+        self._blocked_latencies: collections.deque[float] = collections.deque(maxlen=history)
         self._pause = first_pause      # the next back-off's length (waits)
         self._skip = 0                 # waits left to block without spinning
         self._probing = False          # the next spun wait is a probe after a pause
@@ -142,9 +147,12 @@ class AdaptiveSpin:
         """Seconds to spin before the next wait blocks (0: block at once)."""
         if self._skip:
             return 0.0
-        if not self._latencies:
-            return self.longest
-        return min(self.longest, max(self.shortest, self.factor * max(self._latencies)))
+        window = self.longest if not self._latencies else min(
+            self.longest, self.factor * max(self._latencies))
+        if self._blocked_latencies:   # no longer than blocking takes
+            window = min(window, sorted(self._blocked_latencies)[
+                len(self._blocked_latencies) // 2])
+        return max(self.shortest, window)
 
     def record(self, spun: float, hit: bool, latency: float) -> None:
         """Learn from a wait.
@@ -160,6 +168,7 @@ class AdaptiveSpin:
         """
         if not spun:
             self.blocked += 1
+            self._blocked_latencies.append(latency)
             if self._skip:
                 self._skip -= 1
                 self._probing = self._skip == 0

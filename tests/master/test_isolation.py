@@ -425,6 +425,17 @@ def test_adaptive_spin_window_follows_the_recent_hits():
     assert (policy.hits, policy.misses, policy.blocked) == (11, 0, 0)
 
 
+def test_adaptive_spin_window_is_no_longer_than_blocking_takes():
+    policy = _adaptive(first_pause=2)
+    policy.record(1e-4, False, 3e-4)
+    policy.record(1e-4, False, 3e-4)            # back off: two waits that block
+    policy.record(0.0, False, 3e-5)
+    policy.record(0.0, False, 5e-5)
+    assert policy.spinning and policy.window() == pytest.approx(5e-5)  # their median
+    policy.record(policy.window(), True, 2e-6)  # the probe hits
+    assert policy.window() == pytest.approx(1e-5)    # 8 us, raised to the shortest
+
+
 def test_adaptive_spin_backs_off_after_two_misses_and_probes_again():
     policy = _adaptive()
     policy.record(1e-4, True, 5e-6)
