@@ -378,9 +378,11 @@ def test_kernel_reproduces_a_recorded_closed_loop_run(scenario, cls, kw, overrid
 
     ctrl = cls("ctrl", sample_period=overrides.get("simulation.step", 1e-3), **kw)
     names = ctrl.output_names
+    # the scenario's figures draw the disturbances of Fig. 6 (w1.y, w2.y): recorded too
+    plotted = ["w1.y", "w2.y"] if scenario == "rascon2012_fig6.toml" else []
     over = {"simulation.stop": 2.0,
             "recording.signals": [f"plant.{n}" for n in SlidingModeController.INPUTS]
-            + [f"ctrl.{n}" for n in names], **overrides}
+            + [f"ctrl.{n}" for n in names] + plotted, **overrides}
     run = cosim.load_scenario(ROOT / "scenarios" / scenario, overrides=over).run()
     assert run.status == "ok"
     time = np.asarray(run.time)
