@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import CosimError, UserError
+from cosim.kernel import CompiledKernel
 from cosim.signals import SignalInfo
 
 from .base import Parameter, SampledController, positive
@@ -359,6 +360,25 @@ class MotionForceSMC(SampledController):
         st["z"] = st["z"] + step_size * e_lambda       # rectangle rule, lambda_m held
         st["started"] = True
         self._time = time + step_size
+
+    def compiled_kernel(self) -> CompiledKernel | None:
+        """The controller as one compiled function, for the master's compiled loop.
+
+        Every formulation and switching law is compiled (see
+        :mod:`controllers.motion_force_kernel`): outputs and state bit-identical to the
+        Python methods'; a position the check refuses makes the master run that point
+        in Python, which raises the check's error.
+
+        Returns
+        -------
+        cosim.kernel.CompiledKernel or None
+            ``None`` when numba is not installed, ``COSIM_NUMBA=0``, compiling fails, or
+            a subclass overrides a method that computes the outputs or the state: the
+            master then calls the Python methods.
+        """
+        from .motion_force_kernel import compiled_kernel
+
+        return compiled_kernel(self)
 
     def describe(self) -> dict[str, Any]:
         """Return the resolved parameters (for the run's metadata)."""
