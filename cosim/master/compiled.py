@@ -4,16 +4,18 @@
 component can be called from compiled code and the plan needs nothing the compiled
 loop does not do (:func:`python_loop_reason`), else the Python
 :class:`~cosim.master.loop.Stepper`, unchanged.  The logger ``cosim.master.compiled``
-says at DEBUG level which loop runs and, for the Python one, the first reason.
+says at INFO level (``cosim -v run``) which loop runs and, for the Python one, the
+first reason.
 
 The compiled loop applies when numba is enabled (:func:`cosim.kernel.numba_enabled`),
-``simulation.compiled`` is not false, the ordering is Gauss-Seidel without an algebraic
-loop to solve, no ``break_loop`` connection, no sample-time jitter, no connection noise,
+``simulation.compiled`` is not false, the ordering is Gauss-Seidel, no ``break_loop``
+connection, no sample-time jitter, no connection noise,
 and every component is an in-process FMI 2 / FMI 3 Co-Simulation
 :class:`~cosim.fmu_component.FMUComponent` with Real/Float64 ports and zero-order hold,
 a tabulated source (:mod:`cosim.master.tables`), or a component with a kernel
 (:meth:`~cosim.component.Component.compiled_kernel`).  Connection delays, quantization
-and saturation, computation delays and multi-rate components are compiled.
+and saturation, computation delays, multi-rate components and algebraic loops (the
+loop solver, :func:`cosim.master.compiled_points._solve_loop`) are compiled.
 
 :meth:`CompiledStepper.run` has the contract of :meth:`Stepper.run`: it runs stretches
 of about :data:`STRETCH_SECONDS` (at most :data:`MAX_STRETCH` points) in
@@ -36,7 +38,6 @@ from __future__ import annotations
 
 import ctypes
 import logging
-import sys
 import time
 from typing import TYPE_CHECKING
 
@@ -54,8 +55,8 @@ from .snapshot import RunState
 if TYPE_CHECKING:
     from . import compiled_points
 
-__all__ = ["make_stepper", "python_loop_reason", "numba_loaded", "CompiledStepper",
-           "STRETCH_SECONDS", "MAX_STRETCH", "MIN_POINTS"]
+__all__ = ["make_stepper", "python_loop_reason", "CompiledStepper", "STRETCH_SECONDS",
+           "MAX_STRETCH"]
 
 log = logging.getLogger(__name__)
 
@@ -65,11 +66,6 @@ log = logging.getLogger(__name__)
 STRETCH_SECONDS = 0.02
 #: The longest stretch, in points (its rows are kept in one block).
 MAX_STRETCH = 16384
-#: Until numba is loaded in the process, the compiled loop is chosen automatically only
-#: for runs of at least this many points: importing numba and loading the kernels and
-#: the loop from their caches costs about 0.5 s of CPU once per process; the loop saves
-#: about 10 µs per point (Fig. 5's two runs of 25,001 points break even).
-MIN_POINTS = 50_000
 
 
 def make_stepper(plan: Plan, components: list[Component], options: MasterOptions,
@@ -94,9 +90,9 @@ def make_stepper(plan: Plan, components: list[Component], options: MasterOptions
     stepper = Stepper(plan, components, options, state)
     reason = python_loop_reason(stepper)
     if reason is not None:
-        log.debug("master loop: Python (%s)", reason)
+        log.info("master loop: Python (%s)", reason)
         return stepper
-    log.debug("master loop: compiled")
+    log.info("master loop: compiled")
     return CompiledStepper(stepper)
 
 
@@ -134,8 +130,6 @@ def python_loop_reason(stepper: Stepper) -> str | None:
         return "simulation.compiled = false"
     if stepper.jacobi:
         return "Jacobi ordering"
-    if any(type(s) is SolveLoop for s in plan.program):
-        return "an algebraic loop to solve"
     if plan.held:
         return "break_loop connections"
     if plan.jitter:
@@ -158,11 +152,6 @@ def python_loop_reason(stepper: Stepper) -> str | None:
             return _no_kernel(c)
         else:
             others.append(c)
-    points = options.n_steps + 1
-    if options.compiled is None and points < MIN_POINTS and not numba_loaded():
-        return (f"a run of {points} points, numba not loaded: loading it would cost more "
-                f"than the compiled loop saves (from {MIN_POINTS} points it pays; "
-                f"simulation.compiled = true forces it)")
     if not numba_enabled():  # (imports numba: after the checks that do not)
         return "numba is not installed, or COSIM_NUMBA=0"
     for c in others:  # (a component's kernel may import and compile with numba)
@@ -175,16 +164,6 @@ def _no_kernel(c: Component) -> str:
     tabulable = callable(getattr(c, "outputs_on_grid", None))
     return (f"component {c.name!r} ({type(c).__name__}) has no compiled kernel"
             + (" and is not tabulated" if tabulable else ""))
-
-
-def numba_loaded() -> bool:
-    """Whether numba is imported in this process already (by a kernel, an earlier run).
-
-    Returns
-    -------
-    bool
-    """
-    return "numba" in sys.modules
 
 
 def _address(fn) -> int:
@@ -247,7 +226,9 @@ class CompiledStepper:
         self.delayed = np.array(self.cd_index, dtype=np.int64)
         self.cd_count = np.zeros(K, dtype=np.int64)
         self._effects(plan, state)
-        self.program = np.array([(s.component, int(s.set_inputs_first))
+        self._loops(python)
+        self.program = np.array([(-1 - self.loop_of[s.stage], 0) if type(s) is SolveLoop
+                                 else (s.component, int(s.set_inputs_first))
                                  for s in python.program], dtype=np.int64).reshape(-1, 2)
         self.late = np.array(plan.late_receivers, dtype=np.int64)
         self._tables(python)
@@ -285,6 +266,33 @@ class CompiledStepper:
         self.qsr = np.array(floats, dtype=np.float64).reshape(-1, 3)
         self.ebuf = np.zeros(buf)
         assert cp.E_SAT == 5
+
+    def _loops(self, python: Stepper) -> None:
+        """The algebraic loops' tables (:func:`compiled_points._solve_loop`), in stage
+        order, their kept Jacobians in ``state.loop_memory``."""
+        cp, plan = self.cp, python.plan
+        loops, members, tears = [], [], []
+        self.loop_of: dict[int, int] = {}
+        memory = 0
+        for k in sorted(plan.tears):
+            self.loop_of[k] = len(loops)
+            ts = plan.tears[k]
+            loops.append((len(members), len(plan.stages[k].members), len(tears), len(ts),
+                          memory))
+            members.extend(plan.stages[k].members)
+            tears.extend((t.component, int(self.in_off[t.component]) + t.input, t.source)
+                         for t in ts)
+            memory += 1 + len(ts) ** 2
+        assert memory == len(python.state.loop_memory)
+        m = max([0] + [len(ts) for ts in plan.tears.values()])
+        options = python.options.loop_solver
+        self.loop_stats = np.zeros(4, dtype=np.int64)
+        self.calls = np.zeros(len(self.components), dtype=np.int64)
+        self.solver = (np.array(loops, dtype=np.int64).reshape(-1, cp.L_N_COLS),
+                       np.array(members, dtype=np.int64),
+                       np.array(tears, dtype=np.int64).reshape(-1, 3),
+                       python.state.loop_memory, np.zeros(6 * m + m * m), self.loop_stats,
+                       self.calls, float(options.tolerance), int(options.max_iterations))
 
     def _tables(self, python: Stepper) -> None:
         plan = python.plan
@@ -373,7 +381,7 @@ class CompiledStepper:
             self.delayed, self.cd_buf, self.cd_count, self.table, self.tab_slot,
             self.tab_owner, self.next_instant, self.sample_count, self.due, self.rec_out,
             self.rec_in, self.block, self.status, self.flags, self.times,
-            self.V0, self.U0, self.scratch)
+            self.V0, self.U0, self.scratch, self.solver)
         self.state.recorder.sample_block(self.block[:int(self.status[5])])
         if reason in (self.cp.DONE, self.cp.ENDED_EARLY):
             self._sync(last + 1 if reason == self.cp.DONE else int(self.status[1]) + 1)

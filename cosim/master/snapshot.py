@@ -54,6 +54,7 @@ class SavedRun:
     chain_states: list[tuple]
     delay_buffers: dict[int, np.ndarray]
     delay_counts: dict[int, int]
+    loop_memory: np.ndarray
     recorded_rows: int
     status: str
     message: str
@@ -124,6 +125,9 @@ class RunState:
         self.delay_buffers = {i: np.zeros((d, len(components[i].output_names)))
                               for i, d in plan.computation_delay.items()}
         self.delay_counts = {i: 0 for i in plan.computation_delay}
+        # the compiled loop solver's kept Jacobians (cosim.master.compiled_points): per
+        # loop stage, in stage order, a flag (1.0: kept) and the n x n matrix
+        self.loop_memory = np.zeros(sum(1 + len(t) ** 2 for t in plan.tears.values()))
         self.recorder = recorder
         self.rewinds: list[int] = []                 # recorder rows restored to, in order
         self.started: list[Component] = []
@@ -155,7 +159,8 @@ class RunState:
             next_instant=list(self.next_instant), sample_count=list(self.sample_count),
             due=list(self.due), chain_states=[e.chain.get_state() for e in self.all_effects],
             delay_buffers={i: b.copy() for i, b in self.delay_buffers.items()},
-            delay_counts=dict(self.delay_counts), recorded_rows=self.recorder.rows,
+            delay_counts=dict(self.delay_counts), loop_memory=self.loop_memory.copy(),
+            recorded_rows=self.recorder.rows,
             status=self.status, message=self.message, failure_time=self.failure_time,
             error=self.error)
 
@@ -182,6 +187,7 @@ class RunState:
         for i, b in saved.delay_buffers.items():
             self.delay_buffers[i][:] = b
         self.delay_counts.update(saved.delay_counts)
+        self.loop_memory[:] = saved.loop_memory
         self.recorder.rewind(saved.recorded_rows)
         self.status, self.message = saved.status, saved.message
         self.failure_time, self.error = saved.failure_time, saved.error

@@ -299,8 +299,8 @@ def test_snapshot_and_restore_between_advances(two_mass_fmu):
 
 def test_where_the_python_loop_runs(two_mass_fmu, pd_fmu, caplog, monkeypatch):
     """A component without kernel, Jacobi, simulation.compiled = false and COSIM_NUMBA=0
-    run the Python loop, the DEBUG log saying why; so does a short run in a process
-    that has not loaded numba (unless simulation.compiled = true)."""
+    run the Python loop, the INFO log saying why (``cosim -v run``); a short run is
+    compiled."""
     def loop_of(build, **options):
         comps, conns, kwargs, _ = build()
         m = Master(comps, conns, MasterOptions(stop=0.01, step=H, **options), **kwargs)
@@ -321,11 +321,9 @@ def test_where_the_python_loop_runs(two_mass_fmu, pd_fmu, caplog, monkeypatch):
                                                         "(simulation.compiled = false)")
     pd = lambda: pd_loop(two_mass_fmu[2], pd_fmu[2])  # noqa: E731
     assert loop_of(pd, compiled=True) == (CompiledStepper, "master loop: compiled")
-    monkeypatch.setattr("cosim.master.compiled.numba_loaded", lambda: False)  # new process
-    assert loop_of(kernel) == (Stepper, "master loop: Python (a run of 11 points, numba not "
-                                        "loaded: loading it would cost more than the "
-                                        "compiled loop saves (from 50000 points it pays; "
-                                        "simulation.compiled = true forces it))")
+    # a short run is compiled too (no threshold of points: loading numba and the
+    # compiled loop from their caches costs less than the Python loop on Fig. 6)
+    assert loop_of(kernel) == (CompiledStepper, "master loop: compiled")
     assert loop_of(kernel, compiled=True) == (CompiledStepper, "master loop: compiled")
     monkeypatch.setenv("COSIM_NUMBA", "0")
     assert loop_of(kernel, compiled=True) == (Stepper, "master loop: Python (numba is not "
