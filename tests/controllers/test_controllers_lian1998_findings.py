@@ -55,7 +55,8 @@ def test_solvable_loop_converges_in_one_or_two_newton_iterations(law, monkeypatc
 
     master_loop_solve = master_loop.solve_loop
     monkeypatch.setattr(master_loop, "solve_loop", recording)
-    r = sampled(1e-3, 1.0, law).run(plots=False)
+    # (the Python loop's solver; the compiled loop's: tests/master/test_compiled_loop_solver.py)
+    r = sampled(1e-3, 1.0, law, **{"simulation.compiled": False}).run(plots=False)
     assert r.status == "ok"
     assert len(iterations) == 1001                 # one solve per sample
     # the loop is linear: one Newton step solves it up to the error of the
