@@ -7,19 +7,26 @@ boundary-layer law, which stays bounded at every setting timed here) is run for
 ``N`` samples of period ``H`` (default 5000 of 1e-3 s), side by side in one process,
 the cases going round robin, best of ``R``:
 
-* **loop solved**: the master solves the algebraic loop at every sample (Newton,
-  forward-difference Jacobian; the scenario's settings);
-* **replay (no loop)**: the same plant and controller, the plant driven by the
+* **loop solved**: the master solves the algebraic loop at every sample (the
+  scenario's settings: tolerance 1e-9, at most 20 iterations);
+* **replay**: the same plant and controller, the plant driven by the
   torques the loop-solved run applied (two ``table`` sources, held over each sample),
   the controller fed by the plant but not feeding it: the same trajectory and the
-  same kind of component calls, without the loop.
+  same kind of component calls, without the loop;
+
+each in the compiled loop (the controller's kernel; the loop solved with a Jacobian
+kept from point to point and Broyden updates) and in the Python loop
+(``simulation.compiled = false``: Newton with a forward-difference Jacobian at every
+iteration), after one untimed compiled run that loads numba and the compiled code.
 
 (The causal implementation, a loop break on ``plant.lambda -> ctrl.lambda``, has no
 loop either, but diverges within a dozen samples: docs/lian1998.md, finding 2.)
 
 Prints µs per sample (wall and CPU time of the process), the controller evaluations
-per sample (counted by wrapping its ``evaluate``), and the cost of the loop solve:
-(loop solved - replay) CPU per sample and the ratio.  Not a test: numbers depend on the
+per sample (the Python loop: counted by wrapping its ``evaluate`` and
+``evaluate_into``, the one the master calls; the compiled loop: its own count of the
+kernel's evaluations, ``CompiledStepper.calls``), and the cost of the loop solve:
+(loop solved - replay) CPU per sample and the ratio, per loop.  Not a test: numbers depend on the
 machine and its load.
 """
 
@@ -65,23 +72,35 @@ def _replay(loop_solved: cosim.RunResult, period: float, samples: int) -> cosim.
     return cosim.Scenario.from_dict(doc, base_dir=SCENARIO.parent)
 
 
-def time_case(scenario: cosim.Scenario) -> tuple[float, float, float, str]:
-    """Return (wall s, CPU s, controller evaluations per sample, status) of one run."""
+def _count_python_evaluations(ctrl: cosim.Component, calls: list[int]) -> None:
+    """Count the Python loop's evaluations of ``ctrl``: it calls ``evaluate_into`` where
+    a component has it (a controller does), ``evaluate`` otherwise."""
+    for name in ("evaluate", "evaluate_into"):
+        method = getattr(ctrl, name)
+
+        def counted(*args, _method=method):
+            calls[0] += 1
+            return _method(*args)
+
+        setattr(ctrl, name, counted)
+
+
+def time_case(scenario: cosim.Scenario, compiled: bool) -> tuple[float, float, float, str]:
+    """Return (wall s, CPU s, controller evaluations per sample, status) of one run, in
+    the compiled loop (its own count of the kernel's evaluations) or the Python loop."""
+    scenario = scenario.with_overrides({"simulation.compiled": compiled})
     master = scenario.build_master()
-    ctrl = next(c for c in master.components if c.name == "ctrl")
+    index = next(i for i, c in enumerate(master.components) if c.name == "ctrl")
     calls = [0]
-    evaluate = ctrl.evaluate
-
-    def counted():
-        calls[0] += 1
-        return evaluate()
-
-    ctrl.evaluate = counted
+    if not compiled:  # (wrapped methods would cost the compiled loop its kernel)
+        _count_python_evaluations(master.components[index], calls)
     wall, cpu = time.perf_counter(), time.process_time()
     result = master.run()
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    return wall, cpu, calls[0] / max(1, round(result.time[-1] / result.metadata["step"]) + 1), \
-        result.status
+    if compiled:
+        calls[0] = int(master._stepper.calls[index])
+    samples = max(1, round(result.time[-1] / result.metadata["step"]) + 1)
+    return wall, cpu, calls[0] / samples, result.status
 
 
 def main() -> None:
@@ -92,12 +111,14 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     solved = _scenario(args.period, args.samples, {})
-    cases = {"loop solved": solved,
-             "replay (no loop)": _replay(solved.run(plots=False), args.period, args.samples)}
+    replay = _replay(solved.run(plots=False), args.period, args.samples)
+    cases = {"loop solved, compiled": (solved, True), "replay, compiled": (replay, True),
+             "loop solved, Python": (solved, False), "replay, Python": (replay, False)}
+    time_case(solved, True)  # numba and the compiled code loaded before timing
     best: dict[str, tuple] = {}
     for _ in range(args.repeat):
-        for name, scenario in cases.items():
-            wall, cpu, evals, status = time_case(scenario)
+        for name, (scenario, compiled) in cases.items():
+            wall, cpu, evals, status = time_case(scenario, compiled)
             n = round(scenario.spec.options.n_steps) + 1
             row = (wall / n * 1e6, cpu / n * 1e6, evals, status)
             if name not in best or row[0] < best[name][0]:
@@ -105,12 +126,13 @@ def main() -> None:
     print(f"ConstrainedArm + MotionForceSMC (boundary layer), h = {args.period:g} s, "
           f"{args.samples} samples, best of {args.repeat}; load average "
           f"{os.getloadavg()[0]:.2f}")
-    print(f"{'case':22s} {'us/sample':>10s} {'cpu us':>8s} {'ctrl evals':>11s}  status")
+    print(f"{'case':24s} {'us/sample':>10s} {'cpu us':>8s} {'ctrl evals':>11s}  status")
     for name, (wall, cpu, evals, status) in best.items():
-        print(f"{name:22s} {wall:10.1f} {cpu:8.1f} {evals:11.2f}  {status}")
-    solved, floor = best["loop solved"], best["replay (no loop)"]
-    print(f"loop solve: {solved[1] - floor[1]:.1f} us CPU per sample "
-          f"({solved[1] / floor[1]:.2f} x the loop-free sample)")
+        print(f"{name:24s} {wall:10.1f} {cpu:8.1f} {evals:11.2f}  {status}")
+    for loop in ("compiled", "Python"):
+        solved, floor = best[f"loop solved, {loop}"], best[f"replay, {loop}"]
+        print(f"loop solve, {loop}: {solved[1] - floor[1]:.1f} us CPU per sample "
+              f"({solved[1] / floor[1]:.2f} x the loop-free sample)")
 
 
 if __name__ == "__main__":

@@ -179,6 +179,15 @@ class CompiledStepper:
     python : Stepper
         The run's Python stepper: its plan, components, state and tables are used, and
         it runs the points where Python must act.
+
+    Attributes
+    ----------
+    calls : numpy.ndarray
+        Per component, its evaluations in the compiled loop (FMU ``GetReal`` calls,
+        kernel :data:`~cosim.kernel.OUTPUTS` calls; counted as the run goes).
+    loop_stats : numpy.ndarray
+        The algebraic loops' solves, quasi-Newton steps, forward-difference Jacobians and
+        evaluations of the loop map (:data:`~cosim.master.compiled_points.S_SOLVES` ...).
     """
 
     def __init__(self, python: Stepper) -> None:
