@@ -15,7 +15,7 @@ import sys
 
 from .errors import UserError
 
-__all__ = ["main", "build_parser", "configure_logging", "PROJECT_LOGGERS"]
+__all__ = ["main", "build_parser", "call_command", "configure_logging", "PROJECT_LOGGERS"]
 
 #: Modules providing sub-commands, in the order they appear in ``cosim --help``.
 COMMAND_MODULES = ("cosim.cli_run", "cosim.cli_plot", "cosim.cli_scenario", "fmus.cli", "cosim.study.cli")
@@ -88,8 +88,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     configure_logging(args.verbose)
+    return call_command(args.func, args)
+
+
+def call_command(func, args: argparse.Namespace) -> int:
+    """``func(args)``'s exit code; a user mistake is one line and 2, an interrupt 130
+    (also in a supervised child, :mod:`cosim.supervisor`)."""
     try:
-        return int(args.func(args) or 0)
+        return int(func(args) or 0)
     except UserError as exc:
         print(f"cosim: error: {exc}", file=sys.stderr)
         return 2

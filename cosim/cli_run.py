@@ -8,7 +8,14 @@ scenario has variants, the base scenario and every variant run (unless ``--base`
 ``--variant``), writing ``DIR/result_<variant>.csv`` too and overlaying the runs in
 the plots.  A run of more than a second shows a progress bar on a terminal.
 
-Exit codes: 0 ok, 1 the run failed or diverged (partial results written), 2 user
+The run is supervised (:mod:`cosim.supervisor`): it executes in a child process, so
+that an FMU crashing it (a signal, ``abort()``, ``exit()`` with any code, a stack
+overflow) ends the run, not the command: one line names the component, the call and
+the time (``cosim: plant: fmi2DoStep crashed (SIGSEGV) at t = 0.5; 501 rows kept in
+out/result.csv``), every row computed before is in the CSV and ``result.json`` says
+``crashed``; exit code 1.
+
+Exit codes: 0 ok, 1 the run failed, diverged or crashed (partial results written), 2 user
 mistake (bad scenario, bad option; one-line message) or a result file that cannot be
 written (disk full), 124 the wall-clock limit (``--timeout``, ``simulation.timeout``)
 was reached, 130 / 143 SIGINT (Ctrl-C) / SIGTERM; in the last three cases the partial
@@ -26,7 +33,7 @@ import sys
 
 from .errors import CosimError, InitializationRejected, UserError
 
-__all__ = ["register", "cmd_run", "cmd_info"]
+__all__ = ["register", "cmd_run", "run_scenario", "cmd_info"]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -73,7 +80,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """Run the scenario; return the exit code.
+    """Run the scenario in a supervised child process (:func:`run_scenario` there);
+    return the exit code (1 when the child crashed).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``cosim run`` arguments.
+
+    Returns
+    -------
+    int
+        As :func:`run_scenario`; 1 after a crash.
+    """
+    from . import supervisor
+
+    if supervisor.available():
+        return supervisor.run_command(run_scenario, args)
+    return run_scenario(args)
+
+
+def run_scenario(args: argparse.Namespace) -> int:
+    """Run the scenario in this process; return the exit code.
 
     Parameters
     ----------

@@ -18,6 +18,7 @@ __all__ = [
     "LoopNotConverged",
     "ComponentRaised",
     "StepFailed",
+    "ComponentCrashed",
     "CallTimedOut",
     "InitializationRejected",
     "FMUTerminated",
@@ -169,6 +170,25 @@ class CallTimedOut(StepFailed):
         self.args = (f"{component}: {shown} did not return within {seconds:g} s at "
                      f"t = {time:.16g}; the isolated {what} process was killed "
                      f"(isolation_timeout)",)
+
+
+class ComponentCrashed(StepFailed):
+    """An FMU call ended the process running it (a signal, ``abort()``, ``exit()``):
+    ``plant: fmi2DoStep crashed (SIGSEGV) at t = 0.5``.
+
+    Built by the supervisor of the run (:mod:`cosim.supervisor`) from the breadcrumb
+    the dead process left; :attr:`status` is ``"crashed"``, :attr:`how` says how the
+    process ended (``"SIGSEGV"``, ``"exit code 3"``, ``"exit code 0 before the run
+    ended"``).
+    """
+
+    def __init__(self, component: str, time: float, call: str, how: str) -> None:
+        super().__init__(component, time, "crashed", call=call)
+        self.how = how
+        self.args = (f"{component}: {call} crashed ({how}) at t = {time:.16g}",)
+
+    def __reduce__(self):
+        return (type(self), (self.component, self.time, self.call, self.how))
 
 
 class FMUTerminated(StepFailed):

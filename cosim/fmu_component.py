@@ -46,6 +46,8 @@ from typing import Any
 
 import numpy as np
 
+from . import breadcrumbs
+from .breadcrumbs import CODE, TIME
 from .component import Component
 from .errors import (ConfigError, FMULoadError, FMUTerminated, InitializationRejected,
                      RollbackNotSupported, StepFailed)
@@ -408,6 +410,9 @@ class FMUComponent(Component):
 
     # -------------------------------------------------------------- lifecycle
     def setup(self, start_time: float) -> None:
+        # breadcrumbs (cosim.breadcrumbs): the call in progress, for a supervisor to
+        # name after the process died in it; two stores before each call
+        self._crumbs = breadcrumbs.crumbs()
         info = self.info
         md = info.md
         self._failed = None
@@ -428,6 +433,10 @@ class FMUComponent(Component):
             raise FMULoadError(f"{info.path}: cannot load the FMU's binary ({exc})") from None
         self._prepare_fast_calls()
         self._t = start_time   # failures before the first step name the start time
+        calls = (("fmi2SetReal", "fmi2GetReal", "fmi2DoStep") if self._fmi == 2 else
+                 ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep"))
+        self._cc_set, self._cc_get, self._cc_step = (
+            breadcrumbs.call_code(self.name, c) for c in calls)
 
     def _setup2(self, unzip: str, md, start_time: float, logging_on: bool) -> None:
         from fmpy.fmi2 import FMU2Slave
@@ -557,6 +566,8 @@ class FMUComponent(Component):
         the call, the time, the status and the FMU's recent log."""
         from fmpy.fmi1 import FMICallException
 
+        crumbs = self._crumbs
+        crumbs[CODE], crumbs[TIME] = breadcrumbs.call_code(self.name, call), t
         try:
             return fn()
         except FMICallException as exc:
@@ -668,6 +679,8 @@ class FMUComponent(Component):
 
     # -------------------------------------------------------------- hot path
     def set_inputs(self, values: np.ndarray) -> None:
+        crumbs = self._crumbs
+        crumbs[CODE], crumbs[TIME] = self._cc_set, self._t
         if self._disc_idx is not None:
             self._set_inputs_event_mode(values)
         elif self._typed_in is not None:
@@ -686,6 +699,8 @@ class FMUComponent(Component):
                                  self._t)
 
     def evaluate(self) -> np.ndarray:
+        crumbs = self._crumbs
+        crumbs[CODE], crumbs[TIME] = self._cc_get, self._t
         if self._typed_out is not None:
             s, call = self._typed_out.get(self._instance, self._out_view, self._t)
             if s > 1:
@@ -706,6 +721,8 @@ class FMUComponent(Component):
         if self._typed_out is not None:
             out[:] = self.evaluate()
             return
+        crumbs = self._crumbs
+        crumbs[CODE], crumbs[TIME] = self._cc_get, self._t
         if out is not self._into:
             self._bind_into(out)
         if self._fmi == 2:
@@ -728,6 +745,8 @@ class FMUComponent(Component):
                           else self._c_out)
 
     def step(self, time: float, step_size: float) -> None:
+        crumbs = self._crumbs
+        crumbs[CODE], crumbs[TIME] = self._cc_step, time
         if self._fmi == 2:
             if self.input_extrapolation == "linear" and self._n_in:
                 u = self._in_view
@@ -848,6 +867,9 @@ class FMUComponent(Component):
         fmu = self._fmu
         if fmu is None:
             return
+        crumbs = self._crumbs
+        crumbs[CODE] = breadcrumbs.call_code(
+            self.name, "fmi2Terminate" if self.info.fmi_version == 2 else "fmi3Terminate")
         self._fmu = None
         failed = self._failed
         if failed == 4:  # Fatal: no further call allowed
@@ -873,6 +895,7 @@ class FMUComponent(Component):
             raise TypeError(f"{self.name}: an instantiated FMU component cannot be pickled")
         d = self.__dict__.copy()
         d.pop("_log", None)
+        d.pop("_crumbs", None)
         return d
 
     def __setstate__(self, d: dict) -> None:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import streaming
+from . import breadcrumbs, streaming
 from .text_signals import TEXTS
 from .errors import ConfigError
 from .validation import Checker, Integer, check_fields
@@ -160,7 +160,10 @@ class Recorder:
                         "plots are drawn", _size(need), total, 1 + len(names),
                         stream.csv_path)
         cap = total if self.kept else min(total, streaming.MAX_CHUNK_ROWS)
-        self._buf = np.empty((cap, 1 + len(names)))
+        # in a supervised child (cosim.breadcrumbs), a streamed run's buffer is shared
+        # with the supervisor, which appends the rows not yet on disk after a crash
+        self._buf, self._shared = breadcrumbs.row_buffer(
+            (cap, 1 + len(names)), stream, text=bool(self.text_columns))
         self._stream = stream
         self._base = 0          # row number of _buf[0]
         self._pos = 0           # rows in _buf
@@ -172,6 +175,7 @@ class Recorder:
         self._all = (not self._in_refs and len(self._out_idx) == len(names)
                      and n_outputs in (None, len(names))
                      and np.array_equal(self._out_idx, np.arange(len(names))))
+        self._invalidate(0, self._limit + 1)
         if stream is not None:
             stream.open(self.names, self.flush, text_columns=self.text_columns)
             stream.check_room(total, 1 + len(names))
@@ -181,13 +185,13 @@ class Recorder:
         if n % self.every:
             return
         row = self._buf[self._pos]
-        row[0] = t
         if self._all:
             row[1:] = outputs
         else:
             row[self._out_cols] = outputs[self._out_idx]
             for col, i, j in self._in_refs:
                 row[col] = inputs[i][j]
+        row[0] = t  # last: a row with its time is complete (cosim.breadcrumbs)
         self._pos += 1
         if self._pos == self._limit:
             self._chunk_done()
@@ -244,6 +248,19 @@ class Recorder:
             self._base += self._pos
             self._pos = 0
         self._limit = min(len(self._buf), self._pos + self._chunk)
+        self._invalidate(self._pos, self._limit + 1)
+
+    def _invalidate(self, start: int, stop: int) -> None:
+        """``time = NaN`` in rows ``start .. stop - 1`` of a buffer shared with a
+        supervisor: the rows after the last recorded one are never taken for rows
+        (once per chunk, not per row)."""
+        if self._shared:
+            self._buf[start:stop, 0] = np.nan
+
+    @property
+    def stream(self):
+        """The :class:`~cosim.streaming.ResultStream` the rows go to, or ``None``."""
+        return self._stream
 
     def flush(self) -> None:
         """Append the rows recorded since the last chunk to the stream (if any)."""
@@ -261,6 +278,7 @@ class Recorder:
         FMU terminated between two points)."""
         if self._pos == len(self._buf):
             self._buf = np.concatenate([self._buf, np.empty((1, self._buf.shape[1]))])
+            self._shared = False  # (flushed right below)
         self._limit = max(self._limit, self._pos + 1)
         every, self.every = self.every, 1
         try:
@@ -286,9 +304,12 @@ class Recorder:
                 self._base = on_disk
                 if block is not None:
                     self._buf[: len(block)] = block
+        old_end = self._pos if self.kept else len(self._buf)
         self._pos = rows - self._base
+        self._invalidate(self._pos, old_end)  # the rows rolled back are no rows
         self._limit = len(self._buf) if self._stream is None else \
             min(len(self._buf), self._pos + self._chunk)
+        self._invalidate(self._pos, self._limit + 1)
         if self._pos >= self._limit:
             self._chunk_done()
 

@@ -29,6 +29,7 @@ import sys
 import threading
 from collections.abc import Callable, Iterator
 
+from . import breadcrumbs
 from .streaming import active_streams
 
 __all__ = ["RunInterrupted", "RunTimeout", "Deadline", "interruptible", "exit_process",
@@ -106,8 +107,11 @@ def exit_process(status: str, message: str, code: int) -> None:
         if stream.abandon(status, message):
             kept.append(f"{stream.rows} rows in {stream.csv_path}")
     tail = f"; partial result: {', '.join(kept)}" if kept else ""
+    region = breadcrumbs.current()  # a supervised child: not a crash (cosim.supervisor)
+    breadcrumbs.report_exit(code, message)
     try:
-        if multiprocessing.parent_process() is None:  # a worker's point row says it
+        if multiprocessing.parent_process() is None and not (region and region.quiet):
+            # (a worker's or a supervised point's row says it)
             sys.stderr.write(f"cosim: {message}{tail}\n")
             sys.stderr.flush()
     finally:

@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import breadcrumbs
 from ..component import Component
 from ..errors import FMUTerminated
 from ..fmu_component import FMUComponent
@@ -58,6 +59,12 @@ __all__ = ["make_stepper", "python_loop_reason", "numba_loaded", "CompiledSteppe
            "STRETCH_SECONDS", "MAX_STRETCH", "MIN_POINTS"]
 
 log = logging.getLogger(__name__)
+
+#: The C calls of the compiled loop by component kind (FMU2, FMU3, KERNEL), for the
+#: breadcrumb (cosim.breadcrumbs).
+_CALLS = {0: ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep"),
+          1: ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep"),
+          2: ("kernel", "kernel", "kernel")}
 
 #: Wall time of a compiled stretch: the next stretch's length is the points done in
 #: this much time by the last one (the first has 256 points), so that SIGINT, the
@@ -257,7 +264,7 @@ class CompiledStepper:
         self.next_instant = np.zeros(K, dtype=np.int64)
         self.sample_count = np.zeros(K, dtype=np.int64)
         self.due = np.ones(K, dtype=np.bool_)
-        self.status = np.zeros(6, dtype=np.int64)
+        self.status = breadcrumbs.compiled_status()
         self.flags = np.zeros(4 * K, dtype=np.uint8)
         self.times = np.zeros(K)
         self.kernels: dict[int, CompiledKernel] = {}
@@ -306,7 +313,14 @@ class CompiledStepper:
         for col, i, j in in_refs:
             self.rec_in[col] = self.in_off[i] + j
         every = state.recorder.every
-        self.block = np.zeros(((MAX_STRETCH - 1) // every + 1, 1 + len(out_index)))
+        shape = ((MAX_STRETCH - 1) // every + 1, 1 + len(out_index))
+        self.block, shared = breadcrumbs.row_buffer(
+            shape, state.recorder.stream, kind="block", text=bool(state.recorder.text_columns))
+        if not shared:
+            self.block[:] = 0.0
+        breadcrumbs.register_compiled(self.python.options.start, self.python.H, [
+            (c.name, *_CALLS.get(int(self.comps[i, self.cp.KIND]), ("set", "get", "step")))
+            for i, c in enumerate(self.components)])
         self.stretch = 256
 
     # ------------------------------------------------------------------ the loop
@@ -365,6 +379,7 @@ class CompiledStepper:
         """Run ``first..last`` compiled; hand the rows to the recorder, sync."""
         py = self.python
         o = py.options
+        breadcrumbs.compiled_mode(True)
         reason = self.cp.run_points(
             first, last, py.N, o.start, py.H, self.state.recorder.every, py.multirate,
             o.divergence_limit if py.check_limit else np.inf,
@@ -374,6 +389,7 @@ class CompiledStepper:
             self.tab_owner, self.next_instant, self.sample_count, self.due, self.rec_out,
             self.rec_in, self.block, self.status, self.flags, self.times,
             self.V0, self.U0, self.scratch)
+        breadcrumbs.compiled_mode(False)
         self.state.recorder.sample_block(self.block[:int(self.status[5])])
         if reason in (self.cp.DONE, self.cp.ENDED_EARLY):
             self._sync(last + 1 if reason == self.cp.DONE else int(self.status[1]) + 1)

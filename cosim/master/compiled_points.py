@@ -37,7 +37,9 @@ E_INPUT, E_DELAY, E_BUF, E_SOURCE, E_QUANT, E_SAT = range(6)
 Q_STEP, Q_LO, Q_HI = range(3)
 
 # status[0]: why the stretch stopped; status[1]: the point; [2] component; [3] call;
-# [4] the FMU status or kernel code; [5] rows written into the block
+# [4] the FMU status or kernel code; [5] rows written into the block.  [1..3] are
+# written before each call too: the breadcrumb a supervisor reads after a crash
+# (cosim.breadcrumbs; status and block are then in memory it shares)
 DONE = 0          #: every point of the stretch done
 RERUN = 1         #: a check or a kernel's outputs failed at the point: values and inputs
                   #: are as at its start; Python runs the point (and raises)
@@ -199,10 +201,13 @@ def run_points(first, last, N, t0, H, every, multirate, limit,
             i = program[k, 0]
             if not due[i]:
                 continue
+            status[1], status[2] = n, i  # the breadcrumb (cosim.breadcrumbs)
             if program[k, 1]:
+                status[3] = CALL_SET
                 s = _deliver(i, n, comps, addrs, V, U, src, effect_of, effects, qsr, ebuf)
                 if s > 1:
                     return _stop(status, FMU_FAILED, n, i, CALL_SET, s)
+            status[3] = CALL_GET
             s = _outputs(i, t, V, comps[i, OUT_OFF], comps, addrs, U)
             if comps[i, KIND] == KERNEL and s != 0:
                 _copy(V0, V)
@@ -220,6 +225,7 @@ def run_points(first, last, N, t0, H, every, multirate, limit,
         # late delivery
         for i in late:
             if due[i]:
+                status[1], status[2], status[3] = n, i, CALL_SET
                 s = _deliver(i, n, comps, addrs, V, U, src, effect_of, effects, qsr, ebuf)
                 if s > 1:
                     return _stop(status, FMU_FAILED, n, i, CALL_SET, s)
@@ -227,6 +233,7 @@ def run_points(first, last, N, t0, H, every, multirate, limit,
         for i in delayed:
             if due[i]:
                 at = comps[i, CD_OFF] + (cd_count[i] % comps[i, CD_D]) * comps[i, N_OUT]
+                status[1], status[2], status[3] = n, i, CALL_GET
                 s = _outputs(i, t, scratch, np.int64(0), comps, addrs, U)
                 if comps[i, KIND] == KERNEL and s != 0:
                     _copy(V0, V)
@@ -267,6 +274,7 @@ def run_points(first, last, N, t0, H, every, multirate, limit,
                 continue
             else:
                 h = (t0 + (n + 1) * H) - t
+            status[1], status[2], status[3] = n, i, CALL_STEP
             s = _advance(i, t, h, comps, addrs, U, scratch, flags, times)
             kind = comps[i, KIND]
             if kind == KERNEL:

@@ -22,6 +22,7 @@ import json
 import math
 import multiprocessing
 import os
+import threading
 import time
 import traceback
 from collections.abc import Callable, Mapping
@@ -37,7 +38,7 @@ from .config import MetricSpec
 from .metrics import METRICS, MetricError
 
 __all__ = [
-    "RunOutcome", "Runner", "FunctionRunner", "PointTask", "compute_point",
+    "RunOutcome", "Runner", "FunctionRunner", "PointTask", "compute_point", "run_point",
     "evaluate_metric", "metrics_fingerprint", "overrides_key",
 ]
 
@@ -174,6 +175,54 @@ def _clean(x: float) -> float | None:
 
 def compute_point(task: PointTask) -> dict:
     """Run one point and compute its metrics (executed in a worker).
+
+    Never raises for a failing run: an exception becomes ``status = "failed"`` with
+    ``reason`` = the exception's type and message.  The point runs supervised
+    (:mod:`cosim.supervisor`, in the main thread of a process that can fork): an FMU
+    crashing its process makes a failed record whose reason names the call
+    (``plant: fmi2DoStep crashed (SIGSEGV) at t = 0.5``), stored like other failures;
+    a point ended by its wall-clock limit while an FMU call hung is a failed record
+    marked ``timed_out`` (not stored).
+
+    Parameters
+    ----------
+    task : PointTask
+
+    Returns
+    -------
+    dict
+        As :func:`run_point`.
+    """
+    from .. import supervisor
+
+    if not supervisor.available() or threading.current_thread() is not threading.main_thread():
+        return run_point(task)
+    start = time.perf_counter()
+    out = supervisor.run(_run_point_in_child, task, quiet=True)
+    if out.returned:
+        return out.value
+    if out.crash is not None:
+        reason = out.crash.message
+    else:  # the child's watchdog ended it (an FMU call past the limit, a signal)
+        reason = out.exit_message or f"the point's process ended with exit code {out.exit_code}"
+    record = {
+        "key": task.key, "status": "failed", "reason": " ".join(reason.split()),
+        "metrics": {m.name: None for m in task.metrics}, "diverged_time": None,
+        "wall_time": time.perf_counter() - start, "pid": out.pid,
+        "finished_at": time.time(), "fingerprint": metrics_fingerprint(task.metrics),
+    }
+    if out.crash is None:  # a wall-clock failure: computed again next time
+        record["timed_out"] = True
+    return record
+
+
+def _run_point_in_child(task: PointTask) -> dict:
+    watchdog.EXIT_ON_HANG = True  # a point stuck in an FMU call past its limit ends here
+    return run_point(task)
+
+
+def run_point(task: PointTask) -> dict:
+    """Run one point and compute its metrics in this process.
 
     Never raises for a failing run: an exception becomes ``status = "failed"`` with
     ``reason`` = the exception's type and message.

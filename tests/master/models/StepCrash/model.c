@@ -1,14 +1,24 @@
 /* Test model: from t_fail on, the derivative evaluation inside doStep crashes the
- * process (mode 1: NULL dereference, 2: abort(), 3: exit(3)) or never returns (mode 4:
- * sleeps forever), so that the master's handling of a dying or hanging FMU can be
- * tested. */
+ * process (mode 1: NULL dereference, 2: abort(), 3: exit(3), 5: exit(0), 6: _exit(0),
+ * 7: stack overflow by unbounded recursion) or never returns (mode 4: sleeps forever),
+ * so that the master's handling of a dying or hanging FMU can be tested. */
 #define _POSIX_C_SOURCE 200809L
 #include <stdlib.h>
 #include <time.h>
+#include <unistd.h>
 #include "model_api.h"
 
 int model_check(const Variables *v, char *msg, size_t len) { (void)v; (void)msg; (void)len; return 0; }
 void model_initialize(Variables *v) { v->x = 0.0; }
+
+/* Recursion the compiler cannot turn into a loop (each frame keeps a page alive) and
+ * cannot prove endless (keep_going is volatile): it ends in a stack overflow. */
+static volatile int keep_going = 1;
+static int overflow(volatile char *previous) {
+    volatile char page[4096];
+    page[0] = (char)(previous ? previous[0] + 1 : 0);
+    return keep_going ? overflow(page) + page[4095] : 0;
+}
 
 static void crash(int mode) {
     volatile int *volatile null_pointer = NULL;
@@ -18,6 +28,9 @@ static void crash(int mode) {
     case 2: abort();
     case 3: exit(3);
     case 4: for (;;) nanosleep(&second, NULL);
+    case 5: exit(0);
+    case 6: _exit(0);
+    case 7: overflow(NULL); break;
     default: break;
     }
 }

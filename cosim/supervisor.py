@@ -1,0 +1,475 @@
+"""Supervised runs: a run in a child process whose death is a failure, not the end.
+
+``cosim run`` and each sweep point (:func:`cosim.study.points.compute_point`) run in a
+child process forked by :func:`run`, while the parent waits.  Whatever an FMU does in
+the child (a signal: NULL dereference, ``abort()``, a stack overflow; ``exit(3)``,
+``exit(0)`` or ``_exit(0)``), the parent survives it and:
+
+* names the call that was running, from the breadcrumb the child left in shared
+  memory (:mod:`cosim.breadcrumbs`): ``plant: fmi2DoStep crashed (SIGSEGV) at t = 0.5``;
+* appends to each streamed ``result.csv`` of the child whose ``result.json`` still
+  says ``running`` the rows recorded but not yet written (the recorder's buffer and the
+  compiled loop's block are in that shared memory), after cutting a torn last line,
+  and replaces the JSON with status ``"crashed"`` and that message
+  (:func:`recover_streams`);
+* returns a :class:`Supervised` with the :class:`Crash`.
+
+The child reports its end in the shared memory before it exits
+(:func:`cosim.breadcrumbs.report_exit`): a child that ended without that report crashed,
+whatever its exit code (an FMU calling ``exit(0)`` inside ``doStep``).  The run itself
+costs nothing more per step than the breadcrumb's two stores per FMU call.
+
+Signals: the child runs in its own process group (a Ctrl-C at the terminal reaches
+only the parent) and dies with the parent (``PR_SET_PDEATHSIG`` on Linux).  The parent
+forwards SIGINT and SIGTERM to the child (unless they are ignored), which ends its run
+as documented (status ``interrupted``, exit 130 / 143; its wall-clock limit: 124); for
+a sweep point the parent then receives the signal itself again, under its own
+disposition.  Where ``os.fork`` does not exist, runs are not supervised.  The Python
+API (``Scenario.run``, ``Master.run``) runs in the caller's process.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import pickle
+import signal
+import sys
+import threading
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import breadcrumbs
+from .errors import ComponentCrashed
+
+__all__ = ["available", "run", "run_command", "Supervised", "Crash", "recover_streams",
+           "describe_end"]
+
+_FORWARDED = (signal.SIGINT, signal.SIGTERM)
+
+
+def available() -> bool:
+    """Whether runs can be supervised here (``os.fork`` exists, and this is not
+    already a supervised child)."""
+    return hasattr(os, "fork") and breadcrumbs.current() is None
+
+
+@dataclass
+class Crash:
+    """How a supervised child died.
+
+    Attributes
+    ----------
+    error : ComponentCrashed or None
+        The call it died in (from the breadcrumb), ``None`` if no FMU call had started.
+    how : str
+        ``"SIGSEGV"``, ``"exit code 3"``, ``"exit code 0 before the run ended"``.
+    message : str
+        One line: ``plant: fmi2DoStep crashed (SIGSEGV) at t = 0.5``.
+    kept : list of (str, int)
+        Each result CSV completed and the rows it holds.
+    """
+
+    error: ComponentCrashed | None
+    how: str
+    message: str
+    kept: list[tuple[str, int]] = field(default_factory=list)
+
+    def line(self) -> str:
+        """The message and the rows kept: ``...; 500 rows kept in out/result.csv``."""
+        if not self.kept:
+            return self.message
+        return self.message + "; " + ", ".join(f"{n} rows kept in {p}" for p, n in self.kept)
+
+
+@dataclass
+class Supervised:
+    """The end of a supervised call.
+
+    Attributes
+    ----------
+    value : object
+        What the function returned (when :attr:`returned`).
+    returned : bool
+        The function returned in the child.
+    exit_code : int or None
+        The code the child reported when it ended without returning (the watchdog's
+        :func:`~cosim.watchdog.exit_process`: 124, 130, 143), or its exit code after a
+        crash.
+    exit_message : str
+        The line the watchdog reported with it.
+    crash : Crash or None
+        Set when the child died without reporting its end.
+    pid : int
+        The child's process id.
+    signal : int or None
+        A signal forwarded to the child.
+    """
+
+    value: Any = None
+    returned: bool = False
+    exit_code: int | None = None
+    exit_message: str = ""
+    crash: Crash | None = None
+    pid: int = 0
+    signal: int | None = None
+
+
+def describe_end(code: int) -> str:
+    """``"SIGSEGV"`` for a death by signal (``code < 0``), ``"exit code N"`` else.
+
+    Parameters
+    ----------
+    code : int
+        As :attr:`subprocess.Popen.returncode`.
+
+    Returns
+    -------
+    str
+    """
+    if code < 0:
+        try:
+            return signal.Signals(-code).name
+        except ValueError:
+            return f"signal {-code}"
+    return f"exit code {code}" + (" before the run ended" if code == 0 else "")
+
+
+def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
+        quiet: bool = False) -> Supervised:
+    """Call ``fn(*args)`` in a forked child; return its value or how it died.
+
+    Parameters
+    ----------
+    fn : callable
+        Run in the child; its value must be picklable.
+    *args
+        Its arguments (inherited by the fork, not pickled).
+    redeliver : bool
+        After the child ended, send a SIGINT / SIGTERM that was forwarded to it to
+        this process too (under its own disposition).
+    quiet : bool
+        The child's watchdog prints no line of its own (a sweep point: its row says it).
+
+    Returns
+    -------
+    Supervised
+    """
+    region = breadcrumbs.SharedRegion()
+    r, w = os.pipe()
+    state = {"pid": 0, "signals": []}
+
+    def forward(signum, frame):
+        state["signals"].append(signum)
+        if state["pid"]:
+            try:
+                os.kill(state["pid"], signum)
+            except ProcessLookupError:
+                pass
+
+    old = _install(forward)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child (measured by the subprocess tests)
+        os.close(r)
+        _child(fn, args, w, region, old, quiet, own_group=old is not None)
+    os.close(w)
+    state["pid"] = pid
+    for signum in state["signals"]:  # arrived before the fork returned
+        os.kill(pid, signum)
+    try:
+        data = _read_all(r)
+        _, status = _wait(pid)
+    finally:
+        os.close(r)
+        _restore(old)
+    code = os.waitstatus_to_exitcode(status)
+    snap = region.read()
+    out = Supervised(pid=pid, signal=state["signals"][-1] if state["signals"] else None)
+    try:
+        if data:
+            kind, value = pickle.loads(data)
+            if kind == "raise":
+                raise value
+            out.value, out.returned = value, True
+        elif snap.exit_code is not None:
+            out.exit_code, out.exit_message = snap.exit_code, snap.exit_message
+        else:
+            out.exit_code = code
+            out.crash = _crash(region, snap, code, pid)
+    finally:
+        region.close()
+    if redeliver and out.signal is not None and not out.returned:
+        signal.raise_signal(out.signal)
+    return out
+
+
+def run_command(func: Callable[[Any], int], args: Any) -> int:
+    """A ``cosim`` sub-command run supervised: its exit code, or 1 after a crash.
+
+    The child handles user errors and interrupts as :func:`cosim.cli.call_command`
+    does (one line, exit code 2 / 130); after a crash the parent prints
+    ``cosim: <Crash.line()>`` on stderr.
+
+    Parameters
+    ----------
+    func : callable
+        The sub-command (``args -> exit code``).
+    args : argparse.Namespace
+        Its arguments.
+
+    Returns
+    -------
+    int
+    """
+    out = run(_command, func, args, redeliver=False)
+    if out.returned:
+        return int(out.value)
+    if out.crash is None:  # the watchdog ended it, after printing its line
+        return int(out.exit_code or 0)
+    print(f"cosim: {out.crash.line()}", file=sys.stderr)
+    return 1
+
+
+def _command(func, args) -> int:
+    from .cli import call_command
+
+    return call_command(func, args)
+
+
+# ---------------------------------------------------------------------- the child
+def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool) -> None:
+    """Run ``fn(*args)``; send ``("value", x)`` or ``("raise", exc)``; exit."""
+    code = 0
+    try:
+        _restore(old)
+        if own_group:
+            try:
+                os.setpgid(0, 0)
+            except OSError:
+                pass
+        _die_with_parent()
+        breadcrumbs.set_current(region)
+        region.quiet = quiet
+        from . import fmu_description
+
+        unzipped = len(fmu_description._unzipped)
+        try:
+            payload = ("value", fn(*args))
+        except KeyboardInterrupt as exc:
+            code, payload = 128 + (getattr(exc, "signum", None) or signal.SIGINT), None
+        except BaseException as exc:  # noqa: BLE001 - sent to the parent
+            code = 1
+            try:
+                pickle.dumps(exc)
+                payload = ("raise", exc)
+            except Exception:  # noqa: BLE001 - not picklable: its text
+                payload = ("raise", RuntimeError("".join(
+                    traceback.format_exception_only(type(exc), exc)).strip()))
+        for d in fmu_description._unzipped[unzipped:]:  # the FMUs this child extracted
+            import shutil
+
+            shutil.rmtree(d, ignore_errors=True)
+        if payload is not None:
+            try:
+                data = pickle.dumps(payload)
+            except Exception as exc:  # noqa: BLE001
+                data = pickle.dumps(("raise", RuntimeError(f"result not picklable: {exc}")))
+            view = memoryview(data)
+            while view:
+                view = view[os.write(w, view):]
+    except BaseException:  # noqa: BLE001 - never return into the parent's code
+        code = code or 1
+        try:
+            traceback.print_exc()
+        except Exception:  # noqa: BLE001
+            pass
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:  # noqa: BLE001
+                pass
+        region.report_exit(code)
+        os._exit(code)
+
+
+def _die_with_parent() -> None:
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)   # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass
+
+
+# ---------------------------------------------------------------------- the parent
+def _install(handler):
+    """Install ``handler`` for SIGINT / SIGTERM (not where they are ignored); the old
+    handlers, or ``None`` outside the main thread (nothing installed)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    old = {}
+    for s in _FORWARDED:
+        current = signal.getsignal(s)
+        if current is signal.SIG_IGN or current is None:
+            continue
+        old[s] = signal.signal(s, handler)
+    return old
+
+
+def _restore(old) -> None:
+    for s, h in (old or {}).items():
+        signal.signal(s, h)
+
+
+def _read_all(fd: int) -> bytes:
+    chunks = []
+    while True:
+        chunk = os.read(fd, 1 << 16)
+        if not chunk:
+            return b"".join(chunks)
+        chunks.append(chunk)
+
+
+def _wait(pid: int) -> tuple[int, int]:
+    while True:
+        try:
+            return os.waitpid(pid, 0)
+        except ChildProcessError:  # pragma: no cover - reaped elsewhere
+            return pid, 0
+
+
+def _crash(region, snap, code: int, pid: int) -> Crash:
+    how = describe_end(code)
+    error = None
+    if snap.component is not None:
+        error = ComponentCrashed(snap.component, snap.time, snap.call, how)
+        message = str(error)
+    else:
+        message = f"the run's process crashed ({how}) before any FMU call"
+    crash = Crash(error, how, message)
+    crash.kept = recover_streams(region, snap, message, pid,
+                                 None if error is None else error.time)
+    return crash
+
+
+def recover_streams(region, snap, message: str, pid: int,
+                    failure_time: float | None) -> list[tuple[str, int]]:
+    """Complete the streamed results the dead child left ``running``.
+
+    For each ``result.json`` of the child (``status`` ``running``, its ``pid``): cut a
+    torn last line of the CSV, append the rows of the shared buffers later than its
+    last row, write the JSON with ``status = "crashed"``, ``message``,
+    ``failure_time``, ``rows``, ``time_reached``.
+
+    Parameters
+    ----------
+    region : cosim.breadcrumbs.SharedRegion
+    snap : cosim.breadcrumbs.Snapshot
+    message : str
+    pid : int
+        The child.
+    failure_time : float or None
+
+    Returns
+    -------
+    list of (str, int)
+        Each CSV and the rows it holds.
+    """
+    from .streaming import ResultWriteError, format_rows, write_json_atomic
+
+    streams: dict[tuple[str, str], list] = {}
+    for b in snap.buffers:
+        streams.setdefault((b.csv, b.json), []).append(b)
+    kept = []
+    for (csv, json_path), buffers in streams.items():
+        try:
+            with open(json_path, encoding="utf-8") as fh:
+                meta = json.load(fh)
+        except (OSError, ValueError):
+            continue
+        if meta.get("status") != "running" or meta.get("pid") != pid:
+            continue
+        try:
+            rows, last = _csv_tail(csv)
+            new = _pending_rows(region, buffers, snap.block_rows, last)
+            if len(new):
+                fd = os.open(csv, os.O_WRONLY | os.O_APPEND)
+                try:
+                    data = memoryview(format_rows(new))
+                    while data:
+                        data = data[os.write(fd, data):]
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+                rows, last = rows + len(new), float(new[-1, 0])
+        except OSError as exc:
+            message = f"{message}; the rows not yet written are lost ({exc})"
+        meta.update(status="crashed", message=message, failure_time=failure_time,
+                    rows=rows, time_reached=None if last == -np.inf else last)
+        meta.pop("pid", None)
+        try:
+            write_json_atomic(json_path, meta)
+        except ResultWriteError:
+            pass
+        kept.append((csv, rows))
+    return kept
+
+
+def _csv_tail(path: str) -> tuple[int, float]:
+    """Rows of a streamed CSV (after its header) and the time of the last one; a torn
+    last line (no newline) is cut off first."""
+    with open(path, "rb+") as fh:
+        size = fh.seek(0, os.SEEK_END)
+        end = size
+        while end > 0:  # the last newline
+            start = max(0, end - (1 << 16))
+            fh.seek(start)
+            k = fh.read(end - start).rfind(b"\n")
+            if k >= 0:
+                end = start + k + 1
+                break
+            end = start
+        if end != size:
+            fh.truncate(end)
+        fh.seek(0)
+        lines = 0
+        while chunk := fh.read(1 << 20):
+            lines += chunk.count(b"\n")
+        if lines <= 1:
+            return 0, -np.inf
+        fh.seek(max(0, end - (1 << 16)))
+        tail = fh.read().splitlines()[-1]
+    return lines - 1, float(tail.split(b",", 1)[0])
+
+
+def _pending_rows(region, buffers, block_rows: int, last: float) -> np.ndarray:
+    """The rows of the shared buffers later than ``last``, in time order."""
+    parts = []
+    for b in buffers:
+        if b.text:  # text codes of the dead process: not recoverable
+            continue
+        arr = region.rows(b)
+        if b.kind == "block":
+            arr = arr[:max(0, min(block_rows, len(arr)))]
+        else:
+            t = arr[:, 0]
+            ok = np.isfinite(t)
+            ok[1:] &= t[1:] > t[:-1]
+            arr = arr[:len(t) if ok.all() else int(np.argmin(ok))]
+        parts.append(arr[arr[:, 0] > last])
+    if not parts:
+        return np.zeros((0, 1))
+    rows = np.concatenate(parts)
+    _, first = np.unique(rows[:, 0], return_index=True)  # sorted by time, each once
+    return rows[first]
