@@ -40,7 +40,7 @@ import numpy as np
 
 __all__ = ["SharedRegion", "Snapshot", "RowBuffer", "crumbs", "call_code", "row_buffer",
            "compiled_status", "compiled_mode", "register_compiled", "report_exit",
-           "current", "set_current", "EXIT", "CODE", "TIME", "MODE", "STATUS", "DATA_SIZE"]
+           "current", "set_current", "call_in_progress", "set_in_flight", "hand_over_in_flight", "EXIT", "CODE", "TIME", "MODE", "STATUS", "DATA_SIZE"]
 
 # words of the header (8 bytes each; the float words are read through a float64 view)
 MAGIC = 0          #: int: :data:`_MAGIC` once initialized
@@ -322,6 +322,39 @@ def register_compiled(t0: float, H: float, names: list[tuple[str, str, str, str]
     if _REGION is not None:
         _REGION.register_compiled(t0, H, [[_REGION.call_code(c, s), _REGION.call_code(c, g),
                                            _REGION.call_code(c, st)] for c, s, g, st in names])
+
+
+def call_in_progress() -> str:
+    """The breadcrumb as words, ``"plant: fmi2DoStep at t = 0.5"`` (``"the FMU call"``
+    outside a supervised child or before any FMU call).
+
+    Returns
+    -------
+    str
+    """
+    snap = _REGION.read() if _REGION is not None else None
+    if snap is None or snap.component is None:
+        return "the FMU call"
+    return f"{snap.component}: {snap.call} at t = {snap.time:.16g}"
+
+
+_IN_FLIGHT = None
+
+
+def set_in_flight(hand_over) -> None:
+    """While the compiled loop runs a stretch: ``hand_over()`` gives the recorder the
+    stretch's rows computed so far (``None``: no stretch running)."""
+    global _IN_FLIGHT
+    _IN_FLIGHT = hand_over
+
+
+def hand_over_in_flight() -> None:
+    """Give the recorder the rows of a stretch stuck in an FMU call (the watchdog,
+    before it writes the partial result and ends the process)."""
+    global _IN_FLIGHT
+    hand_over, _IN_FLIGHT = _IN_FLIGHT, None
+    if hand_over is not None:
+        hand_over()
 
 
 def report_exit(code: int, message: str = "") -> None:

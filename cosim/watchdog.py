@@ -103,6 +103,10 @@ def exit_process(status: str, message: str, code: int) -> None:
         The exit code.
     """
     kept = []
+    try:  # the rows of a compiled stretch stuck in the call
+        breadcrumbs.hand_over_in_flight()
+    except Exception as exc:  # noqa: BLE001 - the rows before it are written still
+        log.debug("the rows of the stuck stretch are lost: %s", exc)
     for stream in active_streams():
         if stream.abandon(status, message):
             kept.append(f"{stream.rows} rows in {stream.csv_path}")
@@ -231,8 +235,8 @@ def hang_exit(status: str, code: int) -> Callable[[str], None]:
         ``act(message)``.
     """
     def act(message: str) -> None:
-        exit_process(status, f"{message}; the FMU call did not return, process ended",
-                     code)
+        exit_process(status, f"{message}; {breadcrumbs.call_in_progress()} did not return, "
+                     f"process ended", code)
     return act
 
 
@@ -277,8 +281,9 @@ def interruptible(grace: float = GRACE) -> Iterator[None]:
             if not signums or done.wait(grace):
                 continue
             name = signal.Signals(signums[0]).name
-            exit_process("interrupted", f"interrupted by {name}; the FMU call did not "
-                         f"return, process ended", 128 + signums[0])
+            exit_process("interrupted", f"interrupted by {name}; "
+                         f"{breadcrumbs.call_in_progress()} did not return, process ended",
+                         128 + signums[0])
 
     thread = threading.Thread(target=watch, name="cosim-signals", daemon=True)
     thread.start()

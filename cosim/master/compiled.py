@@ -380,6 +380,7 @@ class CompiledStepper:
         py = self.python
         o = py.options
         breadcrumbs.compiled_mode(True)
+        breadcrumbs.set_in_flight(self._hand_over)
         reason = self.cp.run_points(
             first, last, py.N, o.start, py.H, self.state.recorder.every, py.multirate,
             o.divergence_limit if py.check_limit else np.inf,
@@ -389,11 +390,17 @@ class CompiledStepper:
             self.tab_owner, self.next_instant, self.sample_count, self.due, self.rec_out,
             self.rec_in, self.block, self.status, self.flags, self.times,
             self.V0, self.U0, self.scratch)
+        breadcrumbs.set_in_flight(None)
         breadcrumbs.compiled_mode(False)
         self.state.recorder.sample_block(self.block[:int(self.status[5])])
         if reason in (self.cp.DONE, self.cp.ENDED_EARLY):
             self._sync(last + 1 if reason == self.cp.DONE else int(self.status[1]) + 1)
         return reason
+
+    def _hand_over(self) -> None:
+        """The stretch's rows so far to the recorder: called by the watchdog's thread
+        while the stretch is stuck in an FMU call (:func:`cosim.watchdog.exit_process`)."""
+        self.state.recorder.sample_block(self.block[:int(self.status[5])])
 
     # ------------------------------------------------------------- state in / out
     def _load(self) -> bool:

@@ -438,8 +438,8 @@ def test_output_feedback_within_the_kernels_tolerance():
 def test_fmu_call_that_never_returns_in_the_compiled_loop(build_test_fmu, tmp_path):
     """The compiled loop runs without the GIL, as the Python loop's FMU calls: an FMU
     call that never returns (StepCrash mode 4 from t = 0.5) is ended by `cosim run
-    --timeout` (exit 124, status "timeout") with the rows handed to the recorder before
-    the hanging stretch (its own rows, at most ~20 ms of computation, are lost)."""
+    --timeout` (exit 124, status "timeout") with every row computed: those of the
+    hanging stretch are handed to the recorder by the watchdog."""
     import json
     import os
     import subprocess
@@ -457,15 +457,17 @@ def test_fmu_call_that_never_returns_in_the_compiled_loop(build_test_fmu, tmp_pa
                         f'parameters = {{ mode = 4, t_fail = 0.5 }}\n')
     out = tmp_path / "out"
     proc = subprocess.run([_sys.executable, "-m", "cosim.cli", "-vv", "run", str(scenario),
-                           "--out", str(out), "--no-plots", "--timeout", "2"],
+                           "--out", str(out), "--no-plots", "--timeout", "10"],
                           capture_output=True, text=True, timeout=60,
                           env={**os.environ, "PYTHONFAULTHANDLER": ""})
     assert proc.returncode == TIMEOUT_EXIT
     assert "master loop: compiled" in proc.stderr
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "timeout"
-    assert meta["message"] == "timeout after 2 s; the FMU call did not return, process ended"
+    # (a limit of 10 s: loading numba and the cached loop must fit in it on a busy machine)
+    assert meta["message"] == ("timeout after 10 s; plant: fmi2DoStep at t = 0.499 did not "
+                               "return, process ended")
     data = read_csv(out / "result.csv")
-    assert 0 < len(data) == meta["rows"] < 500
+    assert len(data) == meta["rows"] == 500  # the hanging stretch's rows too
     np.testing.assert_array_equal(data["time"], np.arange(len(data)) * H)
     np.testing.assert_allclose(data["plant.x"], 2 * data["time"], rtol=1e-12, atol=1e-14)

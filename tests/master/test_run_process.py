@@ -1,8 +1,10 @@
 """``cosim run`` in a subprocess (issue 12): an FMU that crashes in doStep (NULL
-dereference, abort(), exit(3)), SIGINT and SIGTERM, a wall-clock limit, an FMU call
-that never returns.  In every case the rows computed before are in result.csv, on the
-exact time grid and equal to the analytic solution x = 2 t, and result.json says how
-the run ended ("running" when the process itself died)."""
+dereference, abort(), exit(3), exit(0), _exit(0), stack overflow), SIGINT and SIGTERM,
+a wall-clock limit, an FMU call that never returns.  In every case the rows computed
+before are in result.csv, on the exact time grid and equal to the analytic solution
+x = 2 t, and result.json says how the run ended.  The run is supervised
+(cosim.supervisor): a crash ends it with exit code 1, one line naming the component,
+the call and the time, status "crashed", and every row computed before the crash."""
 
 import json
 import os
@@ -31,7 +33,9 @@ value = 2.0
 fmu = "{fmu}"
 parameters = {{ mode = {mode}, t_fail = {t_fail} }}
 """
-CRASHES = {1: -signal.SIGSEGV, 2: -signal.SIGABRT, 3: 3}  # mode -> return code
+#: StepCrash mode -> how the supervisor says the run's process ended
+CRASHES = {1: "SIGSEGV", 2: "SIGABRT", 3: "exit code 3", 5: "exit code 0 before the run ended",
+           6: "exit code 0 before the run ended", 7: "SIGSEGV"}
 HANG = 4
 
 
@@ -77,16 +81,39 @@ def wait_for_rows(proc, out, rows, limit=60.0):
     raise AssertionError(f"no {rows} rows in {csv} after {limit} s")
 
 
+@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
 @pytest.mark.parametrize("mode", sorted(CRASHES))
-def test_fmu_crash_in_dostep_leaves_the_rows_before_it(start_run, mode):
-    proc, out = start_run(mode)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == CRASHES[mode]
+def test_fmu_crash_in_dostep_is_a_crashed_run_with_every_row(start_run, mode, compiled):
+    """doStep from t = 0.499 evaluates the model at 0.5 = t_fail and dies there: exit
+    code 1, one line naming plant's fmi2DoStep at t = 0.499, status "crashed", and
+    the 500 rows t = 0, 0.001, ..., 0.499 (all of them: none lost in a buffer)."""
+    proc, out = start_run(mode, 1.0, "--set", f"simulation.compiled={str(compiled).lower()}")
+    stdout, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, err
+    message = f"plant: fmi2DoStep crashed ({CRASHES[mode]}) at t = 0.499"
+    assert err == f"cosim: {message}; 500 rows kept in {out / 'result.csv'}\n"
+    assert stdout == ""
     data = check_rows(out)
-    # chunks of 1, 2, 4, ... rows: at least half of the 500 rows before t = 0.5 are on disk
-    assert 250 <= len(data) <= 500 and data["time"][-1] < T_FAIL
+    np.testing.assert_array_equal(data["time"], np.arange(500) * H)
+    block = np.loadtxt(out / "result.csv", delimiter=",", skiprows=1)
+    assert block.shape == (500, 3) and block[-1, 0] == 0.499
     meta = json.loads((out / "result.json").read_text())
-    assert meta["status"] == "running" and meta["pid"] == proc.pid  # the process died
+    assert meta["status"] == "crashed" and meta["message"] == message
+    assert meta["rows"] == 500 and meta["time_reached"] == 0.499
+    assert meta["failure_time"] == 0.499 and "pid" not in meta
+
+
+def test_crash_during_initialization_names_the_call(start_run):
+    """t_fail = 0: the model's first evaluation, in fmi2ExitInitializationMode, dies:
+    the line names that call; the CSV holds its header and no row."""
+    proc, out = start_run(2, 1.0, "--set", "components.plant.parameters.t_fail=0")
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert err == (f"cosim: plant: fmi2ExitInitializationMode crashed (SIGABRT) at t = 0; "
+                   f"0 rows kept in {out / 'result.csv'}\n")
+    assert (out / "result.csv").read_text() == '"time","src.y","plant.x"\n'
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["status"] == "crashed" and meta["rows"] == 0 and meta["time_reached"] is None
 
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
@@ -126,7 +153,8 @@ def test_fmu_call_that_never_returns_is_ended_by_the_timeout(start_run):
     assert len(data) == 500
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "timeout" and meta["rows"] == 500
-    assert meta["message"] == "timeout after 2 s; the FMU call did not return, process ended"
+    assert meta["message"] == ("timeout after 2 s; plant: fmi2DoStep at t = 0.499 did not "
+                               "return, process ended")
     assert err == f"cosim: {meta['message']}; partial result: 500 rows in " \
                   f"{out / 'result.csv'}\n"
 
@@ -142,6 +170,8 @@ def test_sigterm_while_an_fmu_call_never_returns(start_run):
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "interrupted" and meta["rows"] == 500
     assert err.count("\n") == 1 and "interrupted by SIGTERM" in err
+    assert meta["message"] == ("interrupted by SIGTERM; plant: fmi2DoStep at t = 0.499 did not "
+                               "return, process ended")
 
 
 WRAPPER = ("import resource, subprocess, sys; rc = subprocess.run(sys.argv[1:]).returncode; "

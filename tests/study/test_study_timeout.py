@@ -67,8 +67,8 @@ def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path, capsys):
     for stop in (0.2, 1e4):
         hung = rows[(4, stop)]
         assert hung["status"] == "failed"
-        assert hung["reason"] == ("timeout after 1 s (the FMU call did not return; the worker "
-                                  "was replaced)")
+        assert hung["reason"] == ("timeout after 1 s; plant: fmi2DoStep at t = 0.099 did not "
+                                  "return, process ended")
     stored = [json.loads(p.read_text())["status"] for p in (out / "points").glob("*.json")]
     assert stored == ["ok"]  # timeouts are not stored: a rerun computes them again
     assert "4 points (1 ok, 0 diverged, 3 failed), 1 computed, 0 reused" in capsys.readouterr().out

@@ -1,0 +1,83 @@
+"""Sweep points whose FMU crashes the process running them (a NULL dereference, an
+``exit(0)`` inside doStep): serial and in a pool, each is a failed row whose reason
+names the call and the time (the point ran supervised, cosim.supervisor), stored like
+other failures (a rerun reuses it and crashes nothing), and the other points are
+computed."""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from cosim.cli import main
+from fmus.build import build_fmu
+
+MODELS = Path(__file__).resolve().parents[1] / "master" / "models"
+
+BASE = """
+connections = ["src.y -> plant.u"]
+[simulation]
+stop = 0.2
+step = 0.001
+[components.src]
+source = "constant"
+value = 2.0
+[components.plant]
+fmu = "{fmu}"
+parameters = {{ mode = 0, t_fail = 0.1 }}
+"""
+SWEEP = """
+base = "base.toml"
+[[axis]]
+key = "components.plant.parameters.mode"
+values = [0, 1, 5]
+[[metric]]
+name = "xmax"
+kind = "max_abs"
+signal = "plant.x"
+"""
+REASONS = {1: "plant: fmi2DoStep crashed (SIGSEGV) at t = 0.099",
+           5: "plant: fmi2DoStep crashed (exit code 0 before the run ended) at t = 0.099"}
+
+
+@pytest.fixture
+def sweep_file(tmp_path_factory, tmp_path):
+    fmu = build_fmu(MODELS / "StepCrash", tmp_path_factory.mktemp("fmu"), 2)
+    (tmp_path / "base.toml").write_text(BASE.format(fmu=fmu))
+    (tmp_path / "sweep.toml").write_text(SWEEP)
+    return tmp_path / "sweep.toml"
+
+
+def _rows(out):
+    return {int(float(r["components.plant.parameters.mode"])): r
+            for r in csv.DictReader(open(out / "summary.csv"))}
+
+
+@pytest.mark.parametrize("workers", ["1", "2"], ids=["serial", "pool"])
+def test_crashing_points_are_failed_rows_and_the_others_run(sweep_file, tmp_path, capsys,
+                                                            workers):
+    out = tmp_path / "out"
+    args = ["sweep", str(sweep_file), "--out", str(out), "--workers", workers,
+            "--no-progress", "--no-report", "--save-runs"]
+    assert main(args) == 0
+    rows = _rows(out)
+    assert rows[0]["status"] == "ok" and float(rows[0]["xmax"]) == pytest.approx(0.4, rel=1e-12)
+    for mode, reason in REASONS.items():
+        assert rows[mode]["status"] == "failed" and rows[mode]["reason"] == reason
+        # the saved run: every row before the crash, result.json "crashed"
+        run_dir = out / "runs" / rows[mode]["key"]
+        data = read_csv(run_dir / "result.csv")
+        np.testing.assert_array_equal(data["time"], np.arange(100) * 1e-3)
+        meta = json.loads((run_dir / "result.json").read_text())
+        assert meta["status"] == "crashed" and meta["message"] == reason
+        assert meta["rows"] == 100
+    stored = sorted(json.loads(p.read_text())["status"] for p in (out / "points").glob("*.json"))
+    assert stored == ["failed", "failed", "ok"]  # a crash is a failure like others
+    assert "3 points (1 ok, 0 diverged, 2 failed), 3 computed, 0 reused" in capsys.readouterr().out
+    # the rerun reuses the three records: no point runs (and crashes) again
+    assert main(args) == 0
+    assert "3 points (1 ok, 0 diverged, 2 failed), 0 computed, 3 reused" in capsys.readouterr().out
+    assert _rows(out)[1]["reason"] == REASONS[1]
