@@ -186,6 +186,10 @@ class FMUComponent(Component):
         Unknown variable, wrong causality or type, unsupported extrapolation.
     """
 
+    # the breadcrumb words and call codes (set in setup; cosim.breadcrumbs)
+    _crumbs = breadcrumbs.crumbs()
+    _cc_set = _cc_get = _cc_step = -1.0
+
     def __init__(self, name: str, path: str | os.PathLike, *, fmi_version: int | None = None,
                  parameters: Mapping[str, Any] | None = None,
                  start: Mapping[str, float] | None = None, sample_period: float | None = None,

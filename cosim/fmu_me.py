@@ -119,6 +119,9 @@ class MEComponent(FMUComponent):
 
     # -------------------------------------------------------------- lifecycle
     def setup(self, start_time: float) -> None:
+        from . import breadcrumbs
+
+        self._crumbs = breadcrumbs.crumbs()  # its guarded calls leave breadcrumbs
         info = self.info
         md = info.md
         self._failed = None

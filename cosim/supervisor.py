@@ -178,10 +178,11 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
             stream.flush()
         except (OSError, ValueError):
             pass
+    parent = os.getpid()
     pid = os.fork()
     if pid == 0:  # pragma: no cover - the child (measured by the subprocess tests)
         os.close(r)
-        _child(fn, args, w, region, old, quiet, own_group=old is not None)
+        _child(fn, args, w, region, old, quiet, own_group=old is not None, parent=parent)
     os.close(w)
     state["pid"] = pid
     for signum in state["signals"]:  # arrived before the fork returned
@@ -196,10 +197,14 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
     snap = region.read()
     out = Supervised(pid=pid, signal=state["signals"][-1] if state["signals"] else None)
     try:
+        kind = None
         if data:
-            kind, value = pickle.loads(data)
+            kind, value, written = pickle.loads(data)
+            for name, text in written.items():  # the child's text of a captured stream
+                getattr(sys, name).write(text)
             if kind == "raise":
                 raise value
+        if kind == "value":
             out.value, out.returned = value, True
         elif snap.exit_code is not None:
             out.exit_code, out.exit_message = snap.exit_code, snap.exit_message
@@ -247,26 +252,29 @@ def _command(func, args) -> int:
 
 
 # ---------------------------------------------------------------------- the child
-def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool) -> None:
+def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
+           parent: int) -> None:
     """Run ``fn(*args)``; send ``("value", x)`` or ``("raise", exc)``; exit."""
     code = 0
     try:
+        _die_with_parent(parent)
         _restore(old)
         if own_group:
             try:
                 os.setpgid(0, 0)
             except OSError:
                 pass
-        _die_with_parent()
+        _quiet_faulthandler()
         breadcrumbs.set_current(region)
         region.quiet = quiet
         from . import fmu_description
 
         unzipped = len(fmu_description._unzipped)
+        texts = _collect_streams()
         try:
             payload = ("value", fn(*args))
         except KeyboardInterrupt as exc:
-            code, payload = 128 + (getattr(exc, "signum", None) or signal.SIGINT), None
+            code, payload = 128 + (getattr(exc, "signum", None) or signal.SIGINT), ("none", None)
         except BaseException as exc:  # noqa: BLE001 - sent to the parent
             code = 1
             try:
@@ -279,14 +287,14 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool) -> None:
             import shutil
 
             shutil.rmtree(d, ignore_errors=True)
-        if payload is not None:
-            try:
-                data = pickle.dumps(payload)
-            except Exception as exc:  # noqa: BLE001
-                data = pickle.dumps(("raise", RuntimeError(f"result not picklable: {exc}")))
-            view = memoryview(data)
-            while view:
-                view = view[os.write(w, view):]
+        written = {name: io.getvalue() for name, io in texts.items()}
+        try:
+            data = pickle.dumps((*payload, written))
+        except Exception as exc:  # noqa: BLE001
+            data = pickle.dumps(("raise", RuntimeError(f"result not picklable: {exc}"), written))
+        view = memoryview(data)
+        while view:
+            view = view[os.write(w, view):]
     except BaseException:  # noqa: BLE001 - never return into the parent's code
         code = code or 1
         try:
@@ -303,13 +311,41 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool) -> None:
         os._exit(code)
 
 
-def _die_with_parent() -> None:
+def _collect_streams() -> dict:
+    """Replace ``sys.stdout`` / ``sys.stderr`` by memory when they write to no file
+    descriptor (a test harness's capture): their text goes to the parent at the end."""
+    import io
+
+    texts = {}
+    for name in ("stdout", "stderr"):
+        try:
+            getattr(sys, name).fileno()
+        except (AttributeError, OSError, ValueError):
+            texts[name] = io.StringIO()
+            setattr(sys, name, texts[name])
+    return texts
+
+
+def _quiet_faulthandler() -> None:
+    """No traceback dump at a crash the parent reports in one line, unless the user
+    asked for it (``PYTHONFAULTHANDLER``, ``-X faulthandler``; a test harness's is off)."""
+    import faulthandler
+
+    if faulthandler.is_enabled() and not (os.environ.get("PYTHONFAULTHANDLER")
+                                          or "faulthandler" in sys._xoptions):
+        faulthandler.disable()
+
+
+def _die_with_parent(parent: int) -> None:
+    """SIGKILL when the parent dies (Linux); end now if it died already."""
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(1, signal.SIGKILL, 0, 0, 0)   # PR_SET_PDEATHSIG = 1
         except (OSError, AttributeError):
             pass
+    if os.getppid() != parent:  # died before the signal was armed
+        os._exit(1)
 
 
 # ---------------------------------------------------------------------- the parent
