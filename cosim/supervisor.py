@@ -47,16 +47,20 @@ import numpy as np
 from . import breadcrumbs
 from .errors import ComponentCrashed
 
-__all__ = ["available", "run", "run_command", "Supervised", "Crash", "recover_streams",
+__all__ = ["ENABLED", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
            "describe_end"]
 
 _FORWARDED = (signal.SIGINT, signal.SIGTERM)
 
+#: Supervise ``cosim run`` and sweep points; ``False`` runs them in this process (a test
+#: that inspects the objects a ``cosim run`` made in-process, such as its figures).
+ENABLED = True
+
 
 def available() -> bool:
-    """Whether runs can be supervised here (``os.fork`` exists, and this is not
-    already a supervised child)."""
-    return hasattr(os, "fork") and breadcrumbs.current() is None
+    """Whether runs can be supervised here (:data:`ENABLED`, ``os.fork`` exists, and
+    this is not already a supervised child)."""
+    return ENABLED and hasattr(os, "fork") and breadcrumbs.current() is None
 
 
 @dataclass

@@ -39,7 +39,9 @@ SCENARIOS = {
 
 @pytest.fixture
 def figures(monkeypatch):
-    """Figures passed to savefig, with the file name (nothing is written)."""
+    """Figures passed to savefig, with the file name (nothing is written); `cosim run`
+    in this process (not in a supervised child) so that they are seen here."""
+    monkeypatch.setattr("cosim.supervisor.ENABLED", False)
     saved = []
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
                         lambda self, path, **kw: saved.append((pathlib.Path(path).name, self)))
