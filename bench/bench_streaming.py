@@ -13,10 +13,14 @@ source; the plant's 8 outputs and ``u`` are recorded at every point (10 columns 
   end: what ``cosim run`` did before streaming);
 - **streamed**: ``Master.stream_results(ResultStream(...))``, ``advance()``, then
   ``ResultStream.finish`` (the CSV grows in chunks about once a second, ``fsync`` at
-  most once a second: what ``cosim run`` does now).
+  most once a second);
+- **supervised**: the same in a supervised child (``cosim.supervisor.run``: the
+  recorder's buffer in memory shared with the parent, the breadcrumbs written there:
+  what ``cosim run`` does now); timed in the child, from the first step to the last.
 
-Printed: microseconds per step of each and the ratios streamed / memory and
-streamed / (memory + CSV).
+Printed: microseconds per step of each, the ratios streamed / memory, streamed /
+(memory + CSV) and supervised / streamed, and the wall time of one supervised call of
+a function doing nothing (the fork, once per ``cosim run`` or sweep point).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import tempfile
 import time
 
 import cosim
+from cosim import supervisor
 from cosim.streaming import ResultStream
 
 __all__ = ["scenario", "measure", "main"]
@@ -64,7 +69,8 @@ def measure(sc: cosim.Scenario, how: str, out: pathlib.Path) -> float:
     sc : cosim.Scenario
         The scenario.
     how : str
-        Which way (see the module docstring).
+        Which way (see the module docstring; ``supervised``: :func:`measure` of
+        ``streamed`` in a supervised child).
     out : pathlib.Path
         Output folder (emptied first).
 
@@ -73,6 +79,8 @@ def measure(sc: cosim.Scenario, how: str, out: pathlib.Path) -> float:
     float
         Wall seconds from the first step to the last (and the file written).
     """
+    if how == "supervised":
+        return supervisor.run(measure, sc, "streamed", out).value
     shutil.rmtree(out, ignore_errors=True)
     master = sc.build_master()
     stream = ResultStream(out) if how == "streamed" else None
@@ -105,7 +113,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     sc = scenario(args.stop, args.step, args.every)
     n = sc.spec.options.n_steps
-    ways = ("memory", "memory+csv", "streamed")
+    ways = ("memory", "memory+csv", "streamed", "supervised")
     best = {w: float("inf") for w in ways}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(args.repeat):  # interleaved, so that load changes hit every way
@@ -117,6 +125,19 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  {w:<12} {best[w] / n * 1e6:8.2f} us/step")
     print(f"  streamed / memory       = {best['streamed'] / best['memory']:.3f}")
     print(f"  streamed / memory + CSV = {best['streamed'] / best['memory+csv']:.3f}")
+    print(f"  supervised / streamed   = {best['supervised'] / best['streamed']:.3f}")
+    fork = min(_timed_noop() for _ in range(args.repeat))
+    print(f"  one supervised call of a no-op: {fork * 1e3:.1f} ms")
+
+
+def _noop() -> None:
+    return None
+
+
+def _timed_noop() -> float:
+    t0 = time.perf_counter()
+    supervisor.run(_noop)
+    return time.perf_counter() - t0
 
 
 if __name__ == "__main__":

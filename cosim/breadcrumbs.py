@@ -8,9 +8,10 @@ however it ended (a signal, ``abort()``, ``exit(0)`` or ``_exit(0)`` inside an F
 stack overflow):
 
 * the **breadcrumb**: the FMU call in progress.  :class:`~cosim.fmu_component.FMUComponent`
-  writes a call code and the time into two words before each call of the FMU (two
-  stores: no system call, no lock); the compiled loop keeps its point, component and
-  call in its ``status`` array, which lives in the region.  The codes name
+  writes a call code into a word before each call of the FMU, the master's loop the
+  time of the point into another (one store each: no system call, no lock; set-up
+  calls write both); the compiled loop keeps its point, component and call in its
+  ``status`` array, which lives in the region.  The codes name
   ``(component, call)`` pairs registered once (:func:`call_code`).
 * the **rows not yet on disk**: the buffer of a streamed run's
   :class:`~cosim.recording.Recorder` and the compiled loop's block of rows live in the

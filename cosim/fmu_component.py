@@ -415,7 +415,8 @@ class FMUComponent(Component):
     # -------------------------------------------------------------- lifecycle
     def setup(self, start_time: float) -> None:
         # breadcrumbs (cosim.breadcrumbs): the call in progress, for a supervisor to
-        # name after the process died in it; two stores before each call
+        # name after the process died in it: one store before each call of the hot
+        # path (the master's loop stores the time once per point), two in _guard
         self._crumbs = breadcrumbs.crumbs()
         info = self.info
         md = info.md
@@ -683,8 +684,7 @@ class FMUComponent(Component):
 
     # -------------------------------------------------------------- hot path
     def set_inputs(self, values: np.ndarray) -> None:
-        crumbs = self._crumbs
-        crumbs[CODE], crumbs[TIME] = self._cc_set, self._t
+        self._crumbs[CODE] = self._cc_set
         if self._disc_idx is not None:
             self._set_inputs_event_mode(values)
         elif self._typed_in is not None:
@@ -703,8 +703,7 @@ class FMUComponent(Component):
                                  self._t)
 
     def evaluate(self) -> np.ndarray:
-        crumbs = self._crumbs
-        crumbs[CODE], crumbs[TIME] = self._cc_get, self._t
+        self._crumbs[CODE] = self._cc_get
         if self._typed_out is not None:
             s, call = self._typed_out.get(self._instance, self._out_view, self._t)
             if s > 1:
@@ -725,8 +724,7 @@ class FMUComponent(Component):
         if self._typed_out is not None:
             out[:] = self.evaluate()
             return
-        crumbs = self._crumbs
-        crumbs[CODE], crumbs[TIME] = self._cc_get, self._t
+        self._crumbs[CODE] = self._cc_get
         if out is not self._into:
             self._bind_into(out)
         if self._fmi == 2:
@@ -749,8 +747,7 @@ class FMUComponent(Component):
                           else self._c_out)
 
     def step(self, time: float, step_size: float) -> None:
-        crumbs = self._crumbs
-        crumbs[CODE], crumbs[TIME] = self._cc_step, time
+        self._crumbs[CODE] = self._cc_step
         if self._fmi == 2:
             if self.input_extrapolation == "linear" and self._n_in:
                 u = self._in_view

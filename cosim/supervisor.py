@@ -17,7 +17,8 @@ the child (a signal: NULL dereference, ``abort()``, a stack overflow; ``exit(3)`
 The child reports its end in the shared memory before it exits
 (:func:`cosim.breadcrumbs.report_exit`): a child that ended without that report crashed,
 whatever its exit code (an FMU calling ``exit(0)`` inside ``doStep``).  The run itself
-costs nothing more per step than the breadcrumb's two stores per FMU call.
+costs nothing more per step than the breadcrumbs: one store per FMU call and one per
+point.
 
 Signals: the child runs in its own process group (a Ctrl-C at the terminal reaches
 only the parent) and dies with the parent (``PR_SET_PDEATHSIG`` on Linux).  The parent

@@ -43,6 +43,8 @@ import math
 
 import numpy as np
 
+from .. import breadcrumbs
+from ..breadcrumbs import TIME
 from ..component import Component
 from ..errors import ComponentRaised, CosimError, FMUTerminated, LoopNotConverged, SignalNotFinite, StepFailed
 from ..loops import solve_loop
@@ -181,9 +183,11 @@ class Stepper:
         state = self.state
         t0, H, N = self.options.start, self.H, self.N
         every, sample = state.recorder.every, state.recorder.sample
+        crumbs = breadcrumbs.crumbs()  # the time of the FMU calls (cosim.breadcrumbs)
         for n in range(first, last + 1):
             state.n = n
             t = t0 + n * H
+            crumbs[TIME] = t
             due = self.due_at(n)
             self.start_point(due, n, t)
             if self.plan.held:
