@@ -144,6 +144,7 @@ class SharedRegion:
 
     # ------------------------------------------------------------ child side
     def call_code(self, component: str, call: str) -> float:
+        """The code of ``(component, call)``, registered on first use (:func:`call_code`)."""
         code = self._calls.get((component, call))
         if code is None:
             code = self._calls[(component, call)] = len(self._registry["calls"])
@@ -153,6 +154,8 @@ class SharedRegion:
 
     def row_buffer(self, shape: tuple[int, int], kind: str, csv: str, json_path: str,
                    text: bool) -> np.ndarray | None:
+        """A buffer in the region registered for the stream's files, or ``None`` when
+        the region is full (:func:`row_buffer`)."""
         rows, cols = shape
         size = rows * cols * 8
         start = (self._next + 63) // 64 * 64
@@ -166,10 +169,12 @@ class SharedRegion:
                              offset=start).reshape(rows, cols)
 
     def register_compiled(self, t0: float, H: float, codes: list[list[float]]) -> None:
+        """Register the compiled loop's grid and call codes (:func:`register_compiled`)."""
         self._registry["compiled"] = {"t0": t0, "H": H, "codes": codes}
         self._write_registry()
 
     def report_exit(self, code: int, message: str = "") -> None:
+        """Write the exit report (:func:`report_exit`)."""
         if message:
             self._registry["exit_message"] = message
             self._write_registry()
@@ -219,7 +224,17 @@ class SharedRegion:
         return snap
 
     def rows(self, buffer: RowBuffer) -> np.ndarray:
-        """The buffer's array (read in the parent)."""
+        """The buffer's array (read in the parent).
+
+        Parameters
+        ----------
+        buffer : RowBuffer
+            From :meth:`read`.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
         return np.frombuffer(self.map, dtype=np.float64, count=buffer.rows * buffer.cols,
                              offset=buffer.offset).reshape(buffer.rows, buffer.cols)
 
@@ -248,7 +263,12 @@ def current() -> SharedRegion | None:
 
 
 def set_current(region: SharedRegion | None) -> None:
-    """Make ``region`` this process's (the supervisor, in the child after the fork)."""
+    """Make ``region`` this process's (the supervisor, in the child after the fork).
+
+    Parameters
+    ----------
+    region : SharedRegion or None
+    """
     global _REGION
     _REGION = region
 
@@ -312,14 +332,26 @@ def compiled_status() -> np.ndarray:
 
 
 def compiled_mode(on: bool) -> None:
-    """Say whether the compiled loop is running a stretch (its status is the crumb)."""
+    """Say whether the compiled loop is running a stretch (its status is the crumb).
+
+    Parameters
+    ----------
+    on : bool
+    """
     if _REGION is not None:
         _REGION.words[MODE] = int(on)
 
 
 def register_compiled(t0: float, H: float, names: list[tuple[str, str, str, str]]) -> None:
-    """Register the compiled loop's components: ``(component, set call, get call,
-    step call)`` each, and its grid ``t0 + n H``."""
+    """Register the compiled loop's components and its grid ``t0 + n H``.
+
+    Parameters
+    ----------
+    t0, H : float
+        Start time and communication step.
+    names : list of (str, str, str, str)
+        Per component: its name and its set, get and step calls' names.
+    """
     if _REGION is not None:
         _REGION.register_compiled(t0, H, [[_REGION.call_code(c, s), _REGION.call_code(c, g),
                                            _REGION.call_code(c, st)] for c, s, g, st in names])
@@ -344,7 +376,13 @@ _IN_FLIGHT = None
 
 def set_in_flight(hand_over) -> None:
     """While the compiled loop runs a stretch: ``hand_over()`` gives the recorder the
-    stretch's rows computed so far (``None``: no stretch running)."""
+    stretch's rows computed so far.
+
+    Parameters
+    ----------
+    hand_over : callable or None
+        ``None``: no stretch running.
+    """
     global _IN_FLIGHT
     _IN_FLIGHT = hand_over
 

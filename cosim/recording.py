@@ -10,7 +10,11 @@ In memory (no stream): the buffer holds the whole recording; a recording larger 
 estimate and the ways out).  Streamed (a :class:`~cosim.streaming.ResultStream`): the
 rows are appended to the CSV in chunks about once a second; the whole recording is
 also kept in memory when it fits in :data:`MEMORY_LIMIT`, else only one chunk (at most
-:data:`~cosim.streaming.MAX_CHUNK_ROWS` rows) is.
+:data:`~cosim.streaming.MAX_CHUNK_ROWS` rows) is.  In a supervised child
+(:mod:`cosim.supervisor`) a streamed run's buffer lives in memory shared with the
+supervisor (:mod:`cosim.breadcrumbs`), which appends the rows not yet written when the
+child dies: a row's ``time`` is written last, and the rows after the last one recorded
+have ``time = NaN`` (set once per chunk).
 """
 
 from __future__ import annotations

@@ -12,6 +12,9 @@ What a folder holds after a run that ended early (see ``docs/master.md``):
 
 * ``status`` ``"failed"`` / ``"diverged"`` / ``"interrupted"`` (SIGINT, SIGTERM) /
   ``"timeout"`` (wall-clock limit): the CSV holds every row recorded;
+* ``status`` ``"crashed"``: an FMU crashed the supervised process of ``cosim run`` or
+  of a sweep point; its supervisor (:mod:`cosim.supervisor`) appended the rows not yet
+  written and wrote the JSON: the CSV holds every row recorded;
 * ``status`` ``"running"`` with no process running: the process died (``kill -9``, a
   crash inside an FMU, power loss); the CSV holds every complete row up to the last
   chunk written (the rows of the last second or so are lost, and at least half of the

@@ -32,6 +32,7 @@ API (``Scenario.run``, ``Master.run``) runs in the caller's process.
 from __future__ import annotations
 
 import ctypes
+import gc
 import json
 import os
 import pickle
@@ -184,10 +185,12 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
         except (OSError, ValueError):
             pass
     parent = os.getpid()
+    gc.freeze()  # the child's collections leave the inherited objects (and their pages) alone
     pid = os.fork()
     if pid == 0:  # pragma: no cover - the child (measured by the subprocess tests)
         os.close(r)
         _child(fn, args, w, region, old, quiet, own_group=old is not None, parent=parent)
+    gc.unfreeze()
     os.close(w)
     state["pid"] = pid
     for signum in state["signals"]:  # arrived before the fork returned
@@ -204,7 +207,8 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
     try:
         kind = None
         if data:
-            kind, value, written = pickle.loads(data)
+            kind, value, written, extracted = pickle.loads(data)
+            _adopt_extracted(extracted)
             for name, text in written.items():  # the child's text of a captured stream
                 getattr(sys, name).write(text)
             if kind == "raise":
@@ -288,15 +292,13 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
             except Exception:  # noqa: BLE001 - not picklable: its text
                 payload = ("raise", RuntimeError("".join(
                     traceback.format_exception_only(type(exc), exc)).strip()))
-        for d in fmu_description._unzipped[unzipped:]:  # the FMUs this child extracted
-            import shutil
-
-            shutil.rmtree(d, ignore_errors=True)
+        extracted = _hand_over_extracted(unzipped)
         written = {name: io.getvalue() for name, io in texts.items()}
         try:
-            data = pickle.dumps((*payload, written))
+            data = pickle.dumps((*payload, written, extracted))
         except Exception as exc:  # noqa: BLE001
-            data = pickle.dumps(("raise", RuntimeError(f"result not picklable: {exc}"), written))
+            data = pickle.dumps(("raise", RuntimeError(f"result not picklable: {exc}"), written,
+                                 extracted))
         view = memoryview(data)
         while view:
             view = view[os.write(w, view):]
@@ -314,6 +316,36 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
                 pass
         region.report_exit(code)
         os._exit(code)
+
+
+def _hand_over_extracted(since: int) -> list:
+    """The FMUs this child extracted (``(cache key, folder)``): the parent adopts them,
+    so that the next child (the next sweep point) does not extract them again."""
+    import shutil
+
+    from . import fmu_description
+
+    new = set(fmu_description._unzipped[since:])
+    adopted = [(key, info.__dict__["_dir"]) for key, info in fmu_description._cache.items()
+               if info.__dict__.get("_dir") in new]
+    for d in new - {d for _, d in adopted}:
+        shutil.rmtree(d, ignore_errors=True)
+    return adopted
+
+
+def _adopt_extracted(extracted: list) -> None:
+    import shutil
+
+    from . import fmu_description
+
+    for key, d in extracted:
+        info = fmu_description._cache.get(key)
+        have = info.__dict__.get("_dir") if info is not None else None
+        if info is None or (have is not None and os.path.isdir(have)):
+            shutil.rmtree(d, ignore_errors=True)
+            continue
+        object.__setattr__(info, "_dir", d)
+        fmu_description._unzipped.append(d)  # removed when this process exits
 
 
 def _collect_streams() -> dict:

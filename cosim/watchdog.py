@@ -12,7 +12,10 @@ line on stderr and end the process with :data:`TIMEOUT_EXIT` (124).
 
 :func:`interruptible` makes SIGINT and SIGTERM raise :class:`RunInterrupted` (status
 ``"interrupted"``, exit code ``128 + signal``: 130, 143), with the same fallback when
-the main thread does not react within :data:`GRACE` seconds.
+the main thread does not react within :data:`GRACE` seconds.  The line names the call
+that did not return when the process is a supervised child (:mod:`cosim.breadcrumbs`:
+``plant: fmi2DoStep at t = 0.5 did not return``), and the child reports its exit to the
+supervisor, so that it is not taken for a crash.
 """
 
 from __future__ import annotations

@@ -69,7 +69,12 @@ class SerialExecutor(Executor):
 
     def imap_unordered(self, fn, items):
         for i, item in enumerate(items):
-            yield i, fn(item), None
+            try:
+                result = fn(item)
+            except Exception as exc:  # noqa: BLE001 - infrastructure (PointKilled)
+                yield i, None, exc
+                continue
+            yield i, result, None
 
 
 class ProcessExecutor(Executor):

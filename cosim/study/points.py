@@ -38,7 +38,8 @@ from .config import MetricSpec
 from .metrics import METRICS, MetricError
 
 __all__ = [
-    "RunOutcome", "Runner", "FunctionRunner", "PointTask", "compute_point", "run_point",
+    "RunOutcome", "Runner", "FunctionRunner", "PointTask", "PointKilled", "compute_point",
+    "run_point",
     "evaluate_metric", "metrics_fingerprint", "overrides_key",
 ]
 
@@ -182,7 +183,9 @@ def compute_point(task: PointTask) -> dict:
     crashing its process makes a failed record whose reason names the call
     (``plant: fmi2DoStep crashed (SIGSEGV) at t = 0.5``), stored like other failures;
     a point ended by its wall-clock limit while an FMU call hung is a failed record
-    marked ``timed_out`` (not stored).
+    marked ``timed_out`` (not stored).  A point process killed by SIGKILL (from outside:
+    ``kill -9``, the out-of-memory killer; no FMU's doing) raises :class:`PointKilled`,
+    an infrastructure failure as a dead worker is (retried once, never stored).
 
     Parameters
     ----------
@@ -201,6 +204,11 @@ def compute_point(task: PointTask) -> dict:
     out = supervisor.run(_run_point_in_child, task, quiet=True)
     if out.returned:
         return out.value
+    if out.crash is not None and out.crash.how == "SIGKILL":
+        e = out.crash.error
+        where = f" in {e.component}: {e.call} at t = {e.time:.16g}" if e is not None else ""
+        raise PointKilled(f"the point's process was killed by SIGKILL{where} (from outside: "
+                          f"kill -9, the out-of-memory killer)")
     if out.crash is not None:
         reason = out.crash.message
     else:  # the child's watchdog ended it (an FMU call past the limit, a signal)
@@ -214,6 +222,11 @@ def compute_point(task: PointTask) -> dict:
     if out.crash is None:  # a wall-clock failure: computed again next time
         record["timed_out"] = True
     return record
+
+
+class PointKilled(RuntimeError):
+    """The supervised process of a point was killed by SIGKILL: an infrastructure
+    failure (the sweep retries the point once, then reports ``worker error: ...``)."""
 
 
 def _run_point_in_child(task: PointTask) -> dict:

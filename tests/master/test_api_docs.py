@@ -18,7 +18,7 @@ MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosi
            "cosim.report", "cosim.kernel",
            "cosim.scenario.matching", "cosim.atomic", "cosim.streaming", "cosim.watchdog",
            "cosim.run_progress", "cosim.gallery", "cosim.study.labels", "cosim.study.plots",
-           "cosim.validation", "cosim.isolation"]
+           "cosim.validation", "cosim.isolation", "cosim.supervisor", "cosim.breadcrumbs"]
 
 
 @pytest.mark.parametrize("name", MODULES)

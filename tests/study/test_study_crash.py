@@ -81,3 +81,17 @@ def test_crashing_points_are_failed_rows_and_the_others_run(sweep_file, tmp_path
     assert main(args) == 0
     assert "3 points (1 ok, 0 diverged, 2 failed), 0 computed, 3 reused" in capsys.readouterr().out
     assert _rows(out)[1]["reason"] == REASONS[1]
+
+
+def test_a_serial_point_killed_from_outside_is_retried_not_stored(loop_sweep, tmp_path):
+    """SIGKILL of a point's process is no FMU's doing (kill -9, the out-of-memory
+    killer): serial too, the point is retried once on its own and then computed."""
+    from cosim.study import load_sweep
+
+    flag = tmp_path / "die.flag"
+    flag.write_text("")
+    sweep_file = loop_sweep(num=4, gains="[2.0]",
+                            extra=f', "die_once_flag" = "{flag}", "die_at" = 0.01')
+    result = load_sweep(sweep_file).run(tmp_path / "out", workers=1)
+    assert not flag.exists()  # the point's process did die
+    assert [r["status"] for r in result.rows] == ["ok", "ok", "ok", "diverged"]

@@ -89,7 +89,9 @@ def test_points_that_keep_killing_workers_are_reported_not_stored(loop_sweep, tm
     first = load_sweep(sweep_file).run(out, workers=2)
     row = first.rows[0]
     assert row["status"] == "failed"
-    assert row["reason"].startswith("worker error: BrokenProcessPool")
+    # (the point's supervised process is killed, not the worker: cosim.supervisor)
+    assert row["reason"] == ("worker error: PointKilled: the point's process was killed by "
+                             "SIGKILL (from outside: kill -9, the out-of-memory killer)")
     assert not (out / "points" / f"{row['key']}.json").exists()  # a rerun will retry it
     assert [r["status"] for r in first.rows[1:]] == ["ok", "ok", "diverged"]
     flag.unlink()
