@@ -127,7 +127,8 @@ class Supervised:
 
 
 def describe_end(code: int) -> str:
-    """``"SIGSEGV"`` for a death by signal (``code < 0``), ``"exit code N"`` else.
+    """``"SIGSEGV"`` for a death by signal (``code < 0``; SIGKILL says it came from
+    outside), ``"exit code N"`` else (``N = 0``: ``"... before the run ended"``).
 
     Parameters
     ----------
@@ -138,6 +139,8 @@ def describe_end(code: int) -> str:
     -------
     str
     """
+    if code == -signal.SIGKILL:  # no FMU's doing
+        return "SIGKILL: from outside, kill -9 or the out-of-memory killer"
     if code < 0:
         try:
             return signal.Signals(-code).name

@@ -22,6 +22,7 @@ import json
 import math
 import multiprocessing
 import os
+import signal
 import threading
 import time
 import traceback
@@ -204,7 +205,7 @@ def compute_point(task: PointTask) -> dict:
     out = supervisor.run(_run_point_in_child, task, quiet=True)
     if out.returned:
         return out.value
-    if out.crash is not None and out.crash.how == "SIGKILL":
+    if out.crash is not None and out.exit_code == -signal.SIGKILL:
         e = out.crash.error
         where = f" in {e.component}: {e.call} at t = {e.time:.16g}" if e is not None else ""
         raise PointKilled(f"the point's process was killed by SIGKILL{where} (from outside: "
