@@ -49,10 +49,15 @@ import numpy as np
 from . import breadcrumbs
 from .errors import ComponentCrashed
 
-__all__ = ["ENABLED", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
+__all__ = ["ENABLED", "PRELOAD", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
            "describe_end"]
 
 _FORWARDED = (signal.SIGINT, signal.SIGTERM)
+
+#: Modules a child imported that the parent imports too, so that the next child (the
+#: next sweep point) inherits them loaded: the compiled loop (numba and its cached
+#: machine code, about 0.5 s of CPU to load).
+PRELOAD = ("cosim.master.compiled_points",)
 
 #: Supervise ``cosim run`` and sweep points; ``False`` runs them in this process (a test
 #: that inspects the objects a ``cosim run`` made in-process, such as its figures).
@@ -210,8 +215,9 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
     try:
         kind = None
         if data:
-            kind, value, written, extracted = pickle.loads(data)
+            kind, value, written, (extracted, loaded) = pickle.loads(data)
             _adopt_extracted(extracted)
+            _preload(loaded)
             for name, text in written.items():  # the child's text of a captured stream
                 getattr(sys, name).write(text)
             if kind == "raise":
@@ -295,7 +301,7 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
             except Exception:  # noqa: BLE001 - not picklable: its text
                 payload = ("raise", RuntimeError("".join(
                     traceback.format_exception_only(type(exc), exc)).strip()))
-        extracted = _hand_over_extracted(unzipped)
+        extracted = (_hand_over_extracted(unzipped), [m for m in PRELOAD if m in sys.modules])
         written = {name: io.getvalue() for name, io in texts.items()}
         try:
             data = pickle.dumps((*payload, written, extracted))
@@ -349,6 +355,17 @@ def _adopt_extracted(extracted: list) -> None:
             continue
         object.__setattr__(info, "_dir", d)
         fmu_description._unzipped.append(d)  # removed when this process exits
+
+
+def _preload(modules: list) -> None:
+    import importlib
+
+    for name in modules:
+        if name not in sys.modules:
+            try:
+                importlib.import_module(name)
+            except Exception:  # noqa: BLE001 - only an optimization
+                pass
 
 
 def _collect_streams() -> dict:

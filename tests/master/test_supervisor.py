@@ -174,3 +174,18 @@ def test_ctrl_c_reaches_the_run_once(build_test_fmu, tmp_path):
     assert err == f"cosim: {meta['message']}; partial result ({meta['rows']} points) " \
                   f"written to {out}\n"
     assert len(read_csv(out / "result.csv")) == meta["rows"] > 100
+
+
+PRELOAD = ("import sys; from cosim import supervisor; "
+           "before = 'cosim.master.compiled_points' in sys.modules; "
+           "supervisor.run(lambda: __import__('cosim.master.compiled_points')); "
+           "print(before, 'cosim.master.compiled_points' in sys.modules)")
+
+
+def test_the_compiled_loop_loaded_by_a_child_is_loaded_for_the_next(tmp_path):
+    """A sweep point's child that loaded numba and the compiled loop: the parent loads
+    them too, so that the next point's child inherits them (not 0.5 s of CPU each)."""
+    proc = subprocess.run([sys.executable, "-c", PRELOAD], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == "False True\n"
