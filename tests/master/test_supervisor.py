@@ -178,7 +178,7 @@ def test_ctrl_c_reaches_the_run_once(build_test_fmu, tmp_path):
 
 PRELOAD = ("import sys; from cosim import supervisor; "
            "before = 'cosim.master.compiled_points' in sys.modules; "
-           "supervisor.run(lambda: __import__('cosim.master.compiled_points')); "
+           "supervisor.run(lambda: __import__('cosim.master.compiled_points') and None); "
            "print(before, 'cosim.master.compiled_points' in sys.modules)")
 
 
