@@ -90,6 +90,9 @@ class Crash:
     how: str
     message: str
     kept: list[tuple[str, int]] = field(default_factory=list)
+    #: it died of the SIGINT / SIGTERM the supervisor forwarded (before its run could
+    #: handle it): status ``interrupted``, not a crash
+    interrupted: bool = False
 
     def line(self) -> str:
         """The message and the rows kept: ``...; 500 rows kept in out/result.csv``."""
@@ -228,7 +231,7 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
             out.exit_code, out.exit_message = snap.exit_code, snap.exit_message
         else:
             out.exit_code = code
-            out.crash = _crash(region, snap, code, pid)
+            out.crash = _crash(region, snap, code, pid, out.signal)
     finally:
         region.close()
     if redeliver and out.signal is not None and not out.returned:
@@ -260,13 +263,17 @@ def run_command(func: Callable[[Any], int], args: Any) -> int:
     if out.crash is None:  # the watchdog ended it, after printing its line
         return int(out.exit_code or 0)
     print(f"cosim: {out.crash.line()}", file=sys.stderr)
-    return 1
+    return 128 + out.signal if out.crash.interrupted else 1
 
 
 def _command(func, args) -> int:
     from .cli import call_command
 
-    return call_command(func, args)
+    try:
+        return call_command(func, args)
+    except Exception:  # noqa: BLE001 - a bug: its traceback, as Python prints it
+        traceback.print_exc()
+        return 1
 
 
 # ---------------------------------------------------------------------- the child
@@ -442,9 +449,14 @@ def _wait(pid: int) -> tuple[int, int]:
             return pid, 0
 
 
-def _crash(region, snap, code: int, pid: int) -> Crash:
+def _crash(region, snap, code: int, pid: int, forwarded: int | None) -> Crash:
     how = describe_end(code)
     error = None
+    if forwarded is not None and code == -forwarded:  # the signal it was sent
+        crash = Crash(None, how, f"interrupted by {how}", interrupted=True)
+        crash.kept = recover_streams(region, snap, crash.message, pid, None,
+                                     status="interrupted")
+        return crash
     if snap.component is not None:
         error = ComponentCrashed(snap.component, snap.time, snap.call, how)
         message = str(error)
@@ -456,13 +468,13 @@ def _crash(region, snap, code: int, pid: int) -> Crash:
     return crash
 
 
-def recover_streams(region, snap, message: str, pid: int,
-                    failure_time: float | None) -> list[tuple[str, int]]:
+def recover_streams(region, snap, message: str, pid: int, failure_time: float | None,
+                    status: str = "crashed") -> list[tuple[str, int]]:
     """Complete the streamed results the dead child left ``running``.
 
     For each ``result.json`` of the child (``status`` ``running``, its ``pid``): cut a
     torn last line of the CSV, append the rows of the shared buffers later than its
-    last row, write the JSON with ``status = "crashed"``, ``message``,
+    last row, write the JSON with ``status`` (``"crashed"``), ``message``,
     ``failure_time``, ``rows``, ``time_reached``.
 
     Parameters
@@ -473,6 +485,8 @@ def recover_streams(region, snap, message: str, pid: int,
     pid : int
         The child.
     failure_time : float or None
+    status : str
+        ``"crashed"``, or ``"interrupted"`` (killed by the signal forwarded to it).
 
     Returns
     -------
@@ -508,7 +522,7 @@ def recover_streams(region, snap, message: str, pid: int,
                 rows, last = rows + len(new), float(new[-1, 0])
         except OSError as exc:
             message = f"{message}; the rows not yet written are lost ({exc})"
-        meta.update(status="crashed", message=message, failure_time=failure_time,
+        meta.update(status=status, message=message, failure_time=failure_time,
                     rows=rows, time_reached=None if last == -np.inf else last)
         meta.pop("pid", None)
         try:

@@ -220,7 +220,7 @@ def compute_point(task: PointTask) -> dict:
         "wall_time": time.perf_counter() - start, "pid": out.pid,
         "finished_at": time.time(), "fingerprint": metrics_fingerprint(task.metrics),
     }
-    if out.crash is None:  # a wall-clock failure: computed again next time
+    if out.crash is None or out.crash.interrupted:  # computed again next time
         record["timed_out"] = True
     return record
 
