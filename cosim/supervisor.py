@@ -98,7 +98,8 @@ class Crash:
         """The message and the rows kept: ``...; 500 rows kept in out/result.csv``."""
         if not self.kept:
             return self.message
-        return self.message + "; " + ", ".join(f"{n} rows kept in {p}" for p, n in self.kept)
+        return self.message + "; " + ", ".join(
+            f"{n} row{'' if n == 1 else 's'} kept in {p}" for p, n in self.kept)
 
 
 @dataclass
