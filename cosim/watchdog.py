@@ -13,7 +13,10 @@ line on stderr and end the process with :data:`TIMEOUT_EXIT` (124).
 :func:`interruptible` makes SIGINT and SIGTERM raise :class:`RunInterrupted` (status
 ``"interrupted"``, exit code ``128 + signal``: 130, 143), whatever disposition the
 process inherited, with the same fallback when the main thread does not react within
-:data:`GRACE` seconds; a second signal ends the process at once.
+:data:`GRACE` seconds; a second signal ends the process at once.  The line names the
+call that did not return when the process is a supervised child
+(:mod:`cosim.breadcrumbs`: ``plant: fmi2DoStep at t = 0.5 did not return``), and the
+child reports its exit to the supervisor, so that it is not taken for a crash.
 """
 
 from __future__ import annotations
@@ -41,6 +44,20 @@ TIMEOUT_EXIT = 124
 #: Seconds the interrupted thread gets to end the run itself before the watchdog acts.
 GRACE = 2.0
 
+
+
+def _loaded(name: str):
+    """The module ``name`` if it is loaded, else None: this module stays light for the
+    command line's start-up, and a watchdog thread must not wait for an import."""
+    return sys.modules.get(name)
+
+
+def _stuck_call(default: str) -> str:
+    """What did not return: the supervised child's breadcrumb (``plant: fmi2DoStep at
+    t = 0.5 did not return``), else ``default``."""
+    crumbs = _loaded("cosim.breadcrumbs")
+    call = crumbs.call_in_progress() if crumbs is not None else "the FMU call"
+    return default if call == "the FMU call" else f"{call} did not return"
 
 class RunInterrupted(KeyboardInterrupt):
     """The run was stopped from outside (SIGINT, SIGTERM): status ``"interrupted"``.
@@ -101,15 +118,23 @@ def exit_process(status: str, message: str, code: int) -> None:
         The exit code.
     """
     kept = []
-    # no import here (this module stays light for the command line's start-up, and a
-    # watchdog thread must not wait for an import): no streams if it is not loaded
-    streaming = sys.modules.get("cosim.streaming")
+    crumbs = _loaded("cosim.breadcrumbs")
+    try:  # the rows of a compiled stretch stuck in the call
+        if crumbs is not None:
+            crumbs.hand_over_in_flight()
+    except Exception as exc:  # noqa: BLE001 - the rows before it are written still
+        log.debug("the rows of the stuck stretch are lost: %s", exc)
+    streaming = _loaded("cosim.streaming")
     for stream in (streaming.active_streams() if streaming is not None else ()):
         if stream.abandon(status, message):
             kept.append(f"{stream.rows} rows in {stream.csv_path}")
     tail = f"; partial result: {', '.join(kept)}" if kept else ""
+    region = crumbs.current() if crumbs is not None else None
+    if crumbs is not None:  # a supervised child: not a crash (cosim.supervisor)
+        crumbs.report_exit(code, message)
     try:
-        if multiprocessing.parent_process() is None:  # a worker's point row says it
+        if multiprocessing.parent_process() is None and not (region and region.quiet):
+            # (a worker's or a supervised point's row says it)
             sys.stderr.write(f"cosim: {message}{tail}\n")
             sys.stderr.flush()
     finally:
@@ -229,8 +254,8 @@ def hang_exit(status: str, code: int) -> Callable[[str], None]:
         ``act(message)``.
     """
     def act(message: str) -> None:
-        exit_process(status, f"{message}; the FMU call did not return, process ended",
-                     code)
+        exit_process(status, f"{message}; {_stuck_call('the FMU call did not return')}, "
+                     f"process ended", code)
     return act
 
 
@@ -341,7 +366,8 @@ def interruptible(grace: float = GRACE, *, final: bool = False,
             if not signums or done.wait(grace):
                 continue
             name = signal.Signals(signums[0]).name
-            exit_process("interrupted", f"interrupted by {name}; {stuck}, process ended",
+            exit_process("interrupted", f"interrupted by {name}; {_stuck_call(stuck)}, "
+                         f"process ended",
                          128 + signums[0])
 
     thread = threading.Thread(target=watch, name="cosim-signals", daemon=True)

@@ -55,7 +55,9 @@ SINGULAR = 1e-14
 _SQRT_EPS = math.sqrt(np.finfo(np.float64).eps)
 
 # status[0]: why the stretch stopped; status[1]: the point; [2] component; [3] call;
-# [4] the FMU status or kernel code; [5] rows written into the block
+# [4] the FMU status or kernel code; [5] rows written into the block.  [1..3] are
+# written before each call too: the breadcrumb a supervisor reads after a crash
+# (cosim.breadcrumbs; status and block are then in memory it shares)
 DONE = 0          #: every point of the stretch done
 RERUN = 1         #: a check or a kernel's outputs failed at the point: values and inputs
                   #: are as at its start; Python runs the point (and raises)
@@ -412,10 +414,13 @@ def run_points(first, last, N, t0, H, every, multirate, limit,
                 continue
             if not due[i]:
                 continue
+            status[1], status[2] = n, i  # the breadcrumb (cosim.breadcrumbs)
             if program[k, 1]:
+                status[3] = CALL_SET
                 s = _deliver(i, n, comps, addrs, V, U, src, effect_of, effects, qsr, ebuf)
                 if s > 1:
                     return _stop(status, FMU_FAILED, n, i, CALL_SET, s)
+            status[3] = CALL_GET
             s = _outputs(i, t, V, comps[i, OUT_OFF], comps, addrs, U)
             solver[6][i] += 1
             if comps[i, KIND] == KERNEL and s != 0:
@@ -434,6 +439,7 @@ def run_points(first, last, N, t0, H, every, multirate, limit,
         # late delivery
         for i in late:
             if due[i]:
+                status[1], status[2], status[3] = n, i, CALL_SET
                 s = _deliver(i, n, comps, addrs, V, U, src, effect_of, effects, qsr, ebuf)
                 if s > 1:
                     return _stop(status, FMU_FAILED, n, i, CALL_SET, s)
@@ -441,6 +447,7 @@ def run_points(first, last, N, t0, H, every, multirate, limit,
         for i in delayed:
             if due[i]:
                 at = comps[i, CD_OFF] + (cd_count[i] % comps[i, CD_D]) * comps[i, N_OUT]
+                status[1], status[2], status[3] = n, i, CALL_GET
                 s = _outputs(i, t, scratch, np.int64(0), comps, addrs, U)
                 solver[6][i] += 1
                 if comps[i, KIND] == KERNEL and s != 0:
@@ -482,6 +489,7 @@ def run_points(first, last, N, t0, H, every, multirate, limit,
                 continue
             else:
                 h = (t0 + (n + 1) * H) - t
+            status[1], status[2], status[3] = n, i, CALL_STEP
             s = _advance(i, t, h, comps, addrs, U, scratch, flags, times)
             kind = comps[i, KIND]
             if kind == KERNEL:

@@ -22,7 +22,9 @@ import json
 import math
 import multiprocessing
 import os
+import signal
 import subprocess
+import threading
 import time
 import traceback
 from collections.abc import Callable, Mapping
@@ -39,8 +41,9 @@ from .config import MetricSpec
 from .metrics import METRICS, MetricError
 
 __all__ = [
-    "RunOutcome", "Runner", "FunctionRunner", "PointTask", "compute_point",
-    "evaluate_metric", "metrics_fingerprint", "overrides_key", "WALL_CLOCK_ERRORS",
+    "RunOutcome", "Runner", "FunctionRunner", "PointTask", "PointKilled", "compute_point",
+    "run_point", "evaluate_metric", "metrics_fingerprint", "overrides_key",
+    "WALL_CLOCK_ERRORS",
 ]
 
 
@@ -216,7 +219,68 @@ def compute_point(task: PointTask) -> dict:
     wall clock (the point's ``timeout``, the scenario's ``simulation.timeout``, an
     isolated call over its ``isolation_timeout``: :data:`WALL_CLOCK_ERRORS` raised, or
     ``metadata["wall_clock_failure"]`` of the outcome) is a ``"failed"`` record marked
-    ``timed_out``, which the sweep does not store.
+    ``timed_out``, which the sweep does not store.  The point runs supervised
+    (:mod:`cosim.supervisor`, in the main thread of a process that can fork): an FMU
+    crashing its process makes a failed record whose reason names the call
+    (``plant: fmi2DoStep crashed (SIGSEGV) at t = 0.5``), stored like other failures;
+    a point ended by its wall-clock limit while an FMU call hung is a failed record
+    marked ``timed_out`` (not stored).  A point process killed by SIGKILL (from outside:
+    ``kill -9``, the out-of-memory killer; no FMU's doing) raises :class:`PointKilled`,
+    an infrastructure failure as a dead worker is (retried once, never stored).
+
+    Parameters
+    ----------
+    task : PointTask
+
+    Returns
+    -------
+    dict
+        As :func:`run_point`.
+    """
+    from .. import supervisor
+
+    if not supervisor.available() or threading.current_thread() is not threading.main_thread():
+        return run_point(task)
+    start = time.perf_counter()
+    out = supervisor.run(_run_point_in_child, task, quiet=True)
+    if out.returned:
+        return out.value
+    if out.crash is not None and out.exit_code == -signal.SIGKILL:
+        e = out.crash.error
+        where = f" in {e.component}: {e.call} at t = {e.time:.16g}" if e is not None else ""
+        raise PointKilled(f"the point's process was killed by SIGKILL{where} (from outside: "
+                          f"kill -9, the out-of-memory killer)")
+    if out.crash is not None:
+        reason = out.crash.message
+    else:  # the child's watchdog ended it (an FMU call past the limit, a signal)
+        reason = out.exit_message or f"the point's process ended with exit code {out.exit_code}"
+    record = {
+        "key": task.key, "status": "failed", "reason": " ".join(reason.split()),
+        "metrics": {m.name: None for m in task.metrics}, "diverged_time": None,
+        "wall_time": time.perf_counter() - start, "pid": out.pid,
+        "finished_at": time.time(), "fingerprint": metrics_fingerprint(task.metrics),
+    }
+    if out.crash is None or out.crash.interrupted:  # computed again next time
+        record["timed_out"] = True
+    return record
+
+
+class PointKilled(RuntimeError):
+    """The supervised process of a point was killed by SIGKILL: an infrastructure
+    failure (the sweep retries the point once, then reports ``worker error: ...``)."""
+
+
+def _run_point_in_child(task: PointTask) -> dict:
+    watchdog.EXIT_ON_HANG = True  # a point stuck in an FMU call past its limit ends here
+    return run_point(task)
+
+
+def run_point(task: PointTask) -> dict:
+    """Run one point and compute its metrics in this process.
+
+    Never raises for a failing run: an exception becomes ``status = "failed"`` with
+    ``reason`` = the exception's type and message; a wall-clock failure is marked
+    ``timed_out`` (as in :func:`compute_point`).
 
     Parameters
     ----------
