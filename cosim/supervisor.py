@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from . import breadcrumbs
+from . import breadcrumbs, watchdog
 from .errors import ComponentCrashed
 
 __all__ = ["ENABLED", "PRELOAD", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
@@ -190,6 +190,11 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
             except ProcessLookupError:
                 pass
 
+    with watchdog.supervising():  # the child ends the run on a signal, then this process
+        return _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet)
+
+
+def _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet) -> Supervised:
     old = _install(forward)
     for stream in (sys.stdout, sys.stderr):
         try:
@@ -284,6 +289,7 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
     code = 0
     try:
         _die_with_parent(parent)
+        watchdog._SUPERVISING[0] = 0  # this process ends its run itself on a signal
         _restore(old)
         if own_group:
             try:

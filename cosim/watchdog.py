@@ -33,7 +33,8 @@ import sys
 import threading
 from collections.abc import Callable, Iterator
 
-__all__ = ["RunInterrupted", "RunTimeout", "Deadline", "interruptible", "exit_process",
+__all__ = ["RunInterrupted", "RunTimeout", "Deadline", "interruptible", "supervising",
+           "exit_process",
            "hang_exit", "watchdog_policy", "exit_on_hang", "EXIT_ON_HANG", "TIMEOUT_EXIT",
            "GRACE"]
 
@@ -259,6 +260,26 @@ def hang_exit(status: str, code: int) -> Callable[[str], None]:
     return act
 
 
+#: How many :func:`supervising` blocks are active: while this process supervises a
+#: child that receives the signals too (:mod:`cosim.supervisor` forwards them), ending
+#: the run is the child's to do, and the watchdog thread of :func:`interruptible` does
+#: not end this process after its grace (it would kill the child before the child wrote
+#: its partial result).
+_SUPERVISING = [0]
+
+
+@contextlib.contextmanager
+def supervising() -> Iterator[None]:
+    """Within the block, this process waits for a supervised child that handles
+    SIGINT / SIGTERM itself: :func:`interruptible` does not end the process when the
+    main thread does not react within its grace (the child ends, then this process)."""
+    _SUPERVISING[0] += 1
+    try:
+        yield
+    finally:
+        _SUPERVISING[0] -= 1
+
+
 #: Signals received in the :func:`interruptible` blocks now active (the first first).
 _RECEIVED: list[int] = []
 #: Nesting depth of the active :func:`interruptible` blocks.
@@ -363,7 +384,7 @@ def interruptible(grace: float = GRACE, *, final: bool = False,
             except OSError:
                 return
             signums = [b for b in data if b in (signal.SIGINT, signal.SIGTERM)]
-            if not signums or done.wait(grace):
+            if not signums or _SUPERVISING[0] or done.wait(grace) or _SUPERVISING[0]:
                 continue
             name = signal.Signals(signums[0]).name
             exit_process("interrupted", f"interrupted by {name}; {_stuck_call(stuck)}, "

@@ -13,6 +13,7 @@ import sys
 import time
 
 import numpy as np
+import psutil
 import pytest
 from fmpy.util import read_csv
 
@@ -76,14 +77,22 @@ def rows_written(out, n):
 
 
 def mapped(proc, name):
-    """Whether the process has a file whose path contains ``name`` mapped (a shared
-    library loaded: numpy's core, the FMU's binary, llvmlite)."""
+    """Whether the process, or the supervised child it forked for the run, has a file
+    whose path contains ``name`` mapped (a shared library loaded: numpy's core, the
+    FMU's binary, llvmlite)."""
     def check():
         try:
-            with open(f"/proc/{proc.pid}/maps") as f:
-                return name in f.read()
-        except OSError:
+            pids = [proc.pid] + [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
+        except psutil.Error:
             return False
+        for pid in pids:
+            try:
+                with open(f"/proc/{pid}/maps") as f:
+                    if name in f.read():
+                        return True
+            except OSError:
+                pass
+        return False
     return check
 
 

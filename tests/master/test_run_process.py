@@ -185,7 +185,7 @@ def test_sigterm_while_an_fmu_call_never_returns(start_run):
     assert proc.returncode == 143
     assert len(check_rows(out)) == 500
     meta = json.loads((out / "result.json").read_text())
-    assert meta["status"] == "interrupted" and meta["rows"] == 500
+    assert meta["status"] == "interrupted" and meta["rows"] == 500, (meta, err)
     assert err.count("\n") == 1 and "interrupted by SIGTERM" in err
     assert meta["message"] == ("interrupted by SIGTERM; plant: fmi2DoStep at t = 0.499 did not "
                                "return, process ended")

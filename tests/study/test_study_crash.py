@@ -76,10 +76,14 @@ def test_crashing_points_are_failed_rows_and_the_others_run(sweep_file, tmp_path
         assert meta["rows"] == 100
     stored = sorted(json.loads(p.read_text())["status"] for p in (out / "points").glob("*.json"))
     assert stored == ["failed", "failed", "ok"]  # a crash is a failure like others
-    assert "3 points (1 ok, 0 diverged, 2 failed), 3 computed, 0 reused" in capsys.readouterr().out
+    assert ('3 points (1 ok, 0 diverged, 2 failed: 1 x "plant: fmi2DoStep crashed (SIGSEGV) at '
+            't = 0.099", 1 x "plant: fmi2DoStep crashed (exit code 0 before the run ended) at '
+            't = 0.099"), 3 computed, 0 reused') in capsys.readouterr().out
     # the rerun reuses the three records: no point runs (and crashes) again
     assert main(args) == 0
-    assert "3 points (1 ok, 0 diverged, 2 failed), 0 computed, 3 reused" in capsys.readouterr().out
+    assert ('3 points (1 ok, 0 diverged, 2 failed: 1 x "plant: fmi2DoStep crashed (SIGSEGV) at '
+            't = 0.099", 1 x "plant: fmi2DoStep crashed (exit code 0 before the run ended) at '
+            't = 0.099"), 0 computed, 3 reused') in capsys.readouterr().out
     assert _rows(out)[1]["reason"] == REASONS[1]
 
 

@@ -75,8 +75,8 @@ def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path, capsys):
     stored = [json.loads(p.read_text())["status"] for p in (out / "points").glob("*.json")]
     assert stored == ["ok"]  # timeouts are not stored: a rerun computes them again
     line = capsys.readouterr().out
-    assert ('4 points (1 ok, 0 diverged, 3 failed: 2 x "timeout after 3 s (the FMU call did not '
-            'return; the worker was replaced)", 1 x "timeout after 3 s at t = ') in line
+    assert ('4 points (1 ok, 0 diverged, 3 failed: 2 x "timeout after 3 s; plant: fmi2DoStep at '
+            't = 0.099 did not return, process ended", 1 x "timeout after 3 s at t = ') in line
     assert '"), 1 computed, 0 reused' in line
 
 
