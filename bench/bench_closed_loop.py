@@ -146,7 +146,7 @@ class Case:
             self.old_dq6 = float(np.max(np.abs(np.array(old["ctrl.q6"]) - self.master_q6)))
 
     def run_compiled(self) -> None:
-        for n, key in zip(self.plant_substeps, self.compiled):
+        for n, key in zip(self.plant_substeps, self.compiled, strict=True):
             clock = _Clock()
             self.compiled_q6[n], _ = ref.simulate(self.setup, n)
             self.times[key].append(clock.stop())

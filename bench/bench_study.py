@@ -113,7 +113,7 @@ def compare_table(old: pathlib.Path, new: pathlib.Path) -> str:
         x, y = [r[col] for r in a], [r[col] for r in b]
         if x == y:
             continue
-        nums = [(_number(p), _number(q)) for p, q in zip(x, y)]
+        nums = [(_number(p), _number(q)) for p, q in zip(x, y, strict=True)]
         if all(p is not None and q is not None for p, q in nums):
             finite = [(p, q) for p, q in nums if math.isfinite(p) and math.isfinite(q)]
             same_nan = all(math.isnan(p) == math.isnan(q) for p, q in nums)
@@ -125,7 +125,7 @@ def compare_table(old: pathlib.Path, new: pathlib.Path) -> str:
                          f"({diff / scale if scale else 0:.2g} of the column's max), worst "
                          f"relative {worst_rel:.2g}; nan where nan: {same_nan}")
         else:
-            n = sum(p != q for p, q in zip(x, y))
+            n = sum(p != q for p, q in zip(x, y, strict=True))
             lines.append(f"  {col}: {n} text values differ")
     return "\n".join(lines)
 

@@ -83,7 +83,7 @@ class DesignInfeasible(UserError):
     """
 
     def __init__(self, inputs: dict, reason: str, diagnosis: list[str],
-                 max_eps: "EpsSearch | None", note: str = "", where: str = "") -> None:
+                 max_eps: EpsSearch | None, note: str = "", where: str = "") -> None:
         self.inputs = dict(inputs)
         self.reason = reason
         self.diagnosis = list(diagnosis)
@@ -217,7 +217,7 @@ class HinfDesign:
         return path
 
     @classmethod
-    def load(cls, path: str | pathlib.Path, *, tol: float = 1e-8) -> "HinfDesign":
+    def load(cls, path: str | pathlib.Path, *, tol: float = 1e-8) -> HinfDesign:
         """Read a design written by :meth:`save` and re-check it.
 
         The design model is rebuilt from the stored inputs and the stored ``P``, ``Z``

@@ -48,8 +48,8 @@ from cosim.errors import ConfigError
 from cosim.signals import SignalInfo
 
 from .base import Parameter, non_negative, positive
-from .hinf_design import DesignInfeasible, HinfDesign, design, design_model
 from .filter_kernel import WORK_SIZE, compiled_kernel, pack_constants
+from .hinf_design import DesignInfeasible, HinfDesign, design, design_model
 from .model import ModelParameters, eta_coefficients, eta_function
 from .smc import SlidingModeController
 
@@ -125,7 +125,8 @@ class SMCHinfController(SlidingModeController):
         "w5": SignalInfo("measurement error of x1", "w5", "m"),
         "w6": SignalInfo("measurement error of x2", "w6", "m"),
         **{f"xi{i}": SignalInfo(f"H-infinity filter estimate of q{i} (eq. 37)", f"xi{i}", u)
-           for i, u in zip(range(1, 9), ("m s", "m", "m/s", "N", "m s", "m", "m/s", "N"))},
+           for i, u in zip(range(1, 9), ("m s", "m", "m/s", "N", "m s", "m", "m/s", "N"),
+                           strict=True)},
     }
 
     def __init__(self, name: str, *, sample_period: float | None = None,

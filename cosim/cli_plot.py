@@ -23,8 +23,12 @@ import argparse
 import json
 import pathlib
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from .errors import ConfigError, UserError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["register", "cmd_plot", "load_runs", "resolve_signal", "LoadedRun",
            "typed_columns"]

@@ -150,7 +150,7 @@ class Component(abc.ABC):
         """
         return None
 
-    def terminate(self) -> None:
+    def terminate(self) -> None:  # noqa: B027 (optional: nothing to release by default)
         """Release resources.  Idempotent."""
 
     def get_state(self) -> object:
@@ -161,7 +161,7 @@ class Component(abc.ABC):
         """Restore a snapshot returned by :meth:`get_state`."""
         raise RollbackNotSupported(f"{self.name}: {type(self).__name__} cannot restore its state")
 
-    def free_state(self, state: object) -> None:
+    def free_state(self, state: object) -> None:  # noqa: B027 (optional, like terminate)
         """Release the resources of a snapshot from :meth:`get_state` (idempotent; the
         default has nothing to release)."""
 

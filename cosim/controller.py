@@ -67,7 +67,7 @@ class Values:
         self.__dict__.update(values)
 
     @classmethod
-    def _fast(cls, pairs: Any) -> "Values":
+    def _fast(cls, pairs: Any) -> Values:
         obj = object.__new__(cls)
         obj.__dict__.update(pairs)
         return obj
@@ -249,7 +249,7 @@ class Controller(SampledController):
         self._time = float(time)
 
     def _call(self, inputs: np.ndarray, h: float) -> tuple[np.ndarray, Any]:
-        y = Values._fast(zip(self.input_names, inputs.tolist()))
+        y = Values._fast(zip(self.input_names, inputs.tolist(), strict=True))
         if not self._stateful:
             return self._vector(self.law(self._time, y, self._p)), None
         result = self.law(self._time, y, self._p, Values._fast(self._state.items()), h)

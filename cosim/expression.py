@@ -33,7 +33,6 @@ import math
 import operator
 from collections.abc import Callable
 from itertools import repeat
-from typing import Union
 
 import numpy as np
 
@@ -162,7 +161,7 @@ _COMPARE_OPS = {ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt,
 # A value on the grid is one of: a Python number (the same at every time), a float64
 # vector (every element a Python float in the per-time evaluation), or a list of
 # Python objects (ints, bools, floats: the per-time values themselves).
-_Value = Union[float, int, bool, np.ndarray, list]
+_Value = float | int | bool | np.ndarray | list
 
 
 def evaluate_on_grid(expression: str, times: np.ndarray) -> np.ndarray | None:
@@ -230,10 +229,9 @@ def _on_grid(node: ast.AST, t: np.ndarray, namespace: dict, uses_t: set) -> _Val
     if isinstance(node, ast.Compare):
         left = _on_grid(node.left, t, namespace, uses_t)
         result: _Value = True
-        for op, right_node in zip(node.ops, node.comparators):
+        for op, right_node in zip(node.ops, node.comparators, strict=True):
             right = _on_grid(right_node, t, namespace, uses_t)
-            result = _elementwise(lambda r, x, y, f=_COMPARE_OPS[type(op)]: r and f(x, y),
-                                  result, left, right)
+            result = _elementwise(_and_compare(_COMPARE_OPS[type(op)]), result, left, right)
             left = right
         return result
     if isinstance(node, ast.Call):
@@ -259,6 +257,11 @@ def _is_float(x: _Value) -> bool:
 
 def _as_float(x: _Value) -> np.ndarray | float:
     return x if isinstance(x, np.ndarray) else float(x)
+
+
+def _and_compare(compare: Callable) -> Callable:
+    """The step of a chained comparison: ``r and compare(x, y)``."""
+    return lambda r, x, y: r and compare(x, y)
 
 
 def _elementwise(f: Callable, *args: _Value) -> _Value:

@@ -138,7 +138,7 @@ def _terms_in_text(expression: str) -> int | None:
         return None
     following = [t.string for t in tokens[1:]] + [""]
     return sum(t.type == tokenize.NUMBER or (t.type == tokenize.NAME and after != "(")
-               for t, after in zip(tokens, following))
+               for t, after in zip(tokens, following, strict=True))
 
 
 def parse_bounded(expression: str, *, key: str | None = None,

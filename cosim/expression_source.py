@@ -54,7 +54,7 @@ def _pieces(node: ast.AST, floats: bool) -> tuple[int, list]:
         return prec, [(node.left, prec), f" {symbol} ", (node.right, prec + 1)]
     if isinstance(node, ast.Compare):
         out: list = [(node.left, _CMP + 1)]
-        for op, right in zip(node.ops, node.comparators):
+        for op, right in zip(node.ops, node.comparators, strict=True):
             out += [f" {_COMPARE[type(op)]} ", (right, _CMP + 1)]
         return _CMP, out
     if isinstance(node, ast.Call):

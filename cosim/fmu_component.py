@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import collections
 import ctypes
+import functools
 import logging
 import os
 from collections.abc import Mapping
@@ -47,8 +48,14 @@ from typing import Any
 import numpy as np
 
 from .component import Component
-from .errors import (ConfigError, FMULoadError, FMUTerminated, InitializationRejected,
-                     RollbackNotSupported, StepFailed)
+from .errors import (
+    ConfigError,
+    FMULoadError,
+    FMUTerminated,
+    InitializationRejected,
+    RollbackNotSupported,
+    StepFailed,
+)
 from .fmu_description import REAL_TYPES, FMUInfo, load_fmu_info
 from .fmu_signals import TypedPorts, port_refusal
 from .text_signals import TEXT_TYPES, TEXTS
@@ -141,7 +148,7 @@ class _State:
 
     __slots__ = ("handle", "owner")
 
-    def __init__(self, handle: Any, owner: "FMUComponent") -> None:
+    def __init__(self, handle: Any, owner: FMUComponent) -> None:
         self.handle = handle
         self.owner = owner
 
@@ -236,7 +243,7 @@ class FMUComponent(Component):
             self._values.append((var, value))
             if getattr(var, "dimensions", None):
                 for n, x in zip((p for p in self.input_names if ports[p][0] == iname),
-                                self._array_value(var, value)):
+                                self._array_value(var, value), strict=True):
                     starts[n] = float(x)
             elif iname in starts and var.type in TEXT_TYPES:
                 starts[iname] = TEXTS.code(_value_of_type(var.type, value))
@@ -450,8 +457,12 @@ class FMUComponent(Component):
         """Instantiate ``self._fmu`` (FMI 2.0, CS or ME) with the logger callback, set
         up the experiment and initialize, applying parameters and start values."""
         from fmpy.fmi1 import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
 
         fmu = self._fmu
 
@@ -549,7 +560,7 @@ class FMUComponent(Component):
             # fmpy's setters encode strings themselves
             vals = (self._array_value(var, value) if getattr(var, "dimensions", None)
                     else [_value_of_type(t_, value)])
-            self._guard(f"set {var.name}", t, lambda: setter(vr, vals),
+            self._guard(f"set {var.name}", t, functools.partial(setter, vr, vals),
                         error=InitializationRejected)
 
     def _guard(self, call: str, t: float, fn, error: type[StepFailed] = StepFailed):

@@ -27,7 +27,7 @@ __all__ = ["FMUInfo", "load_fmu_info", "describe_fmu", "REAL_TYPES"]
 #: Variable types exchanged as floats by the master.
 REAL_TYPES = ("Real", "Float64", "Float32")
 
-_cache: dict[tuple, "FMUInfo"] = {}
+_cache: dict[tuple, FMUInfo] = {}
 _lock = threading.Lock()
 _unzipped: list[str] = []
 

@@ -350,7 +350,7 @@ class TypedPorts:
         except FMICallException as exc:
             return exc.status
         binary = getter.__name__ == "getBinary"
-        for k, v in zip(idx, texts):
+        for k, v in zip(idx, texts, strict=True):
             if v is None:
                 v = b"" if binary else ""
             elif isinstance(v, bytes) and not binary:  # FMI 2: fmpy returns bytes

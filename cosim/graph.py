@@ -15,6 +15,7 @@ inputs final at that moment, and the outputs it depends on are final.
 from __future__ import annotations
 
 import heapq
+import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -111,7 +112,7 @@ def _cycle(scc: list, succ: dict, via: dict, names: Sequence[str]) -> tuple[str,
                     path.reverse()
                     path.append(start)
                     out = [f"{names[path[0][0]]}.{path[0][1]}"]
-                    for a, b in zip(path, path[1:]):
+                    for a, b in itertools.pairwise(path):
                         e = via[(a, b)]
                         out += [f"{names[e.dst]}.{e.dst_port}", f"{names[b[0]]}.{b[1]}"]
                     return tuple(out)

@@ -64,7 +64,7 @@ class MockComponent(Component):
         self.feedthrough = bool(feedthrough)
         self.input_start = {n: float(input_start) for n in self.input_names}
         self.direct_feedthrough = (
-            {o: frozenset([i]) for o, i in zip(self.output_names, self.input_names)}
+            {o: frozenset([i]) for o, i in zip(self.output_names, self.input_names, strict=False)}
             if self.feedthrough else {})
         self.nan_at = nan_at
         self.calls: list[tuple] = []

@@ -27,18 +27,15 @@ display.
 from __future__ import annotations
 
 import logging
-
 import pathlib
 from collections.abc import Mapping, Sequence
 
 import matplotlib
+import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-import numpy as np
-
-from .chatter import (DRAW_STYLES, RUN_LAYOUTS, chatters, mean_window, moving_envelope,
-                      moving_mean)
+from .chatter import DRAW_STYLES, RUN_LAYOUTS, chatters, mean_window, moving_envelope, moving_mean
 from .errors import ConfigError
 from .results import RunResult, _inline_figure_class
 from .signals import SignalInfo, info_from_dict, merge_info
@@ -204,7 +201,7 @@ def signal_figure(results: Mapping[str, RunResult], panels: Sequence[Sequence[st
         axes = fig.subplots(len(panels), len(columns), sharex=True, sharey="row",
                             squeeze=False)
         for c, shown in enumerate(columns):
-            for k, (ax, signals) in enumerate(zip(axes[:, c], panels)):
+            for k, (ax, signals) in enumerate(zip(axes[:, c], panels, strict=True)):
                 notes.update(dict.fromkeys(_draw_panel(ax, shown, signals, info, window,
                                                        multi, styles)))
                 if c == 0:

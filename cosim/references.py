@@ -43,9 +43,10 @@ import pathlib
 import re
 import sys
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
-from typing import Any, Callable
+from typing import Any
 
 from .errors import ConfigError
 

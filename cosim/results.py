@@ -43,8 +43,8 @@ def write_csv(path: str | pathlib.Path, data: np.ndarray) -> None:
         with open(path, "w", newline="\n", encoding="utf-8") as fh:
             fh.write(",".join(f'"{n}"' for n in names) + "\n")
             for row in data.tolist():
-                fh.write(",".join(csv_field(x) if t else "%.17g" % x
-                                  for x, t in zip(row, texts)) + "\n")
+                fh.write(",".join(csv_field(x) if t else f"{x:.17g}"
+                                  for x, t in zip(row, texts, strict=True)) + "\n")
         return
     cols = np.column_stack([data[n] for n in names]) if len(data) else np.empty((0, len(names)))
     with open(path, "w", newline="\n") as fh:
@@ -343,9 +343,8 @@ class RunResult:
         cosim.streaming.ResultWriteError
             A file cannot be written (disk full...): a one-line user error naming it.
         """
-        from .streaming import ResultWriteError, write_json_atomic
-
         from .atomic import atomic_path
+        from .streaming import ResultWriteError, write_json_atomic
 
         out = pathlib.Path(out_dir)
         csv_path = out / f"{stem}.csv"

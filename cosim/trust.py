@@ -235,7 +235,7 @@ class Approval:
     command: str = ""
 
     def with_references(self, values: Iterable[object], base_dir: str | os.PathLike) \
-            -> "Approval":
+            -> Approval:
         """Also approve the files that the strings ``values`` name (the user's own
         ``--set`` values on the command line), as they are now.
 
@@ -280,7 +280,7 @@ class Approval:
                     f"was not listed); {self.command or 'cosim trust FILE'} after reading it")
 
     @contextlib.contextmanager
-    def enforced(self) -> Iterator["Approval"]:
+    def enforced(self) -> Iterator[Approval]:
         """Install :meth:`guard` in :mod:`cosim.references` for the block."""
         previous = set_local_code_guard(self.guard)
         try:
@@ -368,7 +368,7 @@ def trust(path: str | os.PathLike) -> list[ScannedFile]:
     scanned = [f for f in found if f.loads_code]
     if not scanned:
         return []
-    now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     store = store_path()
     with _locked(store):
         records = _read_store(store)

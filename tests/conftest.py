@@ -18,14 +18,14 @@ def _private_trust_store(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def two_mass_fmu() -> dict[int, "pathlib.Path"]:  # noqa: F821
+def two_mass_fmu() -> dict[int, pathlib.Path]:  # noqa: F821
     """TwoMassContact built from source (or taken from the cache when its sources,
     the toolchain and the compiler are unchanged): ``{2: path, 3: path}``."""
     return {v: locate("TwoMassContact", v) for v in (2, 3)}
 
 
 @pytest.fixture(scope="session")
-def arm_fmu() -> dict[int, "pathlib.Path"]:  # noqa: F821
+def arm_fmu() -> dict[int, pathlib.Path]:  # noqa: F821
     """ConstrainedArm built from source (or taken from the cache, as TwoMassContact):
     ``{2: path, 3: path}``."""
     return {v: locate("ConstrainedArm", v) for v in (2, 3)}

@@ -110,7 +110,7 @@ def expand_array_connections(components: Sequence[Component], index: Mapping[str
                 f"{_shape_text(dst_arrays, conn.dst_port)}; connect arrays of the same shape, "
                 f"or element by element ({conn.src}.{first_src} -> {conn.dst}.{first_dst}, "
                 f"...)", key=conn.key, value=str(conn))
-        pairs = zip(src_arrays[conn.src_port][1], dst_arrays[conn.dst_port][1])
+        pairs = zip(src_arrays[conn.src_port][1], dst_arrays[conn.dst_port][1], strict=True)
         for k, (s, d) in enumerate(pairs):
             effects = conn.effects
             if effects.noise_std:

@@ -362,7 +362,7 @@ class Master:
         return rs
 
     # ----------------------------------------------------------------- rollback
-    def snapshot(self) -> "MasterSnapshot":
+    def snapshot(self) -> MasterSnapshot:
         """Save the complete state of the run at the current point (rollback).
 
         Captures every component's state (FMUs through get FMU state, Python
@@ -397,7 +397,7 @@ class Master:
             raise
         return MasterSnapshot(self, rs, states, rs.save())
 
-    def restore(self, snapshot: "MasterSnapshot") -> None:
+    def restore(self, snapshot: MasterSnapshot) -> None:
         """Return the run to a :meth:`snapshot` (which stays valid and can be restored
         again).
 
@@ -427,7 +427,7 @@ class Master:
     def _metadata(self, status: str, message: str, t_fail: float | None, wall: float) -> dict:
         o = self.options
         comps = {}
-        for c, m in zip(self.components, self._plan.decimation):
+        for c, m in zip(self.components, self._plan.decimation, strict=True):
             d = {"type": class_label(type(c)),
                  "sample_period": c.sample_period, "decimation": m}
             describe = getattr(c, "describe", None)

@@ -170,14 +170,14 @@ class RunState:
         self.n = saved.n
         self.values[:] = saved.values
         self.previous[:] = saved.previous
-        for u, u_saved in zip(self.inputs, saved.inputs):
+        for u, u_saved in zip(self.inputs, saved.inputs, strict=True):
             u[:] = u_saved
         for i, state in saved.jitter_states.items():
             self.jitter_rngs[i][1].bit_generator.state = state
         self.next_instant[:] = saved.next_instant
         self.sample_count[:] = saved.sample_count
         self.due[:] = saved.due
-        for e, state in zip(self.all_effects, saved.chain_states):
+        for e, state in zip(self.all_effects, saved.chain_states, strict=True):
             e.chain.set_state(state)
         for i, b in saved.delay_buffers.items():
             self.delay_buffers[i][:] = b
@@ -223,7 +223,7 @@ class MasterSnapshot:
     Usable as a context manager (``with master.snapshot() as s: ...`` releases it).
     """
 
-    def __init__(self, master: "Master", run: RunState, states: list[tuple[Component, object]],
+    def __init__(self, master: Master, run: RunState, states: list[tuple[Component, object]],
                  saved: SavedRun) -> None:
         self._master = master
         self._run = run
@@ -245,7 +245,7 @@ class MasterSnapshot:
         """Free the component states it holds (idempotent); it cannot be restored after."""
         self._finalizer()
 
-    def __enter__(self) -> "MasterSnapshot":
+    def __enter__(self) -> MasterSnapshot:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -194,7 +194,7 @@ def build_master(spec: ScenarioSpec) -> Master:
     """
     components = [build_component(c) for c in spec.components]
     check_matched_parameters(spec, components)
-    components = [_isolated(comp, c) for comp, c in zip(components, spec.components)]
+    components = [_isolated(comp, c) for comp, c in zip(components, spec.components, strict=True)]
     connections = [Connection(c.src, c.src_port, c.dst, c.dst_port, c.effects, c.key,
                               break_loop=c.break_loop, convert=c.convert)
                    for c in spec.connections]

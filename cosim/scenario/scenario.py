@@ -17,8 +17,8 @@ from typing import Any
 from ..errors import ConfigError, CosimError, UserError
 from ..results import RunResult
 from ..streaming import ResultStream, ResultWriteError
-from ..watchdog import Deadline, watchdog_policy
 from ..toml_errors import integer_too_long
+from ..watchdog import Deadline, watchdog_policy
 from .build import build_master
 from .overrides import apply_overrides
 from .schema import ScenarioSpec, validate
@@ -146,11 +146,11 @@ class Scenario:
     @classmethod
     def from_dict(cls, document: Mapping, *, base_dir: str | pathlib.Path = ".",
                   file: str | None = None, overrides: Mapping[str, Any] | None = None) \
-            -> "Scenario":
+            -> Scenario:
         """Validate a scenario given as a dict (the parsed TOML structure)."""
         return cls(document, file=file, base_dir=base_dir, overrides=overrides)
 
-    def with_overrides(self, overrides: Mapping[str, Any]) -> "Scenario":
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A new scenario with dotted overrides (``{"simulation.stop": 2.0}``) applied."""
         return Scenario(self._doc_raw(), file=self.file, base_dir=self.base_dir,
                         variant=self.variant, overrides=overrides)
@@ -175,7 +175,7 @@ class Scenario:
         """Names of the variants, in file order."""
         return tuple(self.spec.variants)
 
-    def with_variant(self, name: str) -> "Scenario":
+    def with_variant(self, name: str) -> Scenario:
         """The scenario with variant ``name`` applied."""
         if name not in self.spec.variants:
             raise ConfigError(f"unknown variant; variants: {', '.join(self.variants) or '(none)'}",

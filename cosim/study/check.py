@@ -109,14 +109,14 @@ def _origins(config: SweepConfig, point: GridPoint) -> list[tuple[str, str, Any,
             out += [(k, f"variant[{j}].set.{k}", resolved.get(k, v), _source(v))
                     for k, v in variant.overrides]
     out += [(a.key, f"axis[{i}]", value, None)
-            for i, (a, value) in enumerate(zip(config.axes, point.axis_values))]
+            for i, (a, value) in enumerate(zip(config.axes, point.axis_values, strict=True))]
     out += [(d.key, f"derived.{d.key}", resolved.get(d.key), d.source) for d in config.derived]
     return out
 
 
 def _shared_parts(a: str, b: str) -> int:
     n = 0
-    for x, y in zip(a.split("."), b.split(".")):
+    for x, y in zip(a.split("."), b.split("."), strict=False):
         if x != y:
             break
         n += 1
@@ -154,7 +154,8 @@ def _origin_of(config: SweepConfig, point: GridPoint, key: str | None):
 def _describe(config: SweepConfig, point: GridPoint) -> str:
     """``point 3 (variant 'k2', sample_period = 0.05, computation_delay = 1)``."""
     parts = [] if len(config.variants) == 1 else [f"variant {point.variant!r}"]
-    parts += [f"{a.title} = {a.label(v)}" for a, v in zip(config.axes, point.axis_values)]
+    parts += [f"{a.title} = {a.label(v)}"
+              for a, v in zip(config.axes, point.axis_values, strict=True)]
     return f"point {point.index}" + (f" ({', '.join(parts)})" if parts else "")
 
 

@@ -59,9 +59,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..validation import Checker, Integer, Number, Text
 from ..references import is_reference
 from ..toml_errors import integer_too_long
+from ..validation import Checker, Integer, Number, Text
 from .metrics import METRICS
 
 __all__ = [
@@ -95,7 +95,7 @@ class Axis:
     def label(self, value) -> str:
         """Label of one of the axis values (``labels`` if given, else the value)."""
         if self.labels is not None:
-            for v, lab in zip(self.values, self.labels):
+            for v, lab in zip(self.values, self.labels, strict=True):
                 if v == value:
                     return lab
         return str(value)

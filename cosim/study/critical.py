@@ -129,7 +129,7 @@ def bracket_on_grid(values: Sequence[float], passes: Sequence[bool | None]) -> _
         raise ValueError(f"{len(values)} values but {len(passes)} criterion results")
     if not values:
         raise ValueError("empty grid")
-    pairs = sorted(zip((float(v) for v in values), (bool(p) for p in passes)))
+    pairs = sorted(zip((float(v) for v in values), (bool(p) for p in passes), strict=True))
     if any(v <= 0 for v, _ in pairs):
         raise ValueError("grid values must be positive for a search in log(h)")
     if not pairs[0][1]:

@@ -49,7 +49,7 @@ class GridPoint:
 
     def line(self, axis_keys: tuple[str, ...], x_axis: str) -> tuple:
         """Identity of the point's line along ``x_axis``: variant and the other axis values."""
-        return (self.variant,) + tuple(v for k, v in zip(axis_keys, self.axis_values)
+        return (self.variant,) + tuple(v for k, v in zip(axis_keys, self.axis_values, strict=True)
                                        if k != x_axis)
 
 
@@ -84,10 +84,10 @@ def expand_grid(config: SweepConfig) -> list[GridPoint]:
     for variant in config.variants:
         for combo in itertools.product(*ranges):
             values: list[Any] = [None] * len(config.axes)
-            for group, j in zip(groups, combo):
+            for group, j in zip(groups, combo, strict=True):
                 for i in group:
                     values[i] = config.axes[i].values[j]
-            assignment = dict(zip(config.axis_keys, values))
+            assignment = dict(zip(config.axis_keys, values, strict=True))
             points.append(GridPoint(len(points), variant.name, tuple(values),
                                     resolve_overrides(config, variant, assignment)))
     return points

@@ -124,12 +124,12 @@ def _marked_criteria(cfg, spec: PlotSpec):
     """Criteria marked: those of this metric along x, else the first one along x."""
     along = [c for c in cfg.criteria if c.axis == spec.x]
     marked = [c for c in along if c.metric == spec.metric] or along[:1]
-    return marked, dict(zip([c.name for c in marked], CRITICAL_STYLES * 4))
+    return marked, dict(zip([c.name for c in marked], CRITICAL_STYLES * 4, strict=False))
 
 
 def _line_label(line, others, axes, fixed, shown) -> str:
     return ", ".join([str(line[0])] + [f"{axes[k].title}={axes[k].label(v)}"
-                                        for k, v in zip(others, line[1:])
+                                        for k, v in zip(others, line[1:], strict=True)
                                         if k not in fixed and k in shown])
 
 
@@ -239,7 +239,7 @@ def _draw_lines(ax, lines, spec, others, axes, fixed, shown, crit_by_line, style
             ax.plot(x, y, marker=MARKERS[k % len(MARKERS)], ms=max(3.5, 8.5 - 1.0 * k),
                     mfc="none", mew=1.1, lw=1.2, ls=LINE_STYLES[k % 4], color=colour,
                     label=label, zorder=2 + 0.01 * k)
-        bad = [xi for xi, r in zip(x, rows) if r["status"] != "ok"]
+        bad = [xi for xi, r in zip(x, rows, strict=True) if r["status"] != "ok"]
         if bad:
             drawn.failed += len(bad)
             drawn.failed_on_lines += len(bad) if has_value else 0

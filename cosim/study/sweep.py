@@ -27,7 +27,6 @@ import dataclasses
 import itertools
 import logging
 import math
-import os
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -44,15 +43,21 @@ from .config import SweepConfig, read_sweep_config
 from .critical import CriticalResult, LogBisection, bracket_on_grid
 from .executors import Executor, make_executor
 from .grid import GridPoint, expand_grid, resolve_overrides
+from .lock import acquire as acquire_lock
+from .lock import release as release_lock
 from .outputs import write_outputs
-from .points import (FunctionRunner, PointTask, compute_point, metrics_fingerprint,
-                     overrides_key, saved_run_whole)
+from .points import (
+    FunctionRunner,
+    PointTask,
+    compute_point,
+    metrics_fingerprint,
+    overrides_key,
+    saved_run_whole,
+)
+from .progress import make_progress
 from .provenance import code_fingerprint
 from .reasons import failure_text
 from .runners import is_point_runner
-from .progress import make_progress
-from .lock import acquire as acquire_lock
-from .lock import release as release_lock
 from .store import PointStore
 
 _logger = logging.getLogger("cosim.study")
@@ -494,7 +499,7 @@ class _RunState:
         row: dict[str, Any] = {"index": point.index if index is None else index,
                                "variant": point.variant}
         row.update(zip(self.config.axis_keys, point.axis_values if axis_values is None
-                       else axis_values))
+                       else axis_values, strict=True))
         for m in self.config.metrics:
             v = record["metrics"].get(m.name)
             row[m.name] = math.nan if v is None else v
@@ -509,7 +514,7 @@ class _RunState:
 
     def run_grid(self, points: list[GridPoint], executor: Executor) -> list[dict]:
         records = self._records([p.overrides for p in points], executor, "sweep")
-        return [self._row(p, r) for p, r in zip(points, records)]
+        return [self._row(p, r) for p, r in zip(points, records, strict=True)]
 
     # -- critical value ----------------------------------------------------------
     def run_critical(self, points: list[GridPoint], rows: list[dict],
@@ -531,7 +536,8 @@ class _RunState:
                         f"{bad.count('diverged')} diverged of {len(idx)} runs)"))
                 entries.append({"line": _line_name(line, self.config, crit.axis),
                                 "variant": line[0], "crit": crit, "grid": br,
-                                "others": dict(zip([k for k in keys if k != crit.axis], line[1:])),
+                                "others": dict(zip([k for k in keys if k != crit.axis],
+                                                   line[1:], strict=True)),
                                 "representative": points[idx[0]]})
                 if br.status == "bracketed":
                     searches[len(entries) - 1] = LogBisection(
@@ -566,9 +572,9 @@ class _RunState:
                 vals[keys.index(entries[i]["crit"].axis)] = h
                 axis_values.append(vals)
                 sets.append(resolve_overrides(self.config, variants[rep.variant],
-                                              dict(zip(keys, vals))))
+                                              dict(zip(keys, vals, strict=True))))
             records = self._records(sets, executor, f"critical period, bisection round {n_round}")
-            for (i, h), vals, record in zip(round_, axis_values, records):
+            for (i, h), vals, record in zip(round_, axis_values, records, strict=True):
                 row = self._row(entries[i]["representative"], record, -1, vals)
                 searches[i].update(h, row[entries[i]["crit"].column])
                 if record["key"] not in seen:  # one row per run (criteria may share runs)
@@ -585,7 +591,8 @@ def _failed_record(key: str, reason: str, fingerprint: str) -> dict:
 def _line_name(line: tuple, config: SweepConfig, x_axis: str) -> str:
     others = [a for a in config.axes if a.key != x_axis]
     shown = {a.key for a in config.labelled_axes()}
-    parts = [str(line[0])] + [f"{a.title}={a.label(v)}" for a, v in zip(others, line[1:])
+    parts = [str(line[0])] + [f"{a.title}={a.label(v)}"
+                              for a, v in zip(others, line[1:], strict=True)
                               if a.key in shown]
     return ", ".join(parts)
 

@@ -160,7 +160,7 @@ def _arrays_by_hand(path, stop: float, step: float) -> dict:
         fmu.freeInstance()
     cols = np.array(rows).T
     names = ["time", "b.y[1]", "b.y[2]"] + [f"b.N[{i},{j}]" for i in (1, 2) for j in (1, 2, 3)]
-    return dict(zip(names, cols))
+    return dict(zip(names, cols, strict=True))
 
 
 def test_whole_array_connections_match_a_hand_written_fmpy_loop(conformance_fmu, tmp_path):

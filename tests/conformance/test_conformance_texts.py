@@ -93,7 +93,7 @@ def test_string_ports_are_connected_recorded_and_written(conformance_fmu, fmi_ve
     set_ = (lambda f, vr, v: f.setString(vr, [_text(x) for x in v]))  # FMI 2 gets bytes
     ref = _fmpy_chain(path, ("s_in", "xyz"), lambda f, vr: f.getString(vr), set_,
                       {"a_out": "word", "b_in": "s_in", "b_out": "s_out"})
-    assert [(a, b) for a, b in zip(r["a.word"], r["b.s_out"])] == ref
+    assert [(a, b) for a, b in zip(r["a.word"], r["b.s_out"], strict=True)] == ref
     assert r.metadata["signal_types"]["b.s_out"] == "String"
     streamed = (tmp_path / "out" / "result.csv").read_bytes()
     write_csv(tmp_path / "again.csv", r.data)
@@ -128,7 +128,7 @@ def test_binary_ports_are_connected_and_recorded_as_hex(conformance_fmu, tmp_pat
                       lambda f, vr, v: f.setBinary(vr, v),
                       {"a_out": "b_out", "b_in": "b_in", "b_out": "b_out"},
                       value=bytes)
-    assert [(x, y) for x, y in zip(r["a.b_out"], r["b.b_out"])] == ref
+    assert [(x, y) for x, y in zip(r["a.b_out"], r["b.b_out"], strict=True)] == ref
     r.write(tmp_path)
     text = (tmp_path / "result.csv").read_text()
     assert text.splitlines()[:2] == ['"time","a.b_out","a.size","b.b_out","b.size"',

@@ -10,7 +10,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from cosim.errors import ConfigError, FMUTerminated, InitializationRejected, SignalConversionError
+from cosim.errors import ConfigError, FMUTerminated, SignalConversionError
 from cosim.fmu_component import FMUComponent
 from cosim.fmu_me import MEComponent
 from cosim.fmu_signals import port_refusal
@@ -63,7 +63,7 @@ def test_integer_and_boolean_ports_are_connected_and_recorded(conformance_fmu, f
         "f.y_level": "Enumeration"}
 
 
-def _enumeration_scenario(tmp_path, fmu, interface: str) -> "pathlib.Path":  # noqa: F821
+def _enumeration_scenario(tmp_path, fmu, interface: str) -> pathlib.Path:  # noqa: F821
     """Three AllTypes: f driven by a Level step (low -> high at 0.45), g fed by f's
     Enumeration output, h with an unconnected Enumeration input started at 3 (high)."""
     path = tmp_path / "levels.toml"
@@ -110,7 +110,6 @@ def test_enumeration_ports_parameters_and_start_values_match_fmpy(conformance_fm
     import fmpy
 
     import cosim
-
     from cosim.fmu_description import describe_fmu
 
     fmu = conformance_fmu("AllTypes", fmi_version)
@@ -179,7 +178,7 @@ def _fmpy_level_chain(path, fmi_version: int, u_level, t) -> dict:
         fmu.terminate()
         fmu.freeInstance()
     columns = np.array(rows, dtype=float).T
-    return dict(zip(("f.y_level", "g.u_level", "g.y_level"), columns))
+    return dict(zip(("f.y_level", "g.u_level", "g.y_level"), columns, strict=True))
 
 
 def test_integer_signals_are_plotted_as_steps(conformance_fmu):
@@ -241,7 +240,7 @@ def test_string_parameter_is_encoded_once(conformance_fmu, fmi_version):
     plant = FMUComponent("p", conformance_fmu("AllTypes", fmi_version),
                          parameters={"label": "euler-1"})
     plant.setup(0.0)
-    out = dict(zip(plant.output_names, plant.evaluate()))
+    out = dict(zip(plant.output_names, plant.evaluate(), strict=True))
     vr = plant.info.variables["label_out"].valueReference
     assert out["label_length"] == 7.0
     assert [bytes(x).decode() if isinstance(x, bytes) else x
@@ -265,7 +264,7 @@ def test_fmi3_arrays_are_ports_element_by_element(conformance_fmu):
     assert plant.output_names == ("y[1]", "y[2]", "w[1]", "w[2]", "w[3]",
                                   *[m.replace("M", "N") for m in M])
     assert plant.input_start == {"u[1]": 1.0, "u[2]": 2.0, "u[3]": 3.0, **dict(zip(
-        M, [0.5, 0.25, 0.125, -1.0, -2.0, -4.0]))}
+        M, [0.5, 0.25, 0.125, -1.0, -2.0, -4.0], strict=True))}
     assert plant.port_arrays["M"] == ((2, 3), tuple(M))
     assert plant.direct_feedthrough["y[2]"] == {"u[1]", "u[2]", "u[3]"}
     comps = [Ramp("r", slope=2.0), Step("s", time=0.35, final=-3.0), plant]

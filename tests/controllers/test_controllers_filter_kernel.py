@@ -80,7 +80,7 @@ def test_loop_kernel_matches_the_numpy_path_to_rounding(kw):
     ctrl = SMCHinfController("c", sample_period=h, **kw)
     k = constants(ctrl, h).tolist()
     work = [0.0] * fk.WORK_SIZE
-    for xi, y in zip(*samples(100)):
+    for xi, y in zip(*samples(100), strict=True):
         ref = ctrl.integrate_filter(xi, ctrl._L @ y, h)
         x = xi.tolist()
         fk.integrate_sample(k, x, work, float(y[0]), float(y[1]))
@@ -96,7 +96,7 @@ def test_compiled_kernel_is_bit_identical_to_the_interpreted_one(kw):
     h = 0.05
     ctrl = SMCHinfController("c", sample_period=h, **kw)
     k = constants(ctrl, h)
-    for xi, y in zip(*samples(200, seed=5)):
+    for xi, y in zip(*samples(200, seed=5), strict=True):
         a, b = xi.copy(), xi.tolist()
         kernel(k, a, np.empty(fk.WORK_SIZE), float(y[0]), float(y[1]))
         fk.integrate_sample(k.tolist(), b, [0.0] * fk.WORK_SIZE, float(y[0]), float(y[1]))

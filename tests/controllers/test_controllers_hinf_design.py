@@ -15,7 +15,13 @@ import pytest
 import scipy.linalg as sla
 
 from controllers.hinf_design import (
-    DesignInfeasible, HinfDesign, design, design_model, max_feasible_eps, stabilisability_report)
+    DesignInfeasible,
+    HinfDesign,
+    design,
+    design_model,
+    max_feasible_eps,
+    stabilisability_report,
+)
 from controllers.riccati import RiccatiFailure, solve_care_indefinite
 from cosim.errors import ConfigError, UserError
 

@@ -164,7 +164,7 @@ def blas_sum_alike():
         rng = np.random.default_rng(0)
         g = rng.normal(size=(20000, 8)) * 10.0 ** rng.uniform(-3, 3, (20000, 8))
         xi = rng.normal(size=(20000, 8))
-        _BLAS.append(all(dot(a, b) == float(a @ b) for a, b in zip(g, xi)))
+        _BLAS.append(all(dot(a, b) == float(a @ b) for a, b in zip(g, xi, strict=True)))
     return _BLAS[0]
 
 
@@ -272,7 +272,7 @@ def side_by_side(cls, kw, seed=7, numpy_filter=False):
     tol = Tolerance(py) if output_feedback(py) else None
     xi_err = 0.0
     t = 0.0
-    for y, probe, h, pattern in zip(ys, probes, hs, patterns):
+    for y, probe, h, pattern in zip(ys, probes, hs, patterns, strict=True):
         xi0 = py._state["xi"].copy() if tol else None
         calls = {0: [y], 1: [probe, y], 2: [y, probe], 3: [], 4: [y, y]}[pattern]
         for x in calls:                       # OUTPUTS, as the master may call it
@@ -340,7 +340,7 @@ def test_samples_cover_the_law():
     ctrl = SlidingModeController("c", sample_period=1e-3, **SMC_MODES[1])
     ctrl.setup(0.0)
     s, u = [], []
-    for k, (x, h) in enumerate(zip(y, periods(SAMPLES, 7))):
+    for k, (x, h) in enumerate(zip(y, periods(SAMPLES, 7), strict=True)):
         ctrl.set_inputs(x)
         out = ctrl.evaluate()
         s.append(out[1])

@@ -80,7 +80,7 @@ def test_cached_law_equals_recomputed_law_bit_for_bit(cls, kw):
     out_b, st_b = run(Recomputing(b), inputs, h)
     np.testing.assert_array_equal(out_a, out_b)
     assert np.ptp(out_a[:, 0]) > 1.0            # u moves: the law does work
-    for sa, sb in zip(st_a, st_b):
+    for sa, sb in zip(st_a, st_b, strict=True):
         assert sa.keys() == sb.keys()
         for key in sa:
             np.testing.assert_array_equal(sa[key], sb[key])

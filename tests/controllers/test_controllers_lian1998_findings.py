@@ -165,7 +165,7 @@ def test_boundary_layer_run_converges_to_the_continuous_closed_loop(continuous_l
         x = continuous_loop.sol(r.time)
         late = r.time >= 0.1
         lam_ref = np.array([ref.closed_loop_rhs(t, xi)[1]
-                            for t, xi in zip(r.time[late][::20], x.T[late][::20])])
+                            for t, xi in zip(r.time[late][::20], x.T[late][::20], strict=True)])
         errors[h] = np.array([np.max(np.abs(r["plant.q2"] - x[0])),
                               np.max(np.abs(r["plant.dq2"] - x[1])),
                               np.max(np.abs(r["plant.lambda"][late][::20] - lam_ref)),

@@ -9,8 +9,11 @@ import numpy as np
 import pytest
 
 import lian1998_reference as ref
-from controllers.motion_force import (ConstraintViolation, InitialPositionInadmissible,
-                                      MotionForceSMC)
+from controllers.motion_force import (
+    ConstraintViolation,
+    InitialPositionInadmissible,
+    MotionForceSMC,
+)
 from cosim.errors import ConfigError, UserError
 
 LAWS = ("sgn", "boundary_layer", "linear")
@@ -27,7 +30,7 @@ def _controller(t=0.0, z=0.0, **params):
 
 def _outputs(c, q, dq, lam):
     c.set_inputs([q[0], q[1], dq[0], dq[1], lam])
-    return dict(zip(c.output_names, c.evaluate()))
+    return dict(zip(c.output_names, c.evaluate(), strict=True))
 
 
 def _random_states(n, seed=1):
@@ -61,7 +64,7 @@ def test_desired_velocity_and_acceleration_are_the_derivatives():
     c = _controller()
     for t in (0.0, 0.7, 2.0, 4.5):
         d = 1e-6
-        (p0, v0, a0, _), (pp, vp, _, _), (pm, vm, _, _) = (c.desired(t), c.desired(t + d),
+        (_, v0, a0, _), (pp, vp, _, _), (pm, vm, _, _) = (c.desired(t), c.desired(t + d),
                                                            c.desired(t - d))
         assert v0 == pytest.approx((pp - pm) / (2 * d), abs=1e-8)
         assert a0 == pytest.approx((vp - vm) / (2 * d), abs=1e-8)
@@ -84,7 +87,7 @@ def test_direct_feedthrough_is_declared_exactly(formulation):
         if name in ("q1", "q2"):       # move along the circle (the check needs it)
             ang = 0.3 + (1e-3 if name == "q2" else -1e-3)
             x[0], x[1] = math.cos(ang), math.sin(ang)
-        changed = {o for o, a, b in zip(c.output_names, y0, evaluate(x))
+        changed = {o for o, a, b in zip(c.output_names, y0, evaluate(x), strict=True)
                    if abs(a - b) > 1e-12 * (1 + abs(a))}
         declared = {o for o, deps in c.direct_feedthrough.items()
                     if name in deps or (name in ("q1", "q2") and deps & {"q1", "q2"})}
@@ -147,7 +150,7 @@ def test_z_is_advanced_by_the_rectangle_rule():
     h = 1e-2
     t = 0.0
     z = 0.1
-    for k, lam in enumerate((9.0, 11.0, 14.0)):
+    for lam in (9.0, 11.0, 14.0):
         c.set_time(t)
         c.set_inputs([Q0[0], Q0[1], 0.0, 0.0, lam])
         assert c.output("z") == pytest.approx(z, abs=1e-15)

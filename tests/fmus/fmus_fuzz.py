@@ -195,6 +195,7 @@ class _Sequence:
 
     def op_me(self):
         import ctypes
+
         import numpy as np
         if self.kind != "ME":
             return self.op_step()
@@ -246,7 +247,7 @@ class _Sequence:
                 else:   # an aligned double replaced by a drawn value
                     k = 8 * self.rng.randrange(len(data) // 8)
                     data[k:k + 8] = struct.pack("<d", self._value())
-            changed = sum(a != b for a, b in zip(data, original))
+            changed = sum(a != b for a, b in zip(data, original, strict=True))
             s = self._call(f"deserializeFMUstate(mutated, {changed} bytes changed)",
                            self.d.deserialize, bytes(data))
             if s is not None and changed:

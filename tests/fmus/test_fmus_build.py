@@ -109,7 +109,7 @@ def test_only_fmi_symbols_exported(two_mass_fmu, tmp_path):
                              check=True).stdout
         names = [line.split()[-1] for line in out.splitlines() if " T " in line]
         assert names and all(n.startswith(f"fmi{version}") for n in names), names
-        assert "fmi%dDoStep" % version in names and "core_do_step" not in names
+        assert f"fmi{version}DoStep" in names and "core_do_step" not in names
 
 
 def test_fmi_version_checked(tmp_path):
@@ -300,6 +300,7 @@ def test_readme_python_blocks_run(tmp_path, monkeypatch):
 
 def test_public_api_has_numpydoc_docstrings():
     import inspect
+
     import fmus.build
     import fmus.cli
     import fmus.codegen

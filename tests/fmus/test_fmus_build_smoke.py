@@ -6,7 +6,6 @@ import zipfile
 import pytest
 from fmpy.validation import validate_fmu
 
-
 PLANTS = ["two_mass_fmu", "arm_fmu"]
 
 

@@ -5,12 +5,11 @@ import ctypes
 import math
 
 import numpy as np
-
 import pytest
 
-from fmus_driver import Driver, FMICallException
 from fmus.build import FMUS_DIR
 from fmus.spec import load_spec
+from fmus_driver import Driver, FMICallException
 
 VERSIONS = [2, 3]
 

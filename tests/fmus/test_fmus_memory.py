@@ -8,10 +8,9 @@ import zipfile
 
 import pytest
 
-from fmus_driver import Driver
-from fmus.build import find_compiler
+from fmus.build import FMUS_DIR, find_compiler
 from fmus.spec import load_spec
-from fmus.build import FMUS_DIR
+from fmus_driver import Driver
 
 
 def _rss_bytes() -> int:
@@ -165,8 +164,9 @@ int main(int argc, char **argv)
 def test_valgrind_reports_no_leak(two_mass_fmu, tmp_path, version):
     """1,000 instantiate / initialize / step / state / free cycles (half with an invalid
     parameter, all with a bad value reference) under valgrind: no error, no leak."""
-    import fmpy
     from pathlib import Path
+
+    import fmpy
     headers = Path(fmpy.__file__).parent / "c-code"
     folder = "linux64" if version == 2 else "x86_64-linux"
     with zipfile.ZipFile(two_mass_fmu[version]) as z:

@@ -8,8 +8,8 @@ import fmpy
 import pytest
 from fmpy.validation import validate_fmu
 
-from fmus_driver import Driver, FMICallException
 from fmus.build import build_cached
+from fmus_driver import Driver, FMICallException
 
 MODELS = Path(__file__).parent / "models"
 

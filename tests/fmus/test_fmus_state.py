@@ -110,8 +110,8 @@ def test_state_of_the_other_interface_is_refused(two_mass_fmu, version):
             src.free_state(state)
             with pytest.raises(FMICallException):
                 dst.set_state(foreign)
-            assert ("SetFMUstate: the state is of a %s instance (in %s), this one is %s."
-                    % kinds) in dst.messages()
+            assert ("SetFMUstate: the state is of a {} instance (in {}), this one is {}."
+                    .format(*kinds)) in dst.messages()
             dst.free_state(foreign)
         cs.step(0.0, 0.01)
         assert cs.time() == 0.01
@@ -338,9 +338,8 @@ def test_every_truncation_and_extension_is_refused(plant, version):
         d.log.clear()
         with pytest.raises(FMICallException):
             d.deserialize(data[:-1])
-        assert ("DeSerializeFMUstate: damaged serialized state: %d bytes, its header "
-                "declares %d (truncated or extended)." % (len(data) - 1, len(data))
-                ) in d.messages()
+        assert (f"DeSerializeFMUstate: damaged serialized state: {len(data) - 1} bytes, its "
+                f"header declares {len(data)} (truncated or extended).") in d.messages()
     finally:
         d.close()
 
@@ -375,6 +374,7 @@ def test_serialized_state_layout_is_the_documented_one(two_mass_fmu, version):
     right checksum) is refused as a state of another build."""
     import struct
     import zlib
+
     from fmus_driver import FMICallException
     d, data = _plant_state(two_mass_fmu, "TwoMassContact", version)
     try:
@@ -400,6 +400,7 @@ def test_every_burst_of_up_to_32_bits_is_refused(two_mass_fmu, version):
     """fmus/README.md: the CRC-32 detects every error of up to 32 consecutive bits: a
     random burst (first and last bit flipped) at every bit offset is refused."""
     import random
+
     from fmus_driver import FMICallException
     d, data = _plant_state(two_mass_fmu, "TwoMassContact", version)
     try:

@@ -3,13 +3,12 @@
 import math
 
 import numpy as np
-
 import pytest
 
 import fmus_reference as ref
-from fmus_driver import Driver
 from fmus.build import FMUS_DIR
 from fmus.spec import load_spec
+from fmus_driver import Driver
 
 ISSUE_NAMES = dict(
     inputs=["u", "w1", "w2", "w3", "w4"],
@@ -70,7 +69,7 @@ def test_outputs_and_derivatives_by_vr(two_mass_fmu, version):
         y = [init[s + "_0"] for s in ref.STATES]
         expected_der = ref.rhs(0.0, y, 1.25, (0.1, 0.2, 0.3, 0.4), 1)
         got_der = d.get(*[f"der({s})" for s in ref.STATES])
-        for name, g, e in zip(ref.STATES, got_der, expected_der):
+        for name, g, e in zip(ref.STATES, got_der, expected_der, strict=True):
             assert math.isclose(g, e, rel_tol=1e-14, abs_tol=1e-14), (name, g, e)
         delta = ref.deflection(y[0], y[1])
         f, dl = d.get("f", "delta")
@@ -84,7 +83,8 @@ def test_defaults_are_the_papers():
     spec = load_spec(FMUS_DIR / "TwoMassContact")
     for name, value in ref.PAPER.items():
         assert spec.by_name(name).start == value, name
-    for name, value in zip(("x1_0", "x2_0", "v1_0", "v2_0", "Fd1_0", "Fd2_0"), ref.Y0):
+    for name, value in zip(("x1_0", "x2_0", "v1_0", "v2_0", "Fd1_0", "Fd2_0"), ref.Y0,
+                           strict=True):
         assert math.isclose(spec.by_name(name).start, value, rel_tol=0, abs_tol=1e-15), name
     assert spec.by_name("contact_model").start == 1
 

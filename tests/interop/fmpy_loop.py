@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import shutil
 import tempfile
-from typing import Callable
+from collections.abc import Callable
 
 import fmpy
 import numpy as np

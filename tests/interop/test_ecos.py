@@ -57,7 +57,7 @@ def run_ecos(fmu_path, plant, u,
         rows = np.empty((len(u), len(plant.outputs)))
         times = np.empty(len(u))
         for k, uk in enumerate(u):
-            for name, value in zip(plant.inputs, uk):
+            for name, value in zip(plant.inputs, uk, strict=True):
                 sim.set_real(f"plant::{name}", float(value))
             times[k] = sim.step()
             rows[k] = [sim.get_real(n) for n in names]

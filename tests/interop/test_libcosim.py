@@ -21,11 +21,11 @@ import numpy as np
 import pytest
 
 libcosim_execution = pytest.importorskip("libcosimpy.CosimExecution")
+from libcosimpy._internal import get_last_error_message  # noqa: E402
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
 from libcosimpy.CosimManipulator import CosimManipulator  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 from libcosimpy.CosimSlave import CosimLocalSlave  # noqa: E402
-from libcosimpy._internal import get_last_error_message  # noqa: E402
 
 from fmpy_loop import PLANTS, fmpy_outputs, libcosim_grid, multiplied_grid  # noqa: E402
 

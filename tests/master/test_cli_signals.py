@@ -6,7 +6,6 @@ are kept.  The tests wait on events (rows in the CSV, a library mapped into the
 process), never on sleeps."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -1,5 +1,7 @@
 """Exchange semantics with mock components: exact grids, ordering, decimation."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -193,7 +195,7 @@ jitter_seed = 3
         inst.append(nk)
     assert [x[1] for x in c.calls if x[0] == "set_inputs"] == [(n * H,) for n in inst]
     steps = [x[1:] for x in c.calls if x[0] == "step"]
-    assert steps == [(a * H, b * H - a * H) for a, b in zip(inst, inst[1:])]
+    assert steps == [(a * H, b * H - a * H) for a, b in itertools.pairwise(inst)]
     assert len({round(h / H) for _, h in steps}) > 1          # the jitter is real
     held = np.array([max(k for k in inst if k <= n) for n in range(101)])
     np.testing.assert_array_equal(r["c.y"], held * H)

@@ -96,6 +96,7 @@ def _sum(n, term="t"):
 
 def _grid_matches(expression):
     import numpy as np
+
     from cosim.expression import evaluate_on_grid
     times = np.linspace(0.0, 2.0, 9)
     f = compile_expression(expression)
@@ -112,8 +113,9 @@ def test_a_flat_sum_of_up_to_2000_terms_is_accepted(n):
 def test_2000_terms_and_100_levels_at_once_are_accepted():
     """The two limits together: a 2,000-term sum inside 98 calls is 100 levels deep (a
     syntax tree 2,100 nodes deep, beyond Python's own recursive tools)."""
-    from cosim.expression_limits import measure
     import ast
+
+    from cosim.expression_limits import measure
     expression = "sin(" * 98 + _sum(1000, "t") + "-" + _sum(1000, "0.5") + ")" * 98
     assert measure(ast.parse(expression, mode="eval")) == (2000, 100)
     f = compile_expression(expression)
@@ -161,6 +163,7 @@ def _alternating(k):
 ], ids=["unary", "calls", "right-operands", "power-tower", "left-operands"])
 def test_nesting_at_100_levels_is_accepted_and_at_101_refused(nest):
     import ast
+
     from cosim.expression_limits import measure
     at_limit, over = nest(99), nest(100)
     assert measure(ast.parse(at_limit, mode="eval"))[1] == 100
@@ -173,6 +176,7 @@ def test_nesting_at_100_levels_is_accepted_and_at_101_refused(nest):
 
 def test_the_documented_example_of_levels():
     import ast
+
     from cosim.expression_limits import measure
     assert measure(ast.parse("-(t*(t+1))", mode="eval")) == (3, 4)
     assert measure(ast.parse("t", mode="eval")) == (1, 1)
@@ -181,6 +185,7 @@ def test_the_documented_example_of_levels():
 
 def test_a_parenthesized_left_chain_is_one_level():
     import ast
+
     from cosim.expression_limits import measure
     expression = "(" * 150 + "t" + "*t)" * 150       # ((t*t)*t)...: the same tree as t*t*t
     assert measure(ast.parse(expression, mode="eval")) == (151, 2)

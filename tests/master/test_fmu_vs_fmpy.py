@@ -27,7 +27,7 @@ def run_master(path):
 
 
 def run_fmpy(path):
-    signals = np.array(list(zip(T_TAB, U_TAB)), dtype=[("time", float), ("u", float)])
+    signals = np.array(list(zip(T_TAB, U_TAB, strict=True)), dtype=[("time", float), ("u", float)])
     return simulate_fmu(str(path), start_time=0.0, stop_time=STOP, output_interval=H,
                         input=signals, start_values=PARAMS, fmi_type="CoSimulation",
                         output=["x"])
@@ -55,7 +55,7 @@ def test_linear_ode_matches_scipy(build_test_fmu, fmi_version):
     for k in range(len(t) - 1):
         u_k = np.interp(t[k], [0.0, 0.3], [0.0, 1.5]) if t[k] < 0.3 - 1e-12 else \
             np.interp(t[k], [0.3, 1.0, 2.0], [-1.0, 2.0, 2.0])
-        sol = solve_ivp(lambda _t, y: -a * y + b * u_k, (t[k], t[k + 1]), [x],
+        sol = solve_ivp(lambda _t, y, u_k=u_k: -a * y + b * u_k, (t[k], t[k + 1]), [x],
                         rtol=1e-12, atol=1e-14)
         x = sol.y[0, -1]
         ref.append(x)

@@ -10,7 +10,7 @@ import pytest
 from IPython.core.formatters import DisplayFormatter
 
 import cosim
-from cosim.errors import ConfigError, MissingDependency
+from cosim.errors import MissingDependency
 from cosim.results import RunResult
 
 ROOT = pathlib.Path(__file__).parents[2]

@@ -7,7 +7,6 @@ import pathlib
 from fmpy.util import read_csv
 
 from cosim.cli import main
-
 from html_report import decode_data_uri, parse_report
 
 ROOT = pathlib.Path(__file__).parents[2]
@@ -39,7 +38,7 @@ def test_fig5_report(tmp_path, capsys):
     for row in rows:
         run, col, unit = (c[0] for c in row[:3])
         x = csvs[run][col]
-        for (text, exact), want in zip(row[4:], (x.min(), x.max(), x[-1])):
+        for (text, exact), want in zip(row[4:], (x.min(), x.max(), x[-1]), strict=True):
             assert float(exact) == want                    # the exact CSV number
             assert math.isclose(float(text), want, rel_tol=5e-6, abs_tol=1e-300)
             checked += 1

@@ -6,9 +6,8 @@ import pathlib
 
 import pytest
 
-from cosim.cli import main
-
 from browser import CHROMIUM, NO_CHROMIUM, WINDOW, layout
+from cosim.cli import main
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason=NO_CHROMIUM)
 ROOT = pathlib.Path(__file__).parents[2]

@@ -189,12 +189,16 @@ def test_one_call_of_each_kind_per_point():
                            ("x1", "v1", "Fd1", "x2", "v2", "Fd2")] + ["ctrl.u -> plant.u"]}
     m = cosim.Scenario.from_dict(doc).build_master()
     calls = []
+
+    def recording(method, key):
+        def wrap(*a):
+            calls.append(key)
+            return method(*a)
+        return wrap
+
     for c in m.components:
         for meth in ("set_inputs", "evaluate", "evaluate_into", "step"):
-            def wrap(*a, _f=getattr(c, meth), _k=f"{c.name}.{meth}"):
-                calls.append(_k)
-                return _f(*a)
-            setattr(c, meth, wrap)
+            setattr(c, meth, recording(getattr(c, meth), f"{c.name}.{meth}"))
     m.run()
     count = {k: calls.count(k) for k in sorted(set(calls))}
     # (the controller, a SampledController, writes its outputs through evaluate_into too)

@@ -175,9 +175,9 @@ def test_check_builds_neither_master_nor_fmu(monkeypatch):
     looked up where loading the base scenario located it)."""
     import dataclasses
 
-    import fmus.build
     import cosim.master.master as master_module
     import cosim.scenario.scenario as scenario_module
+    import fmus.build
     from cosim.study.grid import expand_grid
 
     config = read_sweep_config(ROOT / "scenarios" / "rascon2012_sample_rate_quick.toml")
@@ -369,7 +369,7 @@ def test_documented_summary_lines_are_the_lines(fmu_sweep, tmp_path, capsys):
     assert [d.split(":")[0] for d in documented] == ["sweep allfail", "sweep somefail"]
     for doc_line, (name, key, values) in zip(documented, [
             ("allfail", "components.src.value", "[1.0, 2.0, 3.0]"),
-            ("somefail", "components.plant.parameters.t_fail", "[0.25, 0.45, 5.0]")]):
+            ("somefail", "components.plant.parameters.t_fail", "[0.25, 0.45, 5.0]")], strict=True):
         main(["sweep", str(fmu_sweep(name, key, values)), "--out", str(tmp_path / name),
               "--workers", "1", "--no-report"])
         line = capsys.readouterr().out.strip()

@@ -138,7 +138,7 @@ def test_log_axis_snapped_to_divisors_of_the_stop_time(tmp_path):
     ''')
     values = read_sweep_config(p).axes[0].values
     assert values[0] == 1e-4 and values[-1] == 0.1 and len(values) == 13
-    for v, ideal in zip(values, [10 ** (-4 + 0.25 * i) for i in range(13)]):
+    for v, ideal in zip(values, [10 ** (-4 + 0.25 * i) for i in range(13)], strict=True):
         n = 25.0 / v
         assert abs(n - round(n)) <= 1e-9 * n  # what the master requires of stop/step
         assert abs(v / ideal - 1) <= 0.5 * v / 25.0 + 1e-12  # nearest 25/N

@@ -45,7 +45,7 @@ def test_grid_order_does_not_matter_and_failed_runs_count_as_not_met():
     assert br.lower == max(h for h in GRID if h <= threshold)
     assert br.upper == min(h for h in GRID if h > threshold)
     # a failed run (None) at the first value above lo narrows nothing but counts as a fail
-    passes_none = [None if h == br.upper else p for h, p in zip(shuffled, passes)]
+    passes_none = [None if h == br.upper else p for h, p in zip(shuffled, passes, strict=True)]
     assert bracket_on_grid(shuffled, passes_none).upper == br.upper
 
 

@@ -101,7 +101,7 @@ def test_racing_processes_taking_and_releasing_never_overlap(tmp_path):
     held = sum(_join(procs, results))
     lines = log.read_text().splitlines()
     assert 0 < held < RACERS * ROUNDS and len(lines) == 2 * held   # with contention
-    for start, end in zip(lines[::2], lines[1::2]):
+    for start, end in zip(lines[::2], lines[1::2], strict=True):
         pid, what = start.split()
         assert what == "start" and end == f"{pid} end", "two processes held the lock"
 

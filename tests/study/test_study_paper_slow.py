@@ -4,6 +4,7 @@ Checks the statements docs/study.md makes from the study, on the quick grid
 (h = 1e-3 ... 1e-1 s, smooth contact): they must hold on a fresh run.
 """
 
+import itertools
 from pathlib import Path
 
 import pytest
@@ -53,4 +54,4 @@ def test_quick_study_statements(quick):
     # chattering: TV(u)/s falls as h grows (fewer, larger switching steps per second)
     tv = [r["tv_u_per_s"] for r in sorted(_rows(quick, "smc", delay=0, dist="0"),
                                           key=lambda r: r["components.ctrl.sample_period"])]
-    assert all(a > b for a, b in zip(tv, tv[1:]))
+    assert all(a > b for a, b in itertools.pairwise(tv))

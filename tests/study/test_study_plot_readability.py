@@ -12,8 +12,13 @@ from cosim.plotting import figure_style, new_figure
 from cosim.signals import SignalInfo
 from cosim.study.config import MetricSpec
 from cosim.study.labels import metric_axis_label
-from cosim.study.plots import (THRESHOLD_STYLE, format_log_axis, metric_figure, tick_text,
-                               value_text)
+from cosim.study.plots import (
+    THRESHOLD_STYLE,
+    format_log_axis,
+    metric_figure,
+    tick_text,
+    value_text,
+)
 from cosim.study.sweep import load_sweep
 
 

@@ -39,8 +39,8 @@ def check_sweep_report(out: pathlib.Path, n_plots: int) -> None:
         want_head, want_rows = _csv(out / name)
         assert head == want_head
         assert len(rows) == len(want_rows)
-        for row, want in zip(rows, want_rows):
-            for (text, exact), w in zip(row, want):
+        for row, want in zip(rows, want_rows, strict=True):
+            for (text, exact), w in zip(row, want, strict=True):
                 assert (exact if exact is not None else text) == w   # the CSV's text
                 if exact is not None:
                     assert float(text) == pytest.approx(float(w), rel=5e-6, nan_ok=True)
