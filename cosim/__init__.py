@@ -14,7 +14,8 @@ Writing a controller (see :mod:`cosim.controller`)::
         return p.k * y.e
 
 Every public name is imported on first use (``cosim.sampled_controller`` and the
-other controller-writing names load ``controllers``).
+other controller-writing names load :mod:`cosim.controller`; ``cosim`` never imports
+the ``controllers`` package).
 """
 
 __version__ = "0.1.0"

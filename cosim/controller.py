@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import Parameter, SampledController
+from .controller_base import Parameter, SampledController
 
 __all__ = ["Controller", "sampled_controller", "SampledController", "Parameter", "Values",
            "describe_class"]

@@ -3,10 +3,15 @@
 Every exception carries the context a user needs to act on it (file, key, value,
 component, variable, time, status).  User mistakes derive from :class:`UserError`:
 the command line prints their message on one line and exits with code 2, without a
-traceback.
+traceback.  :class:`CosimError`, :class:`UserError`, :class:`ConfigError`,
+:class:`FMULoadError` and :class:`BuildError` are those of :mod:`fmus.errors`.
 """
 
 from __future__ import annotations
+
+# the base classes and the FMU toolchain's exceptions, defined where the toolchain (which
+# does not import cosim) raises them; the same classes
+from fmus.errors import BuildError, ConfigError, CosimError, FMULoadError, UserError
 
 __all__ = [
     "CosimError",
@@ -30,50 +35,6 @@ __all__ = [
     "BuildError",
     "RollbackNotSupported",
 ]
-
-
-class CosimError(Exception):
-    """Base class of every error raised by this package."""
-
-
-class UserError(CosimError):
-    """A mistake in user input (scenario file, command line, parameter value).
-
-    The command line reports it as a one-line message and exits with code 2.
-    """
-
-
-class ConfigError(UserError, ValueError):
-    """An invalid scenario or sweep setting.
-
-    Parameters
-    ----------
-    message : str
-        What was expected.
-    file : str, optional
-        The file the setting came from.
-    key : str, optional
-        The dotted key of the setting (``components.plant.period``).
-    value : object, optional
-        The offending value.
-    """
-
-    def __init__(self, message: str, *, file: str | None = None, key: str | None = None,
-                 value: object = ..., ) -> None:
-        self.file = file
-        self.key = key
-        self.value = value
-        self.reason = message
-        parts = []
-        if file:
-            parts.append(str(file))
-        if key:
-            parts.append(key)
-        where = ": ".join(parts)
-        text = message
-        if value is not ...:
-            text = f"{message} (got {value!r})"
-        super().__init__(f"{where}: {text}" if where else text)
 
 
 class ConnectionError_(ConfigError):
@@ -239,10 +200,6 @@ class SignalNotFinite(CosimError):
         super().__init__(f"{component}.{variable} = {value} at t = {time:.16g} (not finite)")
 
 
-class FMULoadError(UserError):
-    """An FMU file that cannot be used (corrupt archive, no binary for this platform, ...)."""
-
-
 class UntrustedCode(UserError):
     """A scenario or sweep file that loads Python code from files and is not trusted
     (never trusted with ``cosim trust``, or changed since: see :mod:`cosim.trust`).
@@ -258,10 +215,6 @@ class UntrustedCode(UserError):
     def __init__(self, message: str, files: list | None = None) -> None:
         self.files = list(files or [])
         super().__init__(message)
-
-
-class BuildError(CosimError):
-    """Building an FMU from source failed (missing compiler, compiler error)."""
 
 
 class RollbackNotSupported(CosimError, NotImplementedError):

@@ -3,7 +3,7 @@
 :func:`run_master` is :meth:`cosim.master.Master.run` driven from outside in chunks of
 :meth:`~cosim.master.Master.advance`, so that a long single run shows its progress
 (steps, rate, time left) on stderr.  Quiet when stderr is not a terminal or ``CI`` is
-set (:func:`cosim.study.progress.progress_enabled`); the bar appears only for runs
+set (:func:`cosim.progress_bar.progress_enabled`); the bar appears only for runs
 longer than :data:`DELAY_S`.
 """
 
@@ -42,7 +42,7 @@ def run_master(master, progress: bool | None = None, desc: str = "run") -> RunRe
     StepFailed, SignalNotFinite, LoopNotConverged
         As :meth:`Master.run` (the partial result is ``exc.result``).
     """
-    from .study.progress import make_progress, progress_enabled
+    from .progress_bar import make_progress, progress_enabled
 
     on = progress_enabled() if progress is None else bool(progress)
     if not on:

@@ -4,4 +4,4 @@
 ``fmus.build.build_fmu(model_dir, out_dir, fmi_version)`` builds any model folder.
 """
 
-__all__ = ["build", "spec", "codegen"]
+__all__ = ["build", "spec", "codegen", "errors"]

@@ -23,9 +23,8 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-from cosim.errors import BuildError, ConfigError, FMULoadError
-
 from . import codegen
+from .errors import BuildError, ConfigError, FMULoadError
 from .spec import load_spec
 
 __all__ = ["build_fmu", "build_all", "build_cached", "locate", "list_models", "find_compiler",

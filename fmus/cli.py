@@ -13,9 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from cosim.errors import BuildError, ConfigError
-
 from .build import FMUS_DIR, build_fmu, list_models
+from .errors import BuildError, ConfigError
 
 __all__ = ["register"]
 

@@ -7,8 +7,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 
-from cosim.errors import ConfigError
-
+from .errors import ConfigError
 from .spec import FMI3_ONLY_TYPES, TEXT_CAPACITY, ModelSpec, Variable
 
 __all__ = ["c_header", "c_source", "model_description", "build_description"]

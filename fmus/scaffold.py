@@ -15,7 +15,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from cosim.errors import ConfigError
+from .errors import ConfigError
 
 __all__ = ["new_model", "C_KEYWORDS"]
 

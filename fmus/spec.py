@@ -16,7 +16,7 @@ import tomllib
 import uuid
 from pathlib import Path
 
-from cosim.errors import ConfigError
+from .errors import ConfigError
 
 __all__ = ["Variable", "ModelSpec", "load_spec", "SOLVER_DEFAULTS", "FMI3_ONLY_TYPES",
            "NUMERIC_TYPES", "TEXT_CAPACITY"]

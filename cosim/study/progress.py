@@ -1,49 +1,6 @@
-"""The progress bar (tqdm): count, rate and ETA on a terminal; silent otherwise."""
+"""The progress bar of sweeps: :mod:`cosim.progress_bar` (one run's bar uses it too, and
+``cosim.scenario`` does not import ``cosim.study``); the same functions."""
 
-from __future__ import annotations
-
-import os
-import sys
-
-from tqdm import tqdm
+from ..progress_bar import make_progress, progress_enabled
 
 __all__ = ["progress_enabled", "make_progress"]
-
-
-def progress_enabled() -> bool:
-    """True when stderr is a terminal and no ``CI`` environment variable is set."""
-    if os.environ.get("CI"):
-        return False
-    try:
-        return sys.stderr.isatty()
-    except (AttributeError, ValueError):
-        return False
-
-
-def make_progress(total: int, desc: str, enabled: bool | None = None,
-                  leave: bool = True, unit: str = "run", delay: float = 0.0) -> tqdm:
-    """A tqdm bar over ``total`` runs (``enabled=None``: :func:`progress_enabled`).
-
-    Parameters
-    ----------
-    total : int
-        Number of items.
-    desc : str
-        Text before the bar.
-    enabled : bool, optional
-        Show it (default: :func:`progress_enabled`).
-    leave : bool
-        Keep the finished bar on the terminal.
-    unit : str
-        Name of an item (``"run"``, ``"step"``).
-    delay : float
-        Seconds before the bar appears (short tasks show none).
-
-    Returns
-    -------
-    tqdm.tqdm
-    """
-    on = progress_enabled() if enabled is None else enabled
-    return tqdm(total=total, desc=desc, unit=unit, disable=not on, leave=leave, delay=delay,
-                bar_format="{desc}: {n_fmt}/{total_fmt} |{bar}| "
-                           "[{elapsed}<{remaining}, {rate_fmt}]")

@@ -304,8 +304,9 @@ def test_public_api_has_numpydoc_docstrings():
     import fmus.build
     import fmus.cli
     import fmus.codegen
+    import fmus.errors
     import fmus.spec
-    for module in (fmus.build, fmus.cli, fmus.codegen, fmus.spec):
+    for module in (fmus.build, fmus.cli, fmus.codegen, fmus.errors, fmus.spec):
         assert module.__doc__, module.__name__
         for name in module.__all__:
             obj = getattr(module, name)
@@ -313,6 +314,6 @@ def test_public_api_has_numpydoc_docstrings():
                 continue
             doc = inspect.getdoc(obj) or ""
             assert doc, f"{module.__name__}.{name} has no docstring"
-            params = [p for p in inspect.signature(obj).parameters if p not in ("self",)]
-            if inspect.isfunction(obj) and params:
+            if inspect.isfunction(obj) and [p for p in inspect.signature(obj).parameters
+                                            if p != "self"]:
                 assert "Parameters\n----------" in doc, f"{module.__name__}.{name}"

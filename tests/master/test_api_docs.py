@@ -20,7 +20,8 @@ MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosi
            "cosim.run_progress", "cosim.gallery", "cosim.study.labels", "cosim.study.plots",
            "cosim.validation", "cosim.isolation", "cosim.isolation_child",
            "cosim.isolation_process", "cosim.isolation_wire", "cosim.trust",
-           "cosim.code_entries", "cosim.cli_trust"]
+           "cosim.code_entries", "cosim.cli_trust", "cosim.controller_base",
+           "cosim.progress_bar"]
 
 
 @pytest.mark.parametrize("name", MODULES)
