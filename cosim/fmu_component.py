@@ -43,7 +43,7 @@ import functools
 import logging
 import os
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -151,6 +151,11 @@ class _State:
     def __init__(self, handle: Any, owner: FMUComponent) -> None:
         self.handle = handle
         self.owner = owner
+
+
+#: What :meth:`FMUComponent.get_state` returns: the FMU state, the time, the previous
+#: inputs and time (linear extrapolation), the discrete inputs set (event mode).
+_Snapshot = tuple[_State, float, "np.ndarray | None", "float | None", "np.ndarray | None"]
 
 
 class FMUComponent(Component):
@@ -271,8 +276,8 @@ class FMUComponent(Component):
         self.early_return_allowed = bool(self.event_mode_used
                                          and getattr(cs, "mightReturnEarlyFromDoStep", False))
         self.logging_on = bool(logging_on)
-        self._fmu = None
-        self._failed = None
+        self._fmu: Any = None  # fmpy's FMU2Slave / FMU3Slave (an untyped library)
+        self._failed: int | None = None  # the status of the call that failed
         #: event mode: the times at which the FMU's Event Mode was entered during steps
         #: and input changes (in call order, also of steps later rolled back)
         self.event_times: list[float] = []
@@ -420,8 +425,8 @@ class FMUComponent(Component):
         self._failed = None
         self._recent.clear()
         self.event_times = []
-        self._t_prev = None
-        self._u_prev = None
+        self._t_prev: float | None = None
+        self._u_prev: np.ndarray | None = None
         logging_on = self.logging_on or self._log.isEnabledFor(logging.DEBUG)
         unzip = info.unzip_dir()
         try:
@@ -479,7 +484,7 @@ class FMUComponent(Component):
             addLoggerProxy(ctypes.byref(cb))
         except Exception:  # noqa: BLE001 - without the proxy, messages are unformatted
             pass
-        self._callbacks = (cb, logger)
+        self._callbacks: tuple[Any, ...] = (cb, logger)  # kept alive while the FMU lives
         self._guard("fmi2Instantiate", start_time,
                     lambda: fmu.instantiate(callbacks=cb, loggingOn=logging_on))
         self._guard("fmi2SetupExperiment", start_time,
@@ -599,6 +604,10 @@ class FMUComponent(Component):
         dll = fmu.dll
         self._typed_in = self._typed_ports(self.input_names, dll)
         self._typed_out = self._typed_ports(self.output_names, dll)
+        # the FMU's C functions (ctypes, untyped); no step function without a step (Model
+        # Exchange, where this class only reads and writes the ports)
+        self._f_step: Any
+        self._f_deriv: Any
         if v == 2:
             self._f_set = dll.fmi2SetReal
             self._f_get = dll.fmi2GetReal
@@ -619,7 +628,8 @@ class FMUComponent(Component):
                                ctypes.byref(self._b_early), ctypes.byref(self._d_last))
         self._fmi = v
         self._t = 0.0
-        self._disc_idx = None   # event mode: the discrete inputs, set in Event Mode
+        self._disc_idx: np.ndarray | None = None  # event mode: the discrete inputs, set in
+        #                                             Event Mode
         if with_step and self.event_mode_used:
             self._split_discrete_inputs(dll)
         self._into: np.ndarray | None = None  # the vector evaluate_into writes into
@@ -741,9 +751,9 @@ class FMUComponent(Component):
     def step(self, time: float, step_size: float) -> None:
         if self._fmi == 2:
             if self.input_extrapolation == "linear" and self._n_in:
-                u = self._in_view
-                if self._t_prev is not None and time > self._t_prev:
-                    self._slope_view[:] = (u - self._u_prev) / (time - self._t_prev)
+                u, u_prev, t_prev = self._in_view, self._u_prev, self._t_prev
+                if u_prev is not None and t_prev is not None and time > t_prev:
+                    self._slope_view[:] = (u - u_prev) / (time - t_prev)
                 else:
                     self._slope_view[:] = 0.0
                 s = self._f_deriv(self._instance, self._vr_in, self._n_in, self._c_order,
@@ -832,7 +842,7 @@ class FMUComponent(Component):
                 self._t_prev, None if self._disc_idx is None else self._disc_set.copy())
 
     def set_state(self, state: object) -> None:
-        st, t, u_prev, t_prev, disc_set = state  # type: ignore[misc]
+        st, t, u_prev, t_prev, disc_set = cast(_Snapshot, state)  # what get_state returns
         if st.owner is not self:
             raise RollbackNotSupported(f"{self.name}: state belongs to another component")
         if st not in self._states:

@@ -27,8 +27,8 @@ raises :class:`~cosim.errors.FMUTerminated` at the event's time.  Everything els
 from __future__ import annotations
 
 import ctypes
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, cast
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -55,6 +55,26 @@ class IntegratorOptions(dict):
 _INTEGRATOR_FIELDS = {"method": Choice(_METHODS), "rtol": Number(positive=True),
                       "atol": Number(positive=True),
                       "max_step": Number(positive=True, allow_inf=True)}
+
+
+class _EventFunction:
+    """A solve_ivp event function: event indicator ``i`` times ``sign`` (zero counting as
+    on the other side); terminal (the integration stops at its root)."""
+
+    terminal = True
+
+    def __init__(self, indicators: Callable[[float, np.ndarray], np.ndarray], i: int,
+                 sign: float) -> None:
+        self.indicators, self.i, self.sign = indicators, i, sign
+
+    def __call__(self, t: float, x: np.ndarray) -> float:
+        z = self.indicators(t, x)[self.i] * self.sign
+        return z if z != 0 else -self.sign * 5e-324
+
+
+#: What :meth:`MEComponent.get_state` returns: the FMUComponent state, the continuous
+#: states, the next time event, the discrete inputs set.
+_MESnapshot = tuple[Any, "np.ndarray", float, "np.ndarray"]
 
 
 class MEComponent(FMUComponent):
@@ -193,7 +213,7 @@ class MEComponent(FMUComponent):
         self._next_time_event = float(next_time) if next_defined else np.inf
         self._read_states(t)
 
-    def _event(self, t: float, x: np.ndarray) -> None:
+    def _model_event(self, t: float, x: np.ndarray) -> None:
         """Handle an event at ``t`` with the states ``x`` (continuous-time mode on entry
         and on return)."""
         self._guard("SetContinuousStates", t, lambda: self._set_x(t, x))
@@ -257,15 +277,7 @@ class MEComponent(FMUComponent):
         """solve_ivp event functions, one per indicator, signed so that the side of
         ``z0`` (zero counting as negative) is positive: a root is a change of side."""
         sign = np.where(z0 > 0, 1.0, -1.0)
-
-        def make(i: int):
-            def g(t, x):
-                z = self._indicators(t, x)[i] * sign[i]
-                return z if z != 0 else -sign[i] * 5e-324
-            g.terminal = True
-            return g
-
-        return [make(i) for i in range(self._nz)]
+        return [_EventFunction(self._indicators, i, float(sign[i])) for i in range(self._nz)]
 
     def _crossed(self, z0: np.ndarray, z: np.ndarray) -> bool:
         return bool(np.any((z0 > 0) != (z > 0)))
@@ -322,7 +334,7 @@ class MEComponent(FMUComponent):
                 t = target
             if event or (timed and t >= target):
                 self._x = x
-                self._event(t, x)
+                self._model_event(t, x)
                 x = self._x
                 if t < t_end:
                     continue
@@ -341,17 +353,17 @@ class MEComponent(FMUComponent):
             raise FMUTerminated(self.name, t_end, call="completedIntegratorStep",
                                 log=self.recent_log())
         if enter_event:
-            self._event(t_end, self._x)
+            self._model_event(t_end, self._x)
 
     def get_state(self) -> object:
         return (super().get_state(), self._x.copy(), self._next_time_event,
                 self._disc_set.copy())
 
     def free_state(self, state: object) -> None:
-        super().free_state(state[0])  # type: ignore[index]
+        super().free_state(cast(_MESnapshot, state)[0])
 
     def set_state(self, state: object) -> None:
-        fmu_state, x, next_event, disc = state  # type: ignore[misc]
+        fmu_state, x, next_event, disc = cast(_MESnapshot, state)  # what get_state returns
         super().set_state(fmu_state)
         self._x = x.copy()
         self._next_time_event = next_event

@@ -8,11 +8,26 @@ line's handling of :class:`UserError` (one line, exit code 2) cover the toolchai
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = ["CosimError", "UserError", "ConfigError", "FMULoadError", "BuildError"]
 
 
 class CosimError(Exception):
-    """Base class of every error raised by the bundle (``cosim``, ``fmus``, ``controllers``)."""
+    """Base class of every error raised by the bundle (``cosim``, ``fmus``, ``controllers``).
+
+    Attributes
+    ----------
+    result : cosim.results.RunResult
+        Set on the failure of a run (``cosim.master``, ``cosim.scenario``): the partial
+        result.  Not set otherwise.
+    results : dict of str to cosim.results.RunResult
+        Set by ``Scenario.run_all`` on its failure: the runs completed before it.
+    """
+
+    # declared, not set: only the failures of a run carry them
+    result: Any
+    results: dict[str, Any]
 
 
 class UserError(CosimError):

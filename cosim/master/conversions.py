@@ -33,7 +33,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 from ..component import Component
-from ..errors import ConnectionError_, ConversionError, SignalConversionError
+from ..errors import ConnectionError_, ConversionError, CosimError, SignalConversionError
 from .options import Connection
 
 __all__ = ["expand_array_connections", "check_conversions", "conversion_context",
@@ -178,7 +178,7 @@ def check_conversions(components: Sequence[Component], index: Mapping[str, int],
 
 
 def conversion_context(components: Sequence[Component], index: Mapping[str, int],
-                       connections: Sequence[Connection]) -> dict[tuple[str, str], str]:
+                       connections: Sequence[Connection]) -> dict[tuple[str, str], tuple[str, str]]:
     """``(component, input) -> ("'a.y -> b.u' (Float64 -> Integer)", convert)`` for every
     connection into an integer or Boolean input (the messages of
     :func:`explain_conversion`).
@@ -206,20 +206,21 @@ def conversion_context(components: Sequence[Component], index: Mapping[str, int]
     return out
 
 
-def explain_conversion(error: Exception, context: Mapping[tuple[str, str], str]) -> Exception:
+def explain_conversion(error: CosimError,
+                       context: Mapping[tuple[str, str], tuple[str, str]]) -> CosimError:
     """``error`` with the connection named, if it is a value an input could not take
     through a connection (else ``error`` itself).
 
     Parameters
     ----------
-    error : Exception
+    error : CosimError
         What a run failed with.
     context : mapping
         :func:`conversion_context` of the master's connections.
 
     Returns
     -------
-    Exception
+    CosimError
     """
     if not isinstance(error, SignalConversionError) or error.connection:
         return error

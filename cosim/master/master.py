@@ -16,7 +16,14 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..component import Component
-from ..errors import ConfigError, CosimError, RollbackNotSupported, StepFailed, WallClockFailure
+from ..errors import (
+    ConfigError,
+    CosimError,
+    FMUTerminated,
+    RollbackNotSupported,
+    StepFailed,
+    WallClockFailure,
+)
 from ..recording import Recorder
 from ..references import class_label
 from ..results import RunResult
@@ -201,7 +208,8 @@ class Master:
             self.terminate()
         result = self.result()
         if result.status == "failed":
-            error = self._rs.error
+            error = self._running(terminated_ok=True).error
+            assert error is not None  # a failed run records its error
             error.result = result
             raise error
         return result
@@ -290,15 +298,17 @@ class Master:
         # the last point exchanged: N (which completes the run) or the one before n + k
         last = N if n_steps is None or rs.n + n_steps == N else rs.n + n_steps - 1
         wall0 = _time.perf_counter()
+        stepper = self._stepper
+        assert stepper is not None  # made by initialize(), which _running() checked
         try:
-            self._stepper.run(rs.n, last)
+            stepper.run(rs.n, last)
         except RunFailure as f:
             error = explain_conversion(f.error, self._plan.conversion_context)
             diverged = isinstance(error, Diverged) or self.options.on_failure == "diverged"
             rs.fail(error, "diverged" if diverged else "failed")
         except RunTerminated as term:  # an FMU ended the run: a normal end at its time
             try:
-                self._stepper.record_termination(term)
+                stepper.record_termination(term)
             except RunFailure as f:
                 rs.fail(f.error, "failed")
             else:
@@ -306,6 +316,7 @@ class Master:
         finally:
             rs.wall += _time.perf_counter() - wall0
         if rs.status == "failed":
+            assert rs.error is not None  # rs.fail() set both
             rs.error.result = self.result()
             raise rs.error
         return self.finished
@@ -333,6 +344,7 @@ class Master:
         metadata = self._metadata(rs.status, rs.message, rs.failure_time, rs.wall)
         if rs.status == "terminated":
             e = rs.error
+            assert isinstance(e, FMUTerminated)  # what RunTerminated carries
             metadata["terminated_by"] = {"component": e.component, "time": e.time,
                                          "call": e.call}
         if isinstance(rs.error, WallClockFailure):  # the machine's speed, not the run's

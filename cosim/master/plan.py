@@ -307,7 +307,7 @@ def _type_of(c: Component, port: str) -> str:
     """The FMI type of a port (an FMU's variable type; Real for a Python component)."""
     info = getattr(c, "info", None)
     ports = getattr(info, "ports", None) or {}
-    if port in ports:
+    if info is not None and port in ports:
         return info.variables[ports[port][0]].type
     return getattr(c, "signal_types", {}).get(port, "Real")
 
@@ -367,7 +367,7 @@ def _jitter(jitter: Mapping[str, tuple[int, int]], index: Mapping[str, int],
             raise ConfigError(f"the jitter of {name!r} must be a whole number of "
                               f"communication steps from 0 to {m - 1} (less than its "
                               f"period)", key=key, value=steps)
-    return {index[name]: tuple(js) for name, js in jitter.items() if js[0] > 0}
+    return {index[name]: (steps, seed) for name, (steps, seed) in jitter.items() if steps > 0}
 
 
 def _port(components: Sequence[Component], index: Mapping[str, int], conn: Connection,
@@ -423,6 +423,7 @@ def _hold_break_loop_sources(components: Sequence[Component], wiring: _Wiring,
         for j, conn in enumerate(conns):
             if conn is not None and conn.break_loop:
                 source = wiring.sources[i][j]
+                assert source is not None  # every connected input has a source slot
                 src = int(np.searchsorted(wiring.output_offsets, source, side="right") - 1)
                 held.append(HeldValue(first_slot + len(held), source, src))
                 wiring.sources[i][j] = held[-1].slot

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import logging
 import weakref
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -47,7 +48,7 @@ class SavedRun:
     values: np.ndarray
     previous: np.ndarray
     inputs: list[np.ndarray]
-    jitter_states: dict[int, dict]
+    jitter_states: dict[int, Mapping[str, Any]]
     next_instant: list[int]
     sample_count: list[int]
     due: list[bool]
@@ -128,7 +129,8 @@ class RunState:
         self.rewinds: list[int] = []                 # recorder rows restored to, in order
         self.started: list[Component] = []
         self.terminated = False
-        self.status, self.message, self.failure_time = "ok", "", None
+        self.status, self.message = "ok", ""
+        self.failure_time: float | None = None
         self.error: CosimError | None = None
         self.wall = 0.0
 
@@ -177,8 +179,8 @@ class RunState:
         self.next_instant[:] = saved.next_instant
         self.sample_count[:] = saved.sample_count
         self.due[:] = saved.due
-        for e, state in zip(self.all_effects, saved.chain_states, strict=True):
-            e.chain.set_state(state)
+        for e, chain_state in zip(self.all_effects, saved.chain_states, strict=True):
+            e.chain.set_state(chain_state)
         for i, b in saved.delay_buffers.items():
             self.delay_buffers[i][:] = b
         self.delay_counts.update(saved.delay_counts)

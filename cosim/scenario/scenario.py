@@ -110,6 +110,12 @@ class Scenario:
     """
 
     __slots__ = ("_doc", "file", "base_dir", "variant", "spec", "_overrides")
+    _doc: str
+    file: str | None
+    base_dir: str
+    variant: str | None
+    spec: ScenarioSpec
+    _overrides: dict[str, Any]
 
     def __init__(self, document: Mapping, *, file: str | None = None,
                  base_dir: str | pathlib.Path = ".", variant: str | None = None,
@@ -279,17 +285,18 @@ class Scenario:
             with Deadline(self.spec.timeout, on_hang=watchdog_policy()):
                 result = run_master(master, progress, desc=self.label)
         except CosimError as exc:
-            result = getattr(exc, "result", None)
-            if result is not None:
-                self._finish(result, master, out_dir, plots, stream)
+            partial: RunResult | None = getattr(exc, "result", None)
+            if partial is not None:
+                self._finish(partial, master, out_dir, plots, stream)
             elif stream is not None:
                 _give_up(stream, "failed", str(exc))
             raise
         except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, the wall-clock limit
-            result = _interrupted(master, exc, stream)
-            if result is not None:
-                self._finish(result, master, out_dir, False, stream)
-                exc.result = result
+            partial = _interrupted(master, exc, stream)
+            if partial is not None:
+                self._finish(partial, master, out_dir, False, stream)
+                # a plain Ctrl-C (not a RunInterrupted) carries the partial result too
+                setattr(exc, "result", partial)  # noqa: B010
             elif stream is not None:
                 _give_up(stream, getattr(exc, "status", "interrupted"), str(exc))
             raise
