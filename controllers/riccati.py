@@ -89,7 +89,7 @@ def solve_care_indefinite(A: np.ndarray, R: np.ndarray, Q: np.ndarray, *,
     n = A.shape[0]
     H = np.block([[A, R], [-Q, -A.T]])
     eigs = np.linalg.eigvals(H)
-    scale = max(np.linalg.norm(H, 1), 1.0)
+    scale = max(float(np.linalg.norm(H, 1)), 1.0)
     on_axis = np.abs(eigs.real) <= imag_tol * scale
     if np.any(on_axis):
         raise RiccatiFailure(

@@ -149,7 +149,7 @@ class SlidingModeController(SampledController):
     """
 
     PARAMETERS = {**MODEL_PARAMETERS, **SMC_PARAMETERS}
-    INPUTS = ("x1", "v1", "Fd1", "x2", "v2", "Fd2")
+    INPUTS: tuple[str, ...] = ("x1", "v1", "Fd1", "x2", "v2", "Fd2")
     signal_info = SIGNAL_INFO
     OUTPUTS = ("u", "s", "u_inf", "zeta", "q1", "q2", "q5", "q6", "q7")
 

@@ -50,7 +50,7 @@ from __future__ import annotations
 import importlib
 import math
 import warnings
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -60,6 +60,7 @@ from .filter_kernel import CONSTANTS_SIZE, WORK_SIZE, pack_constants
 
 if TYPE_CHECKING:  # pragma: no cover
     from .smc import SlidingModeController
+    from .smc_hinf import SMCHinfController
 
 __all__ = ["pack", "store", "compiled_kernel", "describe_error", "data_size",
            "ATTENUATOR_NONE", "ATTENUATOR_STATE", "ATTENUATOR_OUTPUT"]
@@ -122,7 +123,8 @@ def data_size(mode: int) -> int:
 def _mode(ctrl: SlidingModeController) -> int:
     if not ctrl._has_attenuator:
         return ATTENUATOR_NONE
-    return ATTENUATOR_OUTPUT if ctrl._output_feedback else ATTENUATOR_STATE
+    hinf = cast("SMCHinfController", ctrl)  # the controllers with an attenuator
+    return ATTENUATOR_OUTPUT if hinf._output_feedback else ATTENUATOR_STATE
 
 
 def pack(ctrl: SlidingModeController) -> np.ndarray:
@@ -152,17 +154,18 @@ def pack(ctrl: SlidingModeController) -> np.ndarray:
     data[INPUTS:INPUTS + len(ctrl.input_names)] = ctrl._inputs
     if mode == ATTENUATOR_NONE:
         return data
-    data[GAIN:GAIN + 8] = ctrl._gain_list
+    hinf = cast("SMCHinfController", ctrl)  # the controllers with an attenuator
+    data[GAIN:GAIN + 8] = hinf._gain_list
     if mode == ATTENUATOR_OUTPUT:
         data[FILTER_H] = math.nan            # the filter constants: set at the first sample
         data[FILTER_SUBSTEPS] = ctrl.params["filter_substeps"]
-        data[FILTER_RADIUS] = ctrl._filter_radius
-        data[FILTER_EULER] = float(ctrl._euler)
+        data[FILTER_RADIUS] = hinf._filter_radius
+        data[FILTER_EULER] = float(hinf._euler)
         data[XI:XI + 8] = st["xi"]
         m = ctrl.model
         data[FILTER:FILTER + CONSTANTS_SIZE] = pack_constants(
-            ctrl._M, ctrl._L, 1, math.nan, ctrl._euler, ctrl._nonlinear, ctrl._s11,
-            ctrl._k_m2, ctrl._s12, *ctrl._eta_ab, m.c)
+            hinf._M, hinf._L, 1, math.nan, hinf._euler, hinf._nonlinear, hinf._s11,
+            hinf._k_m2, hinf._s12, *hinf._eta_ab, m.c)
     return data
 
 

@@ -39,10 +39,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from typing import Any, ClassVar, cast
 
 import numpy as np
 
+from .component import Component
 from .controller_base import Parameter, SampledController
 
 __all__ = ["Controller", "sampled_controller", "SampledController", "Parameter", "Values",
@@ -176,6 +177,8 @@ class Controller(SampledController):
     start: Mapping[str, float] = {}
     state: Mapping[str, Any] = {}
     feedthrough: Mapping[str, Iterable[str]] | bool = True
+    #: ``feedthrough`` checked: output -> the inputs it depends on (set per subclass)
+    _feedthrough: ClassVar[dict[str, frozenset[str]]]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -235,8 +238,7 @@ class Controller(SampledController):
 
     def _reset(self, start_time: float) -> None:
         self._time = start_time
-        self._state = {k: (np.array(v, dtype=float) if not np.isscalar(v) else float(v))
-                       for k, v in type(self).state.items()}
+        self._state = {k: _state_value(v) for k, v in type(self).state.items()}
 
     def set_time(self, time: float) -> None:
         """Set the time of the next evaluation (the master calls it at each sample instant).
@@ -286,8 +288,7 @@ class Controller(SampledController):
             if not isinstance(x_next, Mapping) or set(x_next) != set(self._state):
                 raise ValueError(f"{self.name}: the law returned the next state {x_next!r}; "
                                  f"expected a mapping of {sorted(self._state)}")
-            self._state = {k: (np.array(v, dtype=float) if not np.isscalar(v) else float(v))
-                           for k, v in x_next.items()}
+            self._state = {k: _state_value(v) for k, v in x_next.items()}
         self._time = time + step_size
 
     def get_state(self) -> dict[str, Any]:
@@ -296,7 +297,7 @@ class Controller(SampledController):
         snap["time"] = self._time
         return snap
 
-    def set_state(self, state: dict[str, Any]) -> None:
+    def set_state(self, state: object) -> None:
         """Restore a snapshot of :meth:`get_state`.
 
         Parameters
@@ -305,7 +306,7 @@ class Controller(SampledController):
             What :meth:`get_state` returned.
         """
         super().set_state(state)
-        self._time = state.get("time", self._time)
+        self._time = cast(dict[str, Any], state).get("time", self._time)
 
     def describe(self) -> dict[str, Any]:
         """The parameters, units and source file (for the run's metadata).
@@ -340,6 +341,12 @@ class Controller(SampledController):
         lines += [f"  parameter {n}{unit(n)} = {p.default!r}" for n, p in cls.PARAMETERS.items()]
         lines += [f"  state {n}{unit(n)} = {v!r}" for n, v in cls.state.items()]
         return "\n".join(lines)
+
+
+def _state_value(v: Any) -> np.ndarray | float:
+    """A state entry as the law sees it: a float, or a float array (not a scalar)."""
+    scalar = np.isscalar(v)  # (kept a bool: not narrowing v to numpy's scalar types)
+    return float(v) if scalar else np.array(v, dtype=float)
 
 
 def _feedthrough(owner: str, spec: Any, inputs: tuple[str, ...],
@@ -420,7 +427,7 @@ def sampled_controller(inputs: Iterable[str], outputs: Iterable[str],
     return decorate
 
 
-def describe_class(cls: type) -> str:
+def describe_class(cls: type[Component]) -> str:
     """The ports and parameters of a component class, as text (``cosim info mypd:PD``).
 
     Parameters
@@ -437,7 +444,8 @@ def describe_class(cls: type) -> str:
     """
     if isinstance(cls, type) and issubclass(cls, Controller):
         return cls.interface()
-    comp = cls("c")
+    construct: Callable[..., Component] = cls  # the Python components' convention
+    comp = construct("c")
     doc = (cls.__doc__ or "").strip().splitlines()
     lines = [f"{cls.__name__}: {doc[0]}" if doc else cls.__name__]
     lines += [f"  input  {n} (start {comp.input_start.get(n, 0.0):g})" for n in comp.input_names]

@@ -29,7 +29,7 @@ import copy
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar, cast
 
 import numpy as np
 
@@ -154,6 +154,8 @@ class SampledController(Component, abc.ABC):
     """
 
     PARAMETERS: Mapping[str, Parameter] = {}
+    #: Whether :meth:`evaluate_into` writes :meth:`_output_values` (set per subclass)
+    _values_first: ClassVar[bool]
 
     def __init__(self, name: str, *, sample_period: float | None = None,
                  **parameters: Any) -> None:
@@ -234,7 +236,7 @@ class SampledController(Component, abc.ABC):
         # (an MRO look-up: ABCMeta's issubclass is not ready inside __init_subclass__)
         cls._values_first = owner["_outputs"] in owner["_output_values"].__mro__
 
-    def _output_values(self, inputs: np.ndarray) -> Sequence[float]:
+    def _output_values(self, inputs: np.ndarray) -> Sequence[float] | np.ndarray:
         """The outputs as a sequence of floats (default: :meth:`_outputs`); a subclass
         may return a list here and build its array in :meth:`_outputs` from it, which
         spares :meth:`evaluate_into` an array per sample."""
@@ -248,10 +250,11 @@ class SampledController(Component, abc.ABC):
         """Return a deep copy of the internal state and the current inputs."""
         return {"state": copy.deepcopy(self._state), "inputs": self._inputs.copy()}
 
-    def set_state(self, state: dict[str, Any]) -> None:
+    def set_state(self, state: object) -> None:
         """Restore a snapshot returned by :meth:`get_state`."""
-        self._state = copy.deepcopy(state["state"])
-        self._inputs = np.array(state["inputs"], dtype=float)
+        snapshot = cast(dict[str, Any], state)  # what get_state returns
+        self._state = copy.deepcopy(snapshot["state"])
+        self._inputs = np.array(snapshot["inputs"], dtype=float)
 
     # -- helpers --------------------------------------------------------------------
 

@@ -225,8 +225,8 @@ def build_fmu(model_dir: str | Path, out_dir: str | Path, fmi_version: int = 2) 
     binaries, suffix = _platform(fmi_version)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f".{spec.name}-", dir=out_dir) as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix=f".{spec.name}-", dir=out_dir) as tmp_name:
+        tmp = Path(tmp_name)
         files = _stage_sources(model_dir, spec, fmi_version, tmp / "sources")
         lib = tmp / f"{spec.name}{suffix}"
         _compile(compiler, tmp / "sources", files, lib)

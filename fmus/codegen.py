@@ -147,9 +147,9 @@ def _row(v: Variable, fmi_version: int) -> str:
     scalar = v.start if isinstance(v.start, (int, float)) else None
     array = f"START_{v.cname}" if isinstance(v.start, tuple) else "NULL"
     text, size = "NULL", 0
-    if v.type == "String" and has_start:
+    if v.type == "String" and isinstance(v.start, str):
         text = _c_string(v.start.encode("utf-8"))
-    elif v.type == "Binary" and has_start:
+    elif v.type == "Binary" and isinstance(v.start, str):
         data = bytes.fromhex(v.start)
         text, size = _c_string(data), len(data)
     return (f'    {{"{v.name}", {v.vr}, {_VT[_storage(v, fmi_version)]}, {_CA[v.causality]}, {_VA[v.variability]}, '
@@ -234,12 +234,12 @@ def _type_attrs(v: Variable, fmi_version: int, index_of: dict) -> dict:
         a["unit"] = v.unit
     if v.type in ("String", "Binary"):
         if fmi_version == 2 and v.start is not None:
-            a["start"] = v.start
+            a["start"] = str(v.start)
         if v.type == "Binary":
             a["maxSize"] = str(TEXT_CAPACITY)
     elif isinstance(v.start, tuple):
         a["start"] = " ".join(_num(x) for x in v.start)
-    elif v.start is not None:
+    elif isinstance(v.start, (int, float)):  # numeric types: a number
         a["start"] = ("true" if v.start else "false") if v.type == "Boolean" else _num(v.start)
     if v.min is not None:
         a["min"] = _num(v.min)
@@ -373,7 +373,7 @@ def _fmi3(spec: ModelSpec) -> ET.Element:
         for d in v.dimensions:
             ET.SubElement(el, "Dimension", start=str(d))
         if v.type in ("String", "Binary") and v.start is not None:
-            ET.SubElement(el, "Start", value=v.start)
+            ET.SubElement(el, "Start", value=str(v.start))
     ms = ET.SubElement(root, "ModelStructure")
     for v in spec.variables:
         if v.causality == "output":

@@ -111,7 +111,7 @@ class Variable:
     variability: str
     type: str
     unit: str
-    start: float | None
+    start: float | str | tuple | None
     min: float | None
     max: float | None
     description: str
@@ -192,7 +192,7 @@ class ModelSpec:
     def states(self) -> list[Variable]:
         """Continuous states in the order of their derivatives."""
         by_name = {v.name: v for v in self.variables}
-        return [by_name[d.derivative_of] for d in self.derivatives]
+        return [by_name[d.derivative_of] for d in self.variables if d.derivative_of]
 
     @property
     def derivatives(self) -> list[Variable]:
@@ -224,6 +224,14 @@ def _number(path: Path, key: str, value: object, kind: str) -> float | None:
     if isinstance(value, float) and math.isnan(value):
         raise _err(path, key, "expected a number, not NaN", value)
     return value
+
+
+def _given_number(path: Path, key: str, value: object, kind: str) -> float:
+    """:func:`_number` of a value that must be given."""
+    number = _number(path, key, value, kind)
+    if number is None:
+        raise _err(path, key, f"expected a number ({kind})", value)
+    return number
 
 
 def _variable(path: Path, i: int, raw: dict, enumerations: dict) -> Variable:
@@ -313,7 +321,7 @@ def _declared_type(path: Path, key: str, raw: object, vtype: str,
     if raw not in enumerations:
         raise _err(path, f"{key}.declared_type", f"an Enumeration needs the name of a type of "
                    f"[enumerations] ({', '.join(enumerations) or 'none declared'})", raw)
-    return raw
+    return str(raw)
 
 
 def _enumerations(path: Path, raw: object) -> dict:
@@ -380,7 +388,7 @@ def _scalar_start(path: Path, key: str, raw: object, vtype: str) -> float | str:
         elif len(raw.encode("utf-8")) >= TEXT_CAPACITY:
             raise _err(path, key, f"at most {TEXT_CAPACITY - 1} bytes (UTF-8)", raw)
         return raw
-    value = _number(path, key, raw, "start value")
+    value = _given_number(path, key, raw, "start value")
     if vtype in _INT_RANGE:
         lo, hi = _INT_RANGE[vtype]
         if not float(value).is_integer() or not lo <= value <= hi:
@@ -412,7 +420,8 @@ def _solver_variables(path: Path, solver: dict, taken: set[int]) -> list[Variabl
     vr = solver.get("first_vr", max(taken | {0}) + 1)
     out = []
     for name, default in SOLVER_DEFAULTS.items():
-        value = _number(path, f"solver.{name}", solver.get(name, default), "solver setting")
+        value = _given_number(path, f"solver.{name}", solver.get(name, default),
+                              "solver setting")
         if not value > 0:
             raise _err(path, f"solver.{name}", "expected a value > 0", value)
         if vr in taken:
@@ -440,7 +449,7 @@ def _check_model(path: Path, name: str, variables: list[Variable], units: dict) 
         if v.unit and v.unit not in units:
             raise _err(path, f"variable {v.name}.unit", "unit not declared in [units]", v.unit)
     names = {v.name: v for v in variables}
-    derivative_of = {}
+    derivative_of: dict[str, str] = {}
     for v in variables:
         if v.derivative_of:
             target = names.get(v.derivative_of)
