@@ -35,6 +35,7 @@ Examples
 from __future__ import annotations
 
 import hashlib
+import os
 import pathlib
 import re
 import tomllib
@@ -199,7 +200,7 @@ def _included(doc: Mapping, folder: pathlib.Path) -> pathlib.Path | None:
     return p if p.is_file() else None
 
 
-def scan(path: str | pathlib.Path) -> list[ScannedFile]:
+def scan(path: str | os.PathLike[str]) -> list[ScannedFile]:
     """The file and the files it includes (a sweep's ``base``), each with its code entries.
 
     Parameters
@@ -226,6 +227,7 @@ def scan(path: str | pathlib.Path) -> list[ScannedFile]:
             out.append(ScannedFile(str(p), "" if data is None else hashlib.sha256(data)
                                    .hexdigest(), error=doc))
             continue
+        assert data is not None  # a document was parsed from it
         include = _included(doc, p.parent)
         folders = [p.parent] + ([include.parent] if include is not None else [])
         entries: list[CodeEntry] = []

@@ -131,8 +131,10 @@ class EffectChain:
         """Restore a state returned by :meth:`get_state`."""
         buffer, rng, self._noise_n, self._noise = state
         if buffer is not None:
+            assert self._buffer is not None  # saved from this chain: it has a delay line
             self._buffer[:] = buffer
         if rng is not None:
+            assert self._rng is not None  # saved from this chain: it has noise
             self._rng.bit_generator.state = rng
 
     def commit(self, n: int, raw: float) -> None:

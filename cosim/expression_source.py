@@ -17,6 +17,7 @@ With ``floats=True`` it writes the floating-point form evaluated at run time
 from __future__ import annotations
 
 import ast
+from typing import cast
 
 __all__ = ["unparse"]
 
@@ -58,7 +59,7 @@ def _pieces(node: ast.AST, floats: bool) -> tuple[int, list]:
             out += [f" {_COMPARE[type(op)]} ", (right, _CMP + 1)]
         return _CMP, out
     if isinstance(node, ast.Call):
-        out = [node.func.id, "("]
+        out = [cast(ast.Name, node.func).id, "("]  # calls of named functions only (parsed)
         for i, arg in enumerate(node.args):
             out += [", "] * (i > 0) + [(arg, _TEST)]
         return _ATOM, out + [")"]

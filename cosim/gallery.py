@@ -106,9 +106,9 @@ class GalleryEntry:
         if self.kind == "overlay":
             return [out / f for f in scenario.figure_files()]
         files = []
-        for name, result in results.items():
+        for name, run_result in results.items():
             run = scenario if name == "base" else scenario.with_variant(name)
-            files += plot_scenario(scenario.spec.plots, {run.label: result}, out,
+            files += plot_scenario(scenario.spec.plots, {run.label: run_result}, out,
                                    title=scenario.title, suffix=f"_{name}",
                                    title_suffix=f" [{run.label} only]")
         return files

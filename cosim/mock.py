@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 
@@ -104,5 +105,5 @@ class MockComponent(Component):
         return (self._u.copy(), self._latched.copy(), self._t)
 
     def set_state(self, state: object) -> None:
-        u, latched, t = state  # type: ignore[misc]
+        u, latched, t = cast(tuple[np.ndarray, np.ndarray, float], state)  # get_state's
         self._u, self._latched, self._t = u.copy(), latched.copy(), t

@@ -121,7 +121,7 @@ def result_signal_info(results: Mapping[str, RunResult],
     out: dict[str, SignalInfo] = {}
     for r in results.values():
         declared = r.metadata.get("signals", {}) if isinstance(r.metadata, Mapping) else {}
-        for col in r.data.dtype.names:
+        for col in r.data.dtype.names or ():
             if col == "time" or col in out:
                 continue
             default = col.partition(".")[2] or col
@@ -249,7 +249,7 @@ def _numeric_panels(results: Mapping[str, RunResult],
     log); a panel of texts only is left out, and if nothing is left one panel of
     ``time`` is drawn."""
     def is_text(sig: str) -> bool:
-        return any(sig in r.data.dtype.names and r.data.dtype[sig] == object
+        return any(sig in (r.data.dtype.names or ()) and r.data.dtype[sig] == object
                    for r in results.values())
 
     texts = sorted({sig for p in panels for sig in p if is_text(sig)})

@@ -39,6 +39,7 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
+import os
 import pathlib
 import re
 import sys
@@ -262,7 +263,8 @@ def _local_target(module: str, is_path: bool, base_dir: pathlib.Path | None, key
     return None
 
 
-def local_sources(text: str, base_dir: str | pathlib.Path | None) -> list[pathlib.Path]:
+def local_sources(text: str,
+                  base_dir: str | os.PathLike[str] | None) -> list[pathlib.Path]:
     """The Python files that resolving ``text`` against ``base_dir`` would run, other
     than installed modules: the file of a path, the module or every ``.py`` file of the
     package folder beside ``base_dir``.  Nothing is imported.

@@ -72,7 +72,8 @@ def whole_multiple(x: float, unit: float) -> int | None:
 
 def _edits(a: str, b: str) -> int:
     """Edits (insertion, deletion, substitution, swap of neighbours) from ``a`` to ``b``."""
-    prev2, prev = None, list(range(len(b) + 1))
+    prev2: list[int] = []  # the row before prev (from the third row on)
+    prev = list(range(len(b) + 1))
     for i, ca in enumerate(a, 1):
         row = [i]
         for j, cb in enumerate(b, 1):

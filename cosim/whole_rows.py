@@ -24,10 +24,12 @@ child died.  A file still being written (its lock held) is never changed.
 from __future__ import annotations
 
 import errno
+import importlib
 import json
 import logging
 import os
 import pathlib
+from types import ModuleType
 
 __all__ = ["repair_csv", "repair_run", "hold_writer_lock", "writer_alive", "whole_rows_end",
            "KILLED"]
@@ -38,8 +40,9 @@ KILLED = "killed"
 
 log = logging.getLogger(__name__)
 
+fcntl: ModuleType | None
 try:
-    import fcntl
+    fcntl = importlib.import_module("fcntl")
 except ImportError:  # pragma: no cover - not POSIX: no locks, every writer taken as gone
     fcntl = None
 

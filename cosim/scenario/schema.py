@@ -210,10 +210,11 @@ def _timing(c: Checker, name: str, t: Mapping, step: float) -> dict[str, Any]:
     if "jitter" in t:
         if sp is None:
             raise c.error("jitter needs a sample_period", f"{where}.jitter", t["jitter"])
-        jitter_steps = whole_multiple(t["jitter"], step)
-        if jitter_steps is None:
+        multiple = whole_multiple(t["jitter"], step)
+        if multiple is None:
             raise c.error(f"the jitter must be a whole multiple of the communication step "
                           f"({step!r})", f"{where}.jitter", t["jitter"])
+        jitter_steps = multiple
     start = c.table(t.get("start", {}), f"{where}.start")
     # an integer stays an integer (an Integer/Enumeration input takes 2, not 2.0), a
     # Boolean input takes true/false, an FMI 3 array a list, a String a string; the

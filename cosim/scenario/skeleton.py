@@ -121,7 +121,8 @@ def scenario_skeleton(fmu: str | os.PathLike, scenario_path: str | os.PathLike,
             raise ConfigError(f"cannot construct {controller} with its default parameters "
                               f"({exc})", key="--controller", value=controller) from None
         c_in, c_out = tuple(probe.input_names), tuple(probe.output_names)
-    conns, loose = [], []
+    conns: list[str] = []
+    loose: list[str] = []
     if ctrl is not None:
         for n in c_in:
             (conns if n in outputs else loose).append(

@@ -165,6 +165,7 @@ class Criterion:
             return False
         if self.below is not None:
             return value < self.below
+        assert self.above is not None  # a criterion has a bound (checked when read)
         return value > self.above
 
     def describe(self) -> str:
@@ -459,7 +460,8 @@ def _check_references(c: Checker, axes, set_overrides, variants, derived) -> Non
     for where, pairs in [("set", set_overrides)] + [(f"variant {v.name!r} set", v.overrides)
                                                     for v in variants]:
         for k, val in pairs:
-            if _is_ref(val) and REFERENCE_RE.match(val).group(1) not in known:
+            ref = REFERENCE_RE.match(val) if _is_ref(val) else None
+            if ref is not None and ref.group(1) not in known:
                 raise c.error("refers to a key that is neither an axis, a [set] key nor set by "
                               "every variant", f"{where}.{k}", val)
 

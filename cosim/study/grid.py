@@ -80,7 +80,7 @@ def expand_grid(config: SweepConfig) -> list[GridPoint]:
     """
     groups = _groups(config)
     ranges = [range(len(config.axes[g[0]].values)) for g in groups]
-    points = []
+    points: list[GridPoint] = []
     for variant in config.variants:
         for combo in itertools.product(*ranges):
             values: list[Any] = [None] * len(config.axes)

@@ -1,0 +1,133 @@
+"""The checks of pyproject.toml that `.ci/run` runs before the tests (docs/architecture.md,
+"Checks"): ruff, mypy and the import layers (import-linter), and the layering they keep:
+fmus imports no cosim, cosim imports no controllers, each with compatible re-exports."""
+
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+PACKAGES = ("cosim", "controllers", "fmus")
+
+
+def _tool(name: str) -> str:
+    path = shutil.which(name)
+    if path is None:
+        pytest.skip(f"{name} is not installed (pip install -e .[test])")
+    return path
+
+
+def _env(pythonpath: pathlib.Path) -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(pythonpath)}
+
+
+def test_ci_runs_ruff_mypy_and_the_import_layers_before_the_tests():
+    lines = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines()
+             if ln.strip() and not ln.lstrip().startswith("#")]
+    install = next(i for i, ln in enumerate(lines) if "pip install -e" in ln)
+    tests = next(i for i, ln in enumerate(lines) if ln.endswith("python -m pytest"))
+    checks = lines[install + 1:tests]
+    assert checks == ["ruff check .", "mypy", "lint-imports"], checks
+
+
+def test_the_checks_tools_are_in_the_test_extra():
+    import tomllib
+
+    test_extra = tomllib.loads((ROOT / "pyproject.toml").read_text())[
+        "project"]["optional-dependencies"]["test"]
+    names = {d.split(">")[0].split("=")[0].split("[")[0].strip() for d in test_extra}
+    assert {"ruff", "mypy", "import-linter"} <= names
+
+
+def test_ruff_finds_nothing():
+    run = subprocess.run([_tool("ruff"), "check", "--no-cache", "."], cwd=ROOT,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+
+
+@pytest.mark.slow
+def test_mypy_finds_nothing():
+    run = subprocess.run([_tool("mypy")], cwd=ROOT, capture_output=True, text=True,
+                         timeout=1800, env=_env(ROOT))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.stdout.startswith("Success: no issues found")
+
+
+def test_the_import_layers_hold():
+    run = subprocess.run([_tool("lint-imports")], cwd=ROOT, capture_output=True, text=True,
+                         timeout=600, env=_env(ROOT))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "Contracts: 5 kept, 0 broken." in run.stdout
+
+
+def _copy_of_the_packages(tmp_path: pathlib.Path) -> pathlib.Path:
+    """The three packages' Python files and pyproject.toml, in a folder of their own."""
+    for package in PACKAGES:
+        for src in (ROOT / package).rglob("*.py"):
+            dst = tmp_path / src.relative_to(ROOT)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
+    shutil.copyfile(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    return tmp_path
+
+
+@pytest.mark.parametrize("module, upward, contract", [
+    ("cosim/master/plan.py", "import cosim.study.sweep",
+     "layers: study > scenario > master > component > errors"),
+    ("cosim/component.py", "from cosim.master import Master",
+     "layers: study > scenario > master > component > errors"),
+    ("fmus/spec.py", "from cosim.errors import StepFailed",
+     "the FMU toolchain imports neither the master nor the controllers"),
+    ("cosim/results.py", "import controllers.smc",
+     "the master does not import the controllers (they build on it)"),
+])
+def test_an_upward_import_breaks_its_contract(tmp_path, module, upward, contract):
+    copy = _copy_of_the_packages(tmp_path)
+    path = copy / module
+    path.write_text(path.read_text() + f"\n\ndef _upward():\n    {upward}\n")
+    run = subprocess.run([_tool("lint-imports"), "--no-cache"], cwd=copy, capture_output=True,
+                         text=True, timeout=600, env=_env(copy))
+    assert run.returncode == 1, run.stdout + run.stderr
+    out = " ".join(run.stdout.split())  # (rich wraps long contract names)
+    assert f"{contract} BROKEN" in out, out
+    assert "0 broken" not in out
+
+
+def test_the_fmu_toolchain_loads_no_cosim_and_no_controllers():
+    code = ("import sys, fmus.build, fmus.cli, fmus.codegen, fmus.errors, fmus.scaffold, "
+            "fmus.spec; print(sorted(m for m in sys.modules "
+            "if m.split('.')[0] in ('cosim', 'controllers')))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600, env=_env(ROOT), check=True)
+    assert run.stdout.strip() == "[]"
+
+
+def test_cosim_controller_api_loads_no_controllers():
+    code = ("import sys, cosim; cosim.SampledController; cosim.sampled_controller; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'controllers'))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600, env=_env(ROOT), check=True)
+    assert run.stdout.strip() == "[]"
+
+
+def test_the_toolchain_errors_are_cosim_errors(tmp_path):
+    import cosim
+    import cosim.errors
+    import fmus.errors
+    from controllers import base
+    from fmus.spec import load_spec
+
+    for name in ("CosimError", "UserError", "ConfigError", "FMULoadError", "BuildError"):
+        assert getattr(cosim.errors, name) is getattr(fmus.errors, name)
+    (tmp_path / "variables.toml").write_text('[model]\nname = "M"\n[[variable]]\nname = 1\n')
+    with pytest.raises(cosim.errors.ConfigError) as caught:  # what `except` code catches
+        load_spec(tmp_path)
+    assert isinstance(caught.value, cosim.errors.UserError)  # the CLI: one line, exit 2
+    assert str(tmp_path / "variables.toml") in str(caught.value)
+    assert base.SampledController is cosim.SampledController
+    assert base.Parameter is cosim.Parameter
+    assert issubclass(cosim.errors.StepFailed, fmus.errors.CosimError)
