@@ -17,6 +17,7 @@ With ``floats=True`` it writes the floating-point form evaluated at run time
 from __future__ import annotations
 
 import ast
+from typing import cast
 
 __all__ = ["unparse"]
 
@@ -54,11 +55,11 @@ def _pieces(node: ast.AST, floats: bool) -> tuple[int, list]:
         return prec, [(node.left, prec), f" {symbol} ", (node.right, prec + 1)]
     if isinstance(node, ast.Compare):
         out: list = [(node.left, _CMP + 1)]
-        for op, right in zip(node.ops, node.comparators):
+        for op, right in zip(node.ops, node.comparators, strict=True):
             out += [f" {_COMPARE[type(op)]} ", (right, _CMP + 1)]
         return _CMP, out
     if isinstance(node, ast.Call):
-        out = [node.func.id, "("]
+        out = [cast(ast.Name, node.func).id, "("]  # calls of named functions only (parsed)
         for i, arg in enumerate(node.args):
             out += [", "] * (i > 0) + [(arg, _TEST)]
         return _ATOM, out + [")"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 
@@ -64,7 +65,7 @@ class MockComponent(Component):
         self.feedthrough = bool(feedthrough)
         self.input_start = {n: float(input_start) for n in self.input_names}
         self.direct_feedthrough = (
-            {o: frozenset([i]) for o, i in zip(self.output_names, self.input_names)}
+            {o: frozenset([i]) for o, i in zip(self.output_names, self.input_names, strict=False)}
             if self.feedthrough else {})
         self.nan_at = nan_at
         self.calls: list[tuple] = []
@@ -104,5 +105,5 @@ class MockComponent(Component):
         return (self._u.copy(), self._latched.copy(), self._t)
 
     def set_state(self, state: object) -> None:
-        u, latched, t = state  # type: ignore[misc]
+        u, latched, t = cast(tuple[np.ndarray, np.ndarray, float], state)  # get_state's
         self._u, self._latched, self._t = u.copy(), latched.copy(), t

@@ -27,18 +27,15 @@ display.
 from __future__ import annotations
 
 import logging
-
 import pathlib
 from collections.abc import Mapping, Sequence
 
 import matplotlib
+import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-import numpy as np
-
-from .chatter import (DRAW_STYLES, RUN_LAYOUTS, chatters, mean_window, moving_envelope,
-                      moving_mean)
+from .chatter import DRAW_STYLES, RUN_LAYOUTS, chatters, mean_window, moving_envelope, moving_mean
 from .errors import ConfigError
 from .results import RunResult, _inline_figure_class
 from .signals import SignalInfo, info_from_dict, merge_info
@@ -124,7 +121,7 @@ def result_signal_info(results: Mapping[str, RunResult],
     out: dict[str, SignalInfo] = {}
     for r in results.values():
         declared = r.metadata.get("signals", {}) if isinstance(r.metadata, Mapping) else {}
-        for col in r.data.dtype.names:
+        for col in r.data.dtype.names or ():
             if col == "time" or col in out:
                 continue
             default = col.partition(".")[2] or col
@@ -204,7 +201,7 @@ def signal_figure(results: Mapping[str, RunResult], panels: Sequence[Sequence[st
         axes = fig.subplots(len(panels), len(columns), sharex=True, sharey="row",
                             squeeze=False)
         for c, shown in enumerate(columns):
-            for k, (ax, signals) in enumerate(zip(axes[:, c], panels)):
+            for k, (ax, signals) in enumerate(zip(axes[:, c], panels, strict=True)):
                 notes.update(dict.fromkeys(_draw_panel(ax, shown, signals, info, window,
                                                        multi, styles)))
                 if c == 0:
@@ -252,7 +249,7 @@ def _numeric_panels(results: Mapping[str, RunResult],
     log); a panel of texts only is left out, and if nothing is left one panel of
     ``time`` is drawn."""
     def is_text(sig: str) -> bool:
-        return any(sig in r.data.dtype.names and r.data.dtype[sig] == object
+        return any(sig in (r.data.dtype.names or ()) and r.data.dtype[sig] == object
                    for r in results.values())
 
     texts = sorted({sig for p in panels for sig in p if is_text(sig)})

@@ -23,9 +23,8 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-from cosim.errors import BuildError, ConfigError, FMULoadError
-
 from . import codegen
+from .errors import BuildError, ConfigError, FMULoadError
 from .spec import load_spec
 
 __all__ = ["build_fmu", "build_all", "build_cached", "locate", "list_models", "find_compiler",
@@ -226,8 +225,8 @@ def build_fmu(model_dir: str | Path, out_dir: str | Path, fmi_version: int = 2) 
     binaries, suffix = _platform(fmi_version)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f".{spec.name}-", dir=out_dir) as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix=f".{spec.name}-", dir=out_dir) as tmp_name:
+        tmp = Path(tmp_name)
         files = _stage_sources(model_dir, spec, fmi_version, tmp / "sources")
         lib = tmp / f"{spec.name}{suffix}"
         _compile(compiler, tmp / "sources", files, lib)

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import logging
 import weakref
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -47,7 +48,7 @@ class SavedRun:
     values: np.ndarray
     previous: np.ndarray
     inputs: list[np.ndarray]
-    jitter_states: dict[int, dict]
+    jitter_states: dict[int, Mapping[str, Any]]
     next_instant: list[int]
     sample_count: list[int]
     due: list[bool]
@@ -132,7 +133,8 @@ class RunState:
         self.rewinds: list[int] = []                 # recorder rows restored to, in order
         self.started: list[Component] = []
         self.terminated = False
-        self.status, self.message, self.failure_time = "ok", "", None
+        self.status, self.message = "ok", ""
+        self.failure_time: float | None = None
         self.error: CosimError | None = None
         self.wall = 0.0
 
@@ -175,15 +177,15 @@ class RunState:
         self.n = saved.n
         self.values[:] = saved.values
         self.previous[:] = saved.previous
-        for u, u_saved in zip(self.inputs, saved.inputs):
+        for u, u_saved in zip(self.inputs, saved.inputs, strict=True):
             u[:] = u_saved
         for i, state in saved.jitter_states.items():
             self.jitter_rngs[i][1].bit_generator.state = state
         self.next_instant[:] = saved.next_instant
         self.sample_count[:] = saved.sample_count
         self.due[:] = saved.due
-        for e, state in zip(self.all_effects, saved.chain_states):
-            e.chain.set_state(state)
+        for e, chain_state in zip(self.all_effects, saved.chain_states, strict=True):
+            e.chain.set_state(chain_state)
         for i, b in saved.delay_buffers.items():
             self.delay_buffers[i][:] = b
         self.delay_counts.update(saved.delay_counts)
@@ -229,7 +231,7 @@ class MasterSnapshot:
     Usable as a context manager (``with master.snapshot() as s: ...`` releases it).
     """
 
-    def __init__(self, master: "Master", run: RunState, states: list[tuple[Component, object]],
+    def __init__(self, master: Master, run: RunState, states: list[tuple[Component, object]],
                  saved: SavedRun) -> None:
         self._master = master
         self._run = run
@@ -251,7 +253,7 @@ class MasterSnapshot:
         """Free the component states it holds (idempotent); it cannot be restored after."""
         self._finalizer()
 
-    def __enter__(self) -> "MasterSnapshot":
+    def __enter__(self) -> MasterSnapshot:
         return self
 
     def __exit__(self, *exc: object) -> None:

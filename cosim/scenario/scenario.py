@@ -17,8 +17,8 @@ from typing import Any
 from ..errors import ConfigError, CosimError, UserError
 from ..results import RunResult
 from ..streaming import ResultStream, ResultWriteError
-from ..watchdog import Deadline, watchdog_policy
 from ..toml_errors import integer_too_long
+from ..watchdog import Deadline, watchdog_policy
 from .build import build_master
 from .overrides import apply_overrides
 from .schema import ScenarioSpec, validate
@@ -110,6 +110,12 @@ class Scenario:
     """
 
     __slots__ = ("_doc", "file", "base_dir", "variant", "spec", "_overrides")
+    _doc: str
+    file: str | None
+    base_dir: str
+    variant: str | None
+    spec: ScenarioSpec
+    _overrides: dict[str, Any]
 
     def __init__(self, document: Mapping, *, file: str | None = None,
                  base_dir: str | pathlib.Path = ".", variant: str | None = None,
@@ -146,11 +152,11 @@ class Scenario:
     @classmethod
     def from_dict(cls, document: Mapping, *, base_dir: str | pathlib.Path = ".",
                   file: str | None = None, overrides: Mapping[str, Any] | None = None) \
-            -> "Scenario":
+            -> Scenario:
         """Validate a scenario given as a dict (the parsed TOML structure)."""
         return cls(document, file=file, base_dir=base_dir, overrides=overrides)
 
-    def with_overrides(self, overrides: Mapping[str, Any]) -> "Scenario":
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A new scenario with dotted overrides (``{"simulation.stop": 2.0}``) applied."""
         return Scenario(self._doc_raw(), file=self.file, base_dir=self.base_dir,
                         variant=self.variant, overrides=overrides)
@@ -175,7 +181,7 @@ class Scenario:
         """Names of the variants, in file order."""
         return tuple(self.spec.variants)
 
-    def with_variant(self, name: str) -> "Scenario":
+    def with_variant(self, name: str) -> Scenario:
         """The scenario with variant ``name`` applied."""
         if name not in self.spec.variants:
             raise ConfigError(f"unknown variant; variants: {', '.join(self.variants) or '(none)'}",
@@ -279,17 +285,18 @@ class Scenario:
             with Deadline(self.spec.timeout, on_hang=watchdog_policy()):
                 result = run_master(master, progress, desc=self.label)
         except CosimError as exc:
-            result = getattr(exc, "result", None)
-            if result is not None:
-                self._finish(result, master, out_dir, plots, stream)
+            partial: RunResult | None = getattr(exc, "result", None)
+            if partial is not None:
+                self._finish(partial, master, out_dir, plots, stream)
             elif stream is not None:
                 _give_up(stream, "failed", str(exc))
             raise
         except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, the wall-clock limit
-            result = _interrupted(master, exc, stream)
-            if result is not None:
-                self._finish(result, master, out_dir, False, stream)
-                exc.result = result
+            partial = _interrupted(master, exc, stream)
+            if partial is not None:
+                self._finish(partial, master, out_dir, False, stream)
+                # a plain Ctrl-C (not a RunInterrupted) carries the partial result too
+                setattr(exc, "result", partial)  # noqa: B010
             elif stream is not None:
                 _give_up(stream, getattr(exc, "status", "interrupted"), str(exc))
             raise

@@ -109,7 +109,7 @@ def test_only_fmi_symbols_exported(two_mass_fmu, tmp_path):
                              check=True).stdout
         names = [line.split()[-1] for line in out.splitlines() if " T " in line]
         assert names and all(n.startswith(f"fmi{version}") for n in names), names
-        assert "fmi%dDoStep" % version in names and "core_do_step" not in names
+        assert f"fmi{version}DoStep" in names and "core_do_step" not in names
 
 
 def test_fmi_version_checked(tmp_path):
@@ -300,11 +300,13 @@ def test_readme_python_blocks_run(tmp_path, monkeypatch):
 
 def test_public_api_has_numpydoc_docstrings():
     import inspect
+
     import fmus.build
     import fmus.cli
     import fmus.codegen
+    import fmus.errors
     import fmus.spec
-    for module in (fmus.build, fmus.cli, fmus.codegen, fmus.spec):
+    for module in (fmus.build, fmus.cli, fmus.codegen, fmus.errors, fmus.spec):
         assert module.__doc__, module.__name__
         for name in module.__all__:
             obj = getattr(module, name)
@@ -312,6 +314,6 @@ def test_public_api_has_numpydoc_docstrings():
                 continue
             doc = inspect.getdoc(obj) or ""
             assert doc, f"{module.__name__}.{name} has no docstring"
-            params = [p for p in inspect.signature(obj).parameters if p not in ("self",)]
-            if inspect.isfunction(obj) and params:
+            if inspect.isfunction(obj) and [p for p in inspect.signature(obj).parameters
+                                            if p != "self"]:
                 assert "Parameters\n----------" in doc, f"{module.__name__}.{name}"
