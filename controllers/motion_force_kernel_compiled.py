@@ -24,10 +24,38 @@ import numba
 
 from cosim.kernel import ADVANCE, compile_function, compile_kernel
 
-from .motion_force_kernel import (AMP, EPS, G, INPUTS, K1, K2, KS1, KS2, L0, L1, LAMBDA, LAW,
-                                  LAW_BOUNDARY_LAYER, LAW_LINEAR, LITERAL, M1H, M2H,
-                                  N_INPUTS, N_OUTPUTS, OFF_CIRCLE, OK, RHO1, RHO2, R, SIZE,
-                                  STARTED, TIME, TOL, WRONG_SIZES, Z)
+from .motion_force_kernel import (
+    AMP,
+    EPS,
+    INPUTS,
+    K1,
+    K2,
+    KS1,
+    KS2,
+    L0,
+    L1,
+    LAMBDA,
+    LAW,
+    LAW_BOUNDARY_LAYER,
+    LAW_LINEAR,
+    LITERAL,
+    M1H,
+    M2H,
+    N_INPUTS,
+    N_OUTPUTS,
+    OFF_CIRCLE,
+    OK,
+    RHO1,
+    RHO2,
+    SIZE,
+    STARTED,
+    TIME,
+    TOL,
+    WRONG_SIZES,
+    G,
+    R,
+    Z,
+)
 
 __all__ = ["motion_force_kernel"]
 

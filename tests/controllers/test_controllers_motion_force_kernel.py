@@ -69,7 +69,7 @@ def test_kernel_is_bit_identical_to_the_python_methods(formulation, law):
     hs = np.repeat([1e-4, 1e-3, 1e-2, 0.1], 500)
     t = 0.0
     differing = 0
-    for k, (x, h) in enumerate(zip(xs, hs)):
+    for k, (x, h) in enumerate(zip(xs, hs, strict=True)):
         ctrl.set_time(t)
         ctrl.set_inputs(x)
         y = np.asarray(ctrl.evaluate())

@@ -106,7 +106,7 @@ def run_both(build, stop, tolerance=1e-12, max_iterations=20):
 
 def fmu_ring(path, gains, offsets):
     comps = [FMUComponent(f"f{k}", path, parameters={"g": g, "c": c})
-             for k, (g, c) in enumerate(zip(gains, offsets))]
+             for k, (g, c) in enumerate(zip(gains, offsets, strict=True))]
     n = len(comps)
     conns = [Connection(f"f{k}", "y", f"f{(k + 1) % n}", "u") for k in range(n)]
     return comps, conns
@@ -125,11 +125,11 @@ def test_linear_fmu_rings(feedthrough, gains, offsets):
     # the fixed point of y_k = g_k y_{k-1} + c_k
     G = np.prod(gains)
     y0 = offsets[0]
-    for g, c in zip(gains[1:], offsets[1:]):
+    for g, c in zip(gains[1:], offsets[1:], strict=True):
         y0 = g * y0 + c
     y0 = y0 / (1.0 - G)     # y0 = G y0 + (...): y0 of f_{n-1} feeding f0
     ys = [gains[0] * y0 + offsets[0]]
-    for g, c in zip(gains[1:], offsets[1:]):
+    for g, c in zip(gains[1:], offsets[1:], strict=True):
         ys.append(g * ys[-1] + c)
     for k, y in enumerate(ys):
         np.testing.assert_allclose(compiled[f"f{k}.y"], y, rtol=0, atol=1e-11)
