@@ -56,9 +56,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[pathlib.Path]:
     """Yield a temporary path beside ``path``; on success rename it onto ``path``.
 
     The temporary file exists (new and empty) when the block starts; writing it by
-    name (``open(tmp, "w")``, ``savefig(tmp)``) writes that file.  It keeps the final
-    name's suffix, so a writer that picks its format from the suffix picks the right
-    one.  A symlink at ``path`` is replaced, not followed.
+    name (``open(tmp, "w")``) writes that file.  Its hidden name ends in ``.tmp``, not
+    in the final name's suffix, so that a reader listing ``*.json`` or ``*.csv`` (a
+    sweep's stored points, a user's script) never takes a write in progress, or one a
+    kill cut short, for a result.  A symlink at ``path`` is replaced, not followed.
 
     Parameters
     ----------
@@ -82,8 +83,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[pathlib.Path]:
     """
     final = pathlib.Path(path)
     while True:
-        tmp = final.with_name(f".{final.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-                              f"{final.suffix}")
+        tmp = final.with_name(f".{final.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
         try:
             os.close(create_new(tmp))
             break

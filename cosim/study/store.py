@@ -111,5 +111,6 @@ class PointStore:
 
     def keys(self) -> set[str]:
         """Keys of every stored record (not the hidden temporary files of a write in
-        progress or cut short: ``.KEY.json.PID.XXXX.tmp.json``)."""
+        progress or cut short, ``.KEY.json.PID.XXXX.tmp``, from older versions
+        ``.KEY.json.PID.XXXX.tmp.json``)."""
         return {p.stem for p in self.root.glob("*.json") if not p.name.startswith(".")}

@@ -128,6 +128,9 @@ def test_plot_options_are_checked_and_presentation_only():
 
 @pytest.fixture
 def figures(monkeypatch):
+    """The figures `cosim run` saves, read back in this process: the run is not
+    supervised (a forked child's figures would be saved in the child)."""
+    monkeypatch.setattr("cosim.supervisor.ENABLED", False)
     saved = []
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
                         lambda self, path, **kw: saved.append((pathlib.Path(path).name, self)))

@@ -89,9 +89,12 @@ def test_the_temporary_file_never_follows_a_symlink(tmp_path):
         tmp.write_text("new\n")
     assert (tmp_path / "link").read_text() == "new\n" and not (tmp_path / "link").is_symlink()
     assert outside.read_text() == "precious\n"
-    with atomic_path(tmp_path / "fig.svg") as tmp:
-        assert tmp.suffix == ".svg"  # savefig picks the format from it
-        tmp.write_text("<svg/>")
+    with atomic_path(tmp_path / "point.json") as tmp:
+        # no reader listing *.json takes a write in progress (or cut short) for a result
+        assert tmp.name.startswith(".point.json.") and tmp.suffix == ".tmp"
+        assert list(tmp_path.glob("*.json")) == []
+        tmp.write_text("{}")
+    assert [p.name for p in tmp_path.glob("*.json")] == ["point.json"]
 
 
 def test_an_appended_log_replaces_a_symlink(tmp_path):
