@@ -273,7 +273,7 @@ def set_current(region: SharedRegion | None) -> None:
     _REGION = region
 
 
-def crumbs() -> memoryview:
+def crumbs() -> memoryview[float]:
     """The breadcrumb words (a float64 memoryview): write ``[CODE]`` and ``[TIME]``
     before an FMU call.  Private memory outside a supervised child."""
     return _REGION.floats if _REGION is not None else _PRIVATE
