@@ -42,7 +42,8 @@ import threading
 import time
 import weakref
 from array import array
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -66,10 +67,10 @@ log = logging.getLogger(__name__)
 
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 
-_ACTIVE: "weakref.WeakSet[ResultStream]" = weakref.WeakSet()
+_ACTIVE: weakref.WeakSet[ResultStream] = weakref.WeakSet()
 
 
-def active_streams() -> list["ResultStream"]:
+def active_streams() -> list[ResultStream]:
     """The streams open in this process (the watchdog finishes them before exiting).
 
     Returns
@@ -141,7 +142,7 @@ def format_rows(block: np.ndarray, text_columns: dict[int, str] | None = None) -
     if not len(block):
         return b""
     if text_columns:
-        rows = [[csv_field(TEXTS.value(x)) if k - 1 in text_columns else "%.17g" % x
+        rows = [[csv_field(TEXTS.value(x)) if k - 1 in text_columns else f"{x:.17g}"
                  for k, x in enumerate(row)] for row in block.tolist()]
         return "".join(",".join(r) + "\n" for r in rows).encode("utf-8")
     line = ",".join(["%.17g"] * block.shape[1]) + "\n"
@@ -341,9 +342,11 @@ class ResultStream:
                 self._last_fsync = now
 
     def _write_all(self, data: bytes) -> None:
+        fd = self._fd
+        assert fd is not None, "written while open (by open and append)"
         view = memoryview(data)
         while view:
-            view = view[os.write(self._fd, view):]
+            view = view[os.write(fd, view):]
 
     def _settle(self) -> None:
         """Complete the bookkeeping of a chunk whose ``append`` was interrupted after
@@ -389,15 +392,17 @@ class ResultStream:
             on_disk, size, _, _ = self._state
             if rows >= on_disk:
                 return on_disk, None
+            fd = self._fd
+            assert fd is not None, "a stream is rewound while open (by its recorder)"
             k = int(np.searchsorted(np.frombuffer(self._chunk_rows, dtype=np.int64), rows,
                                     side="right")) - 1
             start_row, offset = self._chunk_rows[k], self._chunk_offsets[k]
             block = None
             if read_back and rows > start_row:
-                text = os.pread(self._fd, size - offset, offset).decode("utf-8")
+                text = os.pread(fd, size - offset, offset).decode("utf-8")
                 lines = text.splitlines()[: rows - start_row]
                 block = parse_rows(lines, self._text_columns)
-            os.ftruncate(self._fd, offset)
+            os.ftruncate(fd, offset)
             del self._chunk_rows[k:]
             del self._chunk_offsets[k:]
             self._state = (start_row, offset, None, None)  # last_time: set by the next chunk

@@ -32,6 +32,7 @@ import socket
 import sys
 import threading
 from collections.abc import Callable, Iterator
+from typing import Any
 
 __all__ = ["RunInterrupted", "RunTimeout", "Deadline", "interruptible", "supervising",
            "exit_process",
@@ -69,9 +70,17 @@ class RunInterrupted(KeyboardInterrupt):
         What stopped it (``"interrupted by SIGTERM"``).
     signum : int, optional
         The signal.
+
+    Attributes
+    ----------
+    result : cosim.results.RunResult
+        Set on the way out of a run (as on :class:`~cosim.errors.CosimError`): the
+        partial result.  Not set otherwise.
     """
 
     status = "interrupted"
+    # declared, not set: only an interrupted run attaches it
+    result: Any
 
     def __init__(self, message: str = "interrupted", signum: int | None = None) -> None:
         super().__init__(message)
@@ -172,7 +181,7 @@ class Deadline:
         self._active = False
         self._exc = type("RunTimeout", (RunTimeout,), {"default_message": self.message})
 
-    def __enter__(self) -> "Deadline":
+    def __enter__(self) -> Deadline:
         if self.seconds is None:
             return self
         self._thread_id = threading.get_ident()
@@ -321,7 +330,7 @@ def _redeliver_swallowed(previous: Callable) -> Callable:
             _RECEIVED.remove(exc.signum)   # the next delivery is a first signal again
             # from another thread (which this one does not wait for): delivered from
             # the main thread it would raise at once, inside this hook
-            _thread.start_new_thread(_thread.interrupt_main, (exc.signum,))
+            _thread.start_new_thread(_thread.interrupt_main, (signal.Signals(exc.signum),))
             return
         previous(unraisable)
     return hook
