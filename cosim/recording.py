@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import breadcrumbs, streaming
-from .text_signals import TEXTS
 from .errors import ConfigError
+from .text_signals import TEXTS
 from .validation import Checker, Integer, check_fields
 
 __all__ = ["RecordOptions", "Recorder", "RecordingTooLarge", "recording_bytes",
@@ -325,7 +325,7 @@ class Recorder:
                                                    for k, n in enumerate(self.names)])
         rows = self._pos if self.kept else 0
         arr = np.empty(rows, dtype=dtype)
-        for k, name in enumerate(dtype.names):
+        for k, name in enumerate(("time", *self.names)):  # the dtype's fields
             if k - 1 in text:  # codes -> str (String) / bytes (Binary)
                 arr[name] = [TEXTS.value(c) for c in self._buf[:rows, k]]
             else:
