@@ -269,7 +269,10 @@ def run_command(func: Callable[[Any], int], args: Any) -> int:
     if out.crash is None:  # the watchdog ended it, after printing its line
         return int(out.exit_code or 0)
     print(f"cosim: {out.crash.line()}", file=sys.stderr)
-    return 128 + out.signal if out.crash.interrupted else 1
+    if out.crash.interrupted:
+        assert out.signal is not None  # it died of the signal forwarded to it (_crash)
+        return 128 + out.signal
+    return 1
 
 
 def _command(func, args) -> int:
@@ -440,7 +443,7 @@ def _restore(old) -> None:
 
 
 def _read_all(fd: int) -> bytes:
-    chunks = []
+    chunks: list[bytes] = []
     while True:
         chunk = os.read(fd, 1 << 16)
         if not chunk:

@@ -26,7 +26,7 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -347,7 +347,7 @@ def divergence_time(t, x, bound: float = math.inf) -> float:
 
 
 #: Metric kinds a sweep file may name, with the extra options each accepts.
-METRICS = {
+METRICS: dict[str, tuple[Callable[..., float], tuple[str, ...]]] = {
     "iae": (iae, ()),
     "ise": (ise, ()),
     "itae": (itae, ()),
