@@ -47,14 +47,14 @@ class Executor(abc.ABC):
     def imap_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Item]:
         """Yield ``(i, fn(items[i]), None)`` or ``(i, None, error)`` as items complete."""
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 - a no-op unless the executor has workers
         """Release workers (waiting for running items)."""
 
     def abort(self) -> None:
         """Stop at once (after Ctrl-C): cancel pending items, stop running ones."""
         self.close()
 
-    def __enter__(self) -> "Executor":
+    def __enter__(self) -> Executor:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -69,7 +69,7 @@ class SerialExecutor(Executor):
 
     description = "serial"
 
-    def imap_unordered(self, fn, items):
+    def imap_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Item]:
         for i, item in enumerate(items):
             try:
                 result = fn(item)
@@ -100,7 +100,7 @@ class ProcessExecutor(Executor):
                                                 initargs=(os.getpid(),))
         return self._pool
 
-    def imap_unordered(self, fn, items):
+    def imap_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Item]:
         pool = self._get_pool()
         futures: dict[cf.Future, int] = {}
         with _workers_start_blocked():  # the first submit forks the workers
@@ -116,10 +116,10 @@ class ProcessExecutor(Executor):
                     break
         try:
             for fut in cf.as_completed(futures):
-                exc = fut.exception()
-                if exc is not None and isinstance(exc, cf.process.BrokenProcessPool):
+                error = fut.exception()
+                if error is not None and isinstance(error, cf.process.BrokenProcessPool):
                     self._pool = None  # a new pool for the next call
-                yield futures[fut], (None if exc else fut.result()), exc
+                yield futures[fut], (None if error else fut.result()), error
         finally:
             for fut in futures:
                 fut.cancel()
@@ -229,13 +229,14 @@ class DaskExecutor(Executor):
 
     def __init__(self, client: Any) -> None:
         self.client = client
+        n: int | str
         try:
             n = len(client.scheduler_info().get("workers", {}))
         except Exception:  # noqa: BLE001 - only for the description
             n = "?"
         self.description = f"dask cluster {client.scheduler.address} ({n} workers)"
 
-    def imap_unordered(self, fn, items):
+    def imap_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Item]:
         from dask.distributed import as_completed
 
         futures = [self.client.submit(fn, item, pure=False) for item in items]
