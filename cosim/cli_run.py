@@ -137,16 +137,18 @@ def _run(args: argparse.Namespace, overrides: dict) -> int:
         scenario = load_scenario(args.scenario, {**overrides, "plots": plots})
     out = pathlib.Path(args.out) if args.out else pathlib.Path("out") / pathlib.Path(
         args.scenario).stem
-    opts = dict(plots=not args.no_plots, progress=False if args.no_progress else None)
+    draw, progress = not args.no_plots, (False if args.no_progress else None)
     single = args.variant if args.variant is not None else (
         "base" if args.base or not scenario.variants else None)
     results, error = {}, None
     try:  # a run stuck in an FMU call past its limit or a signal ends cosim
         with watchdog.exit_on_hang(), watchdog.interruptible():
             if single is None:
-                results = scenario.run_all(out, report=not args.no_report, **opts)
+                results = scenario.run_all(out, report=not args.no_report, plots=draw,
+                                           progress=progress)
             else:
-                results = {single: scenario.run(out, variant=args.variant, **opts)}
+                results = {single: scenario.run(out, variant=args.variant, plots=draw,
+                                                progress=progress)}
     except InitializationRejected as exc:  # name the file and the component's table
         reason = exc.log or str(exc)
         raise UserError(f"{args.scenario}: components.{exc.component}: the FMU rejected its "
