@@ -25,11 +25,26 @@ import sys
 import time as _time
 
 from .errors import InitializationRejected, StepFailed
-from .isolation_spin import (ADAPTIVE, HIT, PREEMPTED, make_spin_policy,
-                             spin_until_changed)
-from .isolation_wire import (CHILD_SLEEPS, ERROR, EVALUATE, FIRST_SLEEP, KIND, LONGEST_SLEEP,
-                             MESSAGE, MESSAGE_BYTES, OK, OPERATION, PARENT_SLEEPS, REPLIED,
-                             REPLY, REQUEST, STEP, STEP_AND_OUTPUTS, wake)
+from .isolation_spin import ADAPTIVE, HIT, PREEMPTED, make_spin_policy, spin_until_changed
+from .isolation_wire import (
+    CHILD_SLEEPS,
+    ERROR,
+    EVALUATE,
+    FIRST_SLEEP,
+    KIND,
+    LONGEST_SLEEP,
+    MESSAGE,
+    MESSAGE_BYTES,
+    OK,
+    OPERATION,
+    PARENT_SLEEPS,
+    REPLIED,
+    REPLY,
+    REQUEST,
+    STEP,
+    STEP_AND_OUTPUTS,
+    wake,
+)
 
 __all__ = ["run_child", "detach", "serve", "LOG_MARK", "STEP_FAILED_KINDS"]
 
@@ -138,9 +153,8 @@ def _move_high(fd: int) -> int:
 
 
 def _close_all_but(keep: tuple[int, ...]) -> None:
-    keep = sorted(set(keep))
     first = 0
-    for fd in keep:
+    for fd in sorted(set(keep)):
         if fd > first:
             os.closerange(first, fd)
         first = fd + 1
@@ -247,6 +261,7 @@ def serve(component, shared, wake_in: int, wake_out: int, spin=ADAPTIVE) -> None
     policy = make_spin_policy(spin)
     clock = _time.perf_counter
     window = policy.window()
+    replied: float   # when the last answer was posted (set before the first request)
 
     def answer(kind: int, payload: bytes | None = None) -> None:
         nonlocal window, replied

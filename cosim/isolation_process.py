@@ -66,16 +66,18 @@ class ChildOutput:
         from .isolation_child import LOG_MARK
 
         os.set_blocking(fd, False)
-        self.fd = fd
+        self.fd: int | None = fd   # None once closed
         self.name = name
         self._mark = LOG_MARK.encode()
         self._partial = b""
 
     def drain(self) -> bool:
         """Log what can be read now; ``False`` once every writer has closed the pipe."""
+        fd = self.fd
+        assert fd is not None, "drained while open (the parent unregisters it on close)"
         while True:
             try:
-                chunk = os.read(self.fd, 65536)
+                chunk = os.read(fd, 65536)
             except BlockingIOError:
                 return True
             except OSError:
