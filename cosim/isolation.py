@@ -43,16 +43,35 @@ import pickle
 import platform
 import select
 import time as _time
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from .component import Component
 from .errors import CallTimedOut, ConfigError, StepFailed
 from .isolation_spin import ADAPTIVE, HIT, make_spin_policy, spin_until_changed
-from .isolation_wire import (CHILD_SLEEPS, ERROR, EVALUATE, FIRST_SLEEP, KIND,
-                             LONGEST_SLEEP, MESSAGE, OK, OPERATION, PARENT_SLEEPS, REPLIED,
-                             REPLY, REQUEST, STEP, STEP_AND_OUTPUTS, SharedBlock, wake)
+from .isolation_wire import (
+    CHILD_SLEEPS,
+    ERROR,
+    EVALUATE,
+    FIRST_SLEEP,
+    KIND,
+    LONGEST_SLEEP,
+    MESSAGE,
+    OK,
+    OPERATION,
+    PARENT_SLEEPS,
+    REPLIED,
+    REPLY,
+    REQUEST,
+    STEP,
+    STEP_AND_OUTPUTS,
+    SharedBlock,
+    wake,
+)
+
+if TYPE_CHECKING:   # imported when a child starts (setup)
+    from .isolation_process import ChildOutput, ChildProcess
 
 __all__ = ["ProcessIsolated", "DEFAULT_CALL_TIMEOUT", "POLL_SLICE"]
 
@@ -79,6 +98,12 @@ class _ChildEnded(Exception):
     def __init__(self, status: str, log: str) -> None:
         super().__init__(log)
         self.status, self.log = status, log
+
+
+def _handle(state: object) -> int:
+    """The child's handle of a state :meth:`ProcessIsolated.get_state` returned (the
+    opaque snapshot ``("isolated-state", handle)``)."""
+    return cast("tuple[str, int]", state)[1]
 
 
 class ProcessIsolated(Component):
@@ -155,10 +180,11 @@ class ProcessIsolated(Component):
         self._seq = 0                      # number of the last request
         self._spin = ADAPTIVE if spin is None or spin == ADAPTIVE else float(spin)
         self._policy = make_spin_policy(self._spin)   # this side's: the child has its own
-        self._process = None               # cosim.isolation_process.ChildProcess
-        self._wake_child = self._wake_me = None
-        self._output = None                # cosim.isolation_process.ChildOutput
-        self._poller = None
+        self._process: ChildProcess | None = None
+        self._wake_child: int | None = None
+        self._wake_me: int | None = None
+        self._output: ChildOutput | None = None
+        self._poller: select.poll | None = None
         self._owner = os.getpid()
         self._time = 0.0
 
@@ -194,15 +220,17 @@ class ProcessIsolated(Component):
         control[PARENT_SLEEPS] = 0 if window else 1
         self._seq = seq = self._seq + 1
         control[REQUEST] = seq
+        wake_child, poller = self._wake_child, self._poller
+        assert wake_child is not None and poller is not None  # opened with the process
         try:
             if control[CHILD_SLEEPS] or policy.always_wake:
-                wake(self._wake_child)
+                wake(wake_child)
             hit = False
             if window:
                 hit = (spin_until_changed(control, REPLIED, seq - 1, window) == HIT
                        and control[REPLIED] == seq)
             else:    # the hot path when blocking: one poll, one read of the wake-up
-                ready = self._poller.poll(self._first_wait_ms if policy.always_wake
+                ready = poller.poll(self._first_wait_ms if policy.always_wake
                                           or _ANNOUNCEMENT_SEEN else _FIRST_SLEEP_MS)
                 if len(ready) == 1 and ready[0][0] == self._wake_me:
                     self._drain_wake_ups()
@@ -246,8 +274,11 @@ class ProcessIsolated(Component):
         poll period: :data:`cosim.isolation_wire.LONGEST_SLEEP` at most); relay the
         child's output meanwhile; raise when the child ended, or kill it and raise
         :class:`~cosim.errors.CallTimedOut` after ``call_timeout``."""
-        control, process, wake_me = self._control, self._process, self._wake_me
-        end = None if self.call_timeout is None else began + self.call_timeout
+        control = self._control
+        process, poller, output, wake_me = self._open_channel()
+        out_fd = output.fd
+        limit = self.call_timeout
+        end = None if limit is None else began + limit
         sleep = FIRST_SLEEP
         clock = _time.perf_counter
         try:
@@ -257,43 +288,57 @@ class ProcessIsolated(Component):
                     return
                 now = clock()
                 if end is not None and now >= end:
+                    assert limit is not None  # the end is set from it
                     self._kill()
-                    raise CallTimedOut(self.name, self._time, call, self.call_timeout,
+                    raise CallTimedOut(self.name, self._time, call, limit,
                                        "FMU" if hasattr(self.inner, "info") else "component")
                 wait = min(sleep, POLL_SLICE) if end is None else min(sleep, POLL_SLICE,
                                                                       end - now)
-                ready = [fd for fd, _ in self._poller.poll(math.ceil(wait * 1000))]
+                ready = [fd for fd, _ in poller.poll(math.ceil(wait * 1000))]
                 if wake_me in ready and not self._drain_wake_ups() or (
                         process.pidfd in ready) or (
                         process.pidfd is None and not ready and process.exited(0)):
                     if control[REPLIED] == seq:   # it answered, then left
                         return
                     raise self._ended(call)
-                if self._output.fd in ready and not self._output.drain():
-                    self._poller.unregister(self._output.fd)
+                if out_fd is not None and out_fd in ready and not output.drain():
+                    poller.unregister(out_fd)
                 sleep = min(2 * sleep, LONGEST_SLEEP)
         finally:
             control[PARENT_SLEEPS] = 0
 
     def _drain_wake_ups(self) -> bool:
         """Read the wake-up bytes; ``False`` once the child's end is closed."""
+        wake_me = self._wake_me
+        assert wake_me is not None  # opened with the process
         try:
-            return bool(os.read(self._wake_me, 4096))
+            return bool(os.read(wake_me, 4096))
         except BlockingIOError:
             return True
 
     def _await_exit(self, timeout: float) -> None:
         """Wait (at most ``timeout`` s) for the child to leave after its last answer,
         relaying its last output."""
-        process, end = self._process, _time.monotonic() + timeout
-        self._poller.unregister(self._wake_me)   # its end closes: no more events
+        process, poller, output, wake_me = self._open_channel()
+        out_fd = output.fd
+        end = _time.monotonic() + timeout
+        poller.unregister(wake_me)   # its end closes: no more events
         while not process.exited(0):
             left = end - _time.monotonic()
             if left <= 0:
                 return
-            ready = [fd for fd, _ in self._poller.poll(math.ceil(min(left, 0.05) * 1000))]
-            if self._output.fd in ready and not self._output.drain():
-                self._poller.unregister(self._output.fd)
+            ready = [fd for fd, _ in poller.poll(math.ceil(min(left, 0.05) * 1000))]
+            if out_fd is not None and out_fd in ready and not output.drain():
+                poller.unregister(out_fd)
+
+    def _open_channel(self) -> tuple[ChildProcess, select.poll, ChildOutput, int]:
+        """The running child's process, poller, output relay and wake-up pipe (read
+        end): opened together by :meth:`setup`, closed together by :meth:`_kill`."""
+        process, poller, output, wake_me = (self._process, self._poller, self._output,
+                                            self._wake_me)
+        assert (process is not None and poller is not None and output is not None
+                and wake_me is not None), "the isolated component's child is running"
+        return process, poller, output, wake_me
 
     def _ended(self, call: str) -> _ChildEnded:
         """The child is gone (or leaving): kill what it left, reap it, say how."""
@@ -332,13 +377,15 @@ class ProcessIsolated(Component):
             self._control[word] = 0
         self._control[CHILD_SLEEPS] = 1   # the first request (setup) wakes the child
         self._seq = 0
-        self._process, self._wake_child, self._wake_me, self._output = start_child(
+        process, self._wake_child, wake_me, output = start_child(
             self.inner, self._shared, self._spin)
-        self._poller = select.poll()
-        self._poller.register(self._wake_me, _POLLIN)
-        self._poller.register(self._output.fd, _POLLIN)
-        if self._process.pidfd is not None:
-            self._poller.register(self._process.pidfd, select.POLLIN)
+        self._process, self._wake_me, self._output = process, wake_me, output
+        assert output.fd is not None   # a new relay is open
+        self._poller = poller = select.poll()
+        poller.register(wake_me, _POLLIN)
+        poller.register(output.fd, _POLLIN)
+        if process.pidfd is not None:
+            poller.register(process.pidfd, select.POLLIN)
         self._owner = os.getpid()
         self._first_wait_ms = math.ceil(1000 * min(POLL_SLICE, self.call_timeout or POLL_SLICE))
         self._time = start_time
@@ -387,12 +434,12 @@ class ProcessIsolated(Component):
     def set_state(self, state: object) -> None:
         """Restore a state saved by :meth:`get_state`."""
         self._outputs_known = False
-        self._message("set_state", state[1])
+        self._message("set_state", _handle(state))
 
     def free_state(self, state: object) -> None:
         """Release a saved state in the child (nothing if the child is gone)."""
         if self._process is not None:
-            self._message("free_state", state[1])
+            self._message("free_state", _handle(state))
 
     def terminate(self) -> None:
         """Terminate the component and end the child (idempotent); a child still busy
@@ -404,7 +451,6 @@ class ProcessIsolated(Component):
         if self._busy:
             self._kill()
             return
-        process = self._process
         limit = self.call_timeout if self.call_timeout is not None else TERMINATE_TIMEOUT
         saved, self.call_timeout = self.call_timeout, limit
         try:
