@@ -46,7 +46,7 @@ import numpy as np
 from .. import breadcrumbs
 from ..breadcrumbs import TIME
 from ..component import Component
-from ..errors import ComponentRaised, CosimError, FMUTerminated, LoopNotConverged, SignalNotFinite, StepFailed
+from ..errors import ComponentRaised, CosimError, FMUTerminated, LoopNotConverged, SignalNotFinite
 from ..loops import solve_loop
 from .options import MasterOptions
 from .plan import Evaluate, Plan, SolveLoop
@@ -146,8 +146,9 @@ class Stepper:
         self.has_inputs = [len(c.input_names) > 0 for c in components]
         self.tables = SourceTables(components, plan, options)
         tabulated = self.tables.tabulated
-        self.time_driven = [(i, c.set_time) for i, c in enumerate(components)
-                            if callable(getattr(c, "set_time", None)) and i not in tabulated]
+        self.time_driven = [(i, set_time) for i, c in enumerate(components)
+                            if callable(set_time := getattr(c, "set_time", None))
+                            and i not in tabulated]
         # what is evaluated and stepped: the tabulated components are copied instead
         self.program = [s for s in plan.program
                         if not (type(s) is Evaluate and s.component in tabulated)]
@@ -389,7 +390,7 @@ class Stepper:
         """
         values, is_due = self.state.values, self.state.due
         for stage in self.program:
-            if type(stage) is SolveLoop:
+            if isinstance(stage, SolveLoop):
                 self.solve_loop(stage.stage, due, n, t)
             elif is_due[stage.component]:
                 if stage.set_inputs_first:
@@ -542,7 +543,7 @@ class Stepper:
         except Exception as exc:
             raise component_failure(exc, self.components[i], "step", t) from exc
 
-    def record_termination(self, term: "RunTerminated") -> None:
+    def record_termination(self, term: RunTerminated) -> None:
         """The last row of a run an FMU ended: at the FMU's time, its outputs there,
         every other signal as exchanged at the last point.
 
