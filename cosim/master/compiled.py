@@ -39,12 +39,12 @@ from __future__ import annotations
 import ctypes
 import logging
 import time
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import breadcrumbs
 from ..component import Component
+from ..effects import EffectChain
 from ..errors import FMUTerminated
 from ..fmu_component import FMUComponent
 from ..kernel import CompiledKernel, KernelError, numba_enabled
@@ -52,9 +52,6 @@ from .loop import RunTerminated, Stepper, component_failure
 from .options import MasterOptions
 from .plan import Plan, SolveLoop
 from .snapshot import RunState
-
-if TYPE_CHECKING:
-    from . import compiled_points
 
 __all__ = ["make_stepper", "python_loop_reason", "CompiledStepper", "STRETCH_SECONDS",
            "MAX_STRETCH"]
@@ -76,7 +73,7 @@ MAX_STRETCH = 16384
 
 
 def make_stepper(plan: Plan, components: list[Component], options: MasterOptions,
-                 state: RunState) -> "Stepper | CompiledStepper":
+                 state: RunState) -> Stepper | CompiledStepper:
     """The stepper of a run: compiled where it applies, else the Python one.
 
     Parameters
@@ -175,7 +172,12 @@ def _no_kernel(c: Component) -> str:
 
 def _address(fn) -> int:
     """The address of a ctypes function or pointer (an int already: itself)."""
-    return fn if isinstance(fn, int) else ctypes.cast(fn, ctypes.c_void_p).value
+    if isinstance(fn, int):
+        return fn
+    address = ctypes.cast(fn, ctypes.c_void_p).value
+    if address is None:  # as a None stored into the address table did
+        raise TypeError(f"{fn!r} is a NULL pointer: the compiled loop cannot call it")
+    return address
 
 
 class CompiledStepper:
@@ -200,7 +202,7 @@ class CompiledStepper:
     def __init__(self, python: Stepper) -> None:
         from . import compiled_points as cp
 
-        self.cp: "compiled_points" = cp
+        self.cp = cp
         self.python = python
         self.tables = python.tables
         plan, comps, state = python.plan, python.components, python.state
@@ -243,7 +245,7 @@ class CompiledStepper:
         self.cd_count = np.zeros(K, dtype=np.int64)
         self._effects(plan, state)
         self._loops(python)
-        self.program = np.array([(-1 - self.loop_of[s.stage], 0) if type(s) is SolveLoop
+        self.program = np.array([(-1 - self.loop_of[s.stage], 0) if isinstance(s, SolveLoop)
                                  else (s.component, int(s.set_inputs_first))
                                  for s in python.program], dtype=np.int64).reshape(-1, 2)
         self.late = np.array(plan.late_receivers, dtype=np.int64)
@@ -267,7 +269,9 @@ class CompiledStepper:
         self.src = np.concatenate([np.asarray(s, dtype=np.int64) for s in plan.sources]
                                   + [np.zeros(0, dtype=np.int64)])
         self.effect_of = np.full(len(self.src), -1, dtype=np.int64)
-        rows, floats, self.chains = [], [], []
+        rows: list[tuple[int, ...]] = []
+        floats: list[tuple[float, ...]] = []
+        self.chains: list[EffectChain] = []
         buf = 0
         for i, effects in enumerate(state.effects):
             for e in effects:
@@ -287,7 +291,9 @@ class CompiledStepper:
         """The algebraic loops' tables (:func:`compiled_points._solve_loop`), in stage
         order, their kept Jacobians in ``state.loop_memory``."""
         cp, plan = self.cp, python.plan
-        loops, members, tears = [], [], []
+        loops: list[tuple[int, int, int, int, int]] = []
+        members: list[int] = []
+        tears: list[tuple[int, int, int]] = []
         self.loop_of: dict[int, int] = {}
         memory = 0
         for k in sorted(plan.tears):
@@ -312,7 +318,9 @@ class CompiledStepper:
 
     def _tables(self, python: Stepper) -> None:
         plan = python.plan
-        tables, slots, owners = [], [], []
+        tables: list[np.ndarray] = []
+        slots: list[int] = []
+        owners: list[int] = []
         for i in sorted(python.tables.tabulated):
             table = python.tables.table_of(i)
             tables.append(table)
@@ -440,7 +448,7 @@ class CompiledStepper:
             if isinstance(c, FMUComponent):
                 self.t_fmu[i] = c._t
         at = 0
-        for e, chain in zip(self.effects, self.chains):
+        for e, chain in zip(self.effects, self.chains, strict=True):
             d = int(e[cp.E_DELAY])
             if d:
                 self.ebuf[at:at + d] = chain.get_state()[0]
@@ -469,7 +477,7 @@ class CompiledStepper:
             if len(state.inputs[i]):
                 self.components[i].set_inputs(state.inputs[i])
         at = 0
-        for e, chain in zip(self.effects, self.chains):
+        for e, chain in zip(self.effects, self.chains, strict=True):
             d = int(e[cp.E_DELAY])
             if d:
                 _, rng, noise_n, noise = chain.get_state()
@@ -495,6 +503,7 @@ class CompiledStepper:
             if not isinstance(exc, Exception):
                 exc = KernelError(str(exc))
             raise component_failure(exc, c, "step", t) from exc
+        assert isinstance(c, FMUComponent)  # the other stops are at an FMU's calls
         try:
             if reason == cp.TERMINATED:
                 c._terminated(float(self.times[i]), "fmi3DoStep")
