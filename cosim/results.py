@@ -35,7 +35,7 @@ def write_csv(path: str | pathlib.Path, data: np.ndarray) -> None:
         Structured array; its field names are the quoted header, values are written
         with 17 significant digits (round trip exact).
     """
-    names = data.dtype.names
+    names = _field_names(data)
     texts = [data.dtype[n] == object for n in names]
     if any(texts):  # String / Binary columns: quoted text (cosim.text_signals)
         from .text_signals import csv_field
@@ -50,6 +50,15 @@ def write_csv(path: str | pathlib.Path, data: np.ndarray) -> None:
     with open(path, "w", newline="\n") as fh:
         fh.write(",".join(f'"{n}"' for n in names) + "\n")
         np.savetxt(fh, cols, delimiter=",", fmt="%.17g")
+
+
+def _field_names(data: np.ndarray) -> tuple[str, ...]:
+    """The field names of a structured array (a plain array is a ``TypeError``, as
+    iterating its ``dtype.names``, ``None``, was)."""
+    names = data.dtype.names
+    if names is None:
+        raise TypeError(f"a structured array was expected, not one of dtype {data.dtype}")
+    return names
 
 
 def read_csv(path: str | pathlib.Path, text_columns: dict[str, str] | None = None) -> np.ndarray:
@@ -223,12 +232,13 @@ class RunResult:
     @property
     def names(self) -> tuple[str, ...]:
         """Column names (``time`` first)."""
-        return self.data.dtype.names
+        return _field_names(self.data)
 
     def __getitem__(self, name: str) -> np.ndarray:
         """Column ``name`` (``"plant.x1"``)."""
-        if name not in self.data.dtype.names:
-            raise KeyError(f"no column {name!r}; columns: {', '.join(self.data.dtype.names)}")
+        names = _field_names(self.data)
+        if name not in names:
+            raise KeyError(f"no column {name!r}; columns: {', '.join(names)}")
         return self.data[name]
 
     def to_numpy(self, *names: str) -> np.ndarray:
