@@ -30,6 +30,8 @@ from .errors import ConfigError, UserError
 if TYPE_CHECKING:
     import numpy as np
 
+    from .results import RunResult
+
 __all__ = ["register", "cmd_plot", "load_runs", "resolve_signal", "LoadedRun",
            "typed_columns"]
 
@@ -40,7 +42,7 @@ class LoadedRun:
 
     csv: pathlib.Path
     label: str
-    result: object
+    result: RunResult
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -195,14 +197,14 @@ def resolve_signal(name: str, columns: set[str]) -> str:
 
 
 def _panels(args, runs: list[LoadedRun]) -> list[list[str]]:
-    columns = set().union(*(set(r.result.data.dtype.names) for r in runs)) - {"time"}
+    columns = set().union(*(set(r.result.names) for r in runs)) - {"time"}
     if args.panel:
         return [[resolve_signal(s.strip(), columns) for s in p.split(",") if s.strip()]
                 for p in args.panel]
     stored = runs[0].result.metadata.get("config", {}).get("plots") or []
     if stored:
         return [list(p) for p in stored[0]["panels"]]
-    names = [c for c in runs[0].result.data.dtype.names if c != "time"]
+    names = [c for c in runs[0].result.names if c != "time"]
     return [[c] for c in names]
 
 

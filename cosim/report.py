@@ -29,8 +29,12 @@ import html
 import json
 import pathlib
 from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from .atomic import atomic_path
+
+if TYPE_CHECKING:
+    from .results import RunResult
 
 __all__ = ["write_run_report", "write_sweep_report", "REPORT_FILE", "html_table"]
 
@@ -65,7 +69,7 @@ def _esc(value: object) -> str:
     return html.escape(str(value), quote=True)
 
 
-def _number(value: object) -> float | None:
+def _number(value: Any) -> float | None:  # anything float() may read
     if isinstance(value, bool) or value is None:
         return None
     if isinstance(value, (int, float)):
@@ -158,7 +162,7 @@ def _write(out_dir: str | pathlib.Path, text: str) -> pathlib.Path:
 
 
 # ------------------------------------------------------------------------- runs
-def _runs_table(results: Mapping[str, object]) -> str:
+def _runs_table(results: Mapping[str, RunResult]) -> str:
     rows = []
     for name, r in results.items():
         n = len(r.data)
@@ -169,7 +173,7 @@ def _runs_table(results: Mapping[str, object]) -> str:
                        "wall [s]", "message"], rows, "runs")
 
 
-def _signals_table(results: Mapping[str, object]) -> str:
+def _signals_table(results: Mapping[str, RunResult]) -> str:
     rows = []
     for name, r in results.items():
         info = r.metadata.get("signals", {})
@@ -189,7 +193,7 @@ def _signals_table(results: Mapping[str, object]) -> str:
                       "signals")
 
 
-def write_run_report(scenario, results: Mapping[str, object], out_dir: str | pathlib.Path,
+def write_run_report(scenario, results: Mapping[str, RunResult], out_dir: str | pathlib.Path,
                      figures: Sequence[str | pathlib.Path] = (),
                      error: str = "") -> pathlib.Path:
     """Write ``out_dir/report.html`` for the runs of one scenario.
@@ -239,13 +243,13 @@ def write_run_report(scenario, results: Mapping[str, object], out_dir: str | pat
     return _write(out_dir, _page(scenario.title, sections, intro=head))
 
 
-def _overrides(results: Mapping[str, object]) -> dict:
+def _overrides(results: Mapping[str, RunResult]) -> dict:
     """The overrides of the base run (``result.json``'s ``overrides``)."""
     base = results.get("base") or next(iter(results.values()), None)
     return dict(base.metadata.get("overrides", {})) if base is not None else {}
 
 
-def _run_files(results: Mapping[str, object]) -> list[str]:
+def _run_files(results: Mapping[str, RunResult]) -> list[str]:
     stems = ["result" if name == "base" else f"result_{name}" for name in results]
     return [f"{s}{ext}" for s in stems for ext in (".csv", ".json")]
 
