@@ -222,10 +222,12 @@ class LogBisection:
             k_mid = round(mid / self.quantum)
             ka, kb = math.floor(self.lower / self.quantum), math.ceil(self.upper / self.quantum)
         else:
-            to_value = lambda k: self.divisor_of / k  # noqa: E731
-            k_mid = round(self.divisor_of / mid)
-            ka = math.floor(self.divisor_of / self.upper)
-            kb = math.ceil(self.divisor_of / self.lower)
+            divisor = self.divisor_of
+            assert divisor is not None  # snapped only on a grid: a quantum or a divisor
+            to_value = lambda k: divisor / k  # noqa: E731
+            k_mid = round(divisor / mid)
+            ka = math.floor(divisor / self.upper)
+            kb = math.ceil(divisor / self.lower)
         # strictly inside, by more than rounding (values may be rounded to 12 digits)
         lo, hi = self.lower * (1 + 1e-9), self.upper * (1 - 1e-9)
         inside = lambda k: k > 0 and lo < to_value(k) < hi  # noqa: E731
@@ -296,6 +298,7 @@ def find_critical_period(values: Sequence[float], passes: Sequence[bool | None],
     br = bracket_on_grid(values, passes)
     if br.status != "bracketed":
         return br.unrefined(rtol)
+    assert br.lower is not None and br.upper is not None  # bracketed: both known
     search = LogBisection(br.lower, br.upper, rtol=rtol, quantum=quantum, max_runs=max_runs,
                           divisor_of=divisor_of)
     if evaluate is not None:
