@@ -131,6 +131,7 @@ def _origin_of(config: SweepConfig, point: GridPoint, key: str | None):
     origins = _origins(config, point)
     best, best_score = None, 0
     for origin in origins if key is not None else ():
+        assert key is not None  # no origin is looked at without a key
         scenario_key = origin[0]
         if (scenario_key == key or key.startswith(scenario_key + ".")
                 or scenario_key.startswith(key + ".")):
@@ -234,9 +235,10 @@ class _PortCache:
 
         path = pathlib.Path(comp.target)
         if not (path.suffix == ".fmu" or path.is_absolute()):
-            path = located_fmu(comp.target, comp.fmi_version)
-            if path is None:  # not located by loading the base scenario: not built here
+            located = located_fmu(comp.target, comp.fmi_version)
+            if located is None:  # not located by loading the base scenario: not built here
                 return None
+            path = located
         try:
             info = load_fmu_info(path)
         except (UserError, OSError):
