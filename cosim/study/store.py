@@ -26,7 +26,8 @@ from ..atomic import atomic_path
 __all__ = ["PointStore", "record_checksum"]
 
 #: Fields a stored record must have, with their types.
-_REQUIRED = {"key": str, "status": str, "reason": (str, type(None)), "metrics": dict}
+_REQUIRED: dict[str, type | tuple[type, ...]] = {
+    "key": str, "status": str, "reason": (str, type(None)), "metrics": dict}
 
 
 def record_checksum(record: dict) -> str:
@@ -79,24 +80,28 @@ class PointStore:
         except FileNotFoundError:
             return None
         except (OSError, ValueError) as exc:
-            return self._corrupt(key, f"unreadable ({type(exc).__name__})")
+            self._corrupt(key, f"unreadable ({type(exc).__name__})")
+            return None
         if not isinstance(record, dict):
-            return self._corrupt(key, "not a JSON object")
+            self._corrupt(key, "not a JSON object")
+            return None
         if fingerprint is not None and record.get("fingerprint") != fingerprint:
             return None
         for field, kind in _REQUIRED.items():
             if not isinstance(record.get(field), kind):
-                return self._corrupt(key, f"no valid {field!r}")
+                self._corrupt(key, f"no valid {field!r}")
+                return None
         if record.get("checksum") != record_checksum(record):
-            return self._corrupt(key, "checksum mismatch (edited or damaged)"
-                                 if "checksum" in record else "no checksum")
+            self._corrupt(key, "checksum mismatch (edited or damaged)"
+                          if "checksum" in record else "no checksum")
+            return None
         if record["key"] != key:
-            return self._corrupt(key, f"holds the record of {record['key']!r}")
+            self._corrupt(key, f"holds the record of {record['key']!r}")
+            return None
         return record
 
     def _corrupt(self, key: str, reason: str) -> None:
         self.corrupt[key] = reason
-        return None
 
     def put(self, record: dict) -> None:
         """Store ``record`` (which has a ``key``) atomically, with its checksum."""
