@@ -24,7 +24,6 @@ Run steps:
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import logging
 import math
 import time
@@ -113,7 +112,7 @@ class SweepResult:
         ``meets_*`` columns ``bool``, the others (variant, string axes, status,
         reason, key) ``object``.
         """
-        dtype = []
+        dtype: list[tuple[str, type]] = []
         for c in self.columns:
             values = [r[c] for r in self.rows]
             if c.startswith("meets_"):
@@ -379,18 +378,20 @@ def _import_function(config: SweepConfig):
     """
     from ..references import LocalFunction, resolve
 
+    runner = config.runner
+    assert runner is not None  # called for a sweep file that names a runner
     base_dir = Path(config.file).resolve().parent
     try:
-        ref = resolve(config.runner, base_dir, "runner")
+        ref = resolve(runner, base_dir, "runner")
     except ConfigError as exc:
         raise ConfigError(f"cannot import the point function: {exc.reason}",
                           file=str(config.file), key="runner",
-                          value=config.runner) from None
+                          value=runner) from None
     if not is_point_runner(ref.obj):
         raise ConfigError("not a declared point runner: a sweep file may name only functions "
                           "decorated with @cosim.study.point_runner (docs/study.md)",
-                          file=str(config.file), key="runner", value=config.runner)
-    return LocalFunction(config.runner, str(base_dir)) if ref.file else ref.obj
+                          file=str(config.file), key="runner", value=runner)
+    return LocalFunction(runner, str(base_dir)) if ref.file else ref.obj
 
 
 def _columns(config: SweepConfig) -> list[str]:
@@ -540,6 +541,7 @@ class _RunState:
                                                    line[1:], strict=True)),
                                 "representative": points[idx[0]]})
                 if br.status == "bracketed":
+                    assert br.lower is not None and br.upper is not None  # both known
                     searches[len(entries) - 1] = LogBisection(
                         br.lower, br.upper, crit.rtol, crit.quantum, crit.max_runs,
                         crit.divisor_of)
@@ -556,8 +558,11 @@ class _RunState:
     def _bisect(self, entries, searches, executor) -> list[dict]:
         variants = {v.name: v for v in self.config.variants}
         keys = self.config.axis_keys
-        refinement, seen = [], {}
-        for n_round in itertools.count(1):
+        refinement: list[dict] = []
+        seen: dict[str, dict] = {}
+        n_round = 0
+        while True:   # until no search asks for a value
+            n_round += 1
             round_ = []
             for i, s in searches.items():
                 h = s.next_value()
