@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+from typing import Any
 
 from ..component import Component
 from ..errors import ConfigError, FMULoadError
@@ -132,11 +133,11 @@ def build_component(spec: ComponentSpec) -> Component:
             from ..fmu_component import FMUComponent
 
             path = resolve_fmu(spec.target, spec.fmi_version, f"{key}.fmu")
-            common = dict(fmi_version=spec.fmi_version, parameters=dict(spec.parameters),
-                          start=dict(spec.start), sample_period=spec.sample_period,
-                          input_extrapolation=spec.input_extrapolation,
-                          logging_on=spec.logging, feedthrough=spec.feedthrough,
-                          event_mode=spec.event_mode)
+            common: dict[str, Any] = dict(  # the keyword arguments of both FMU classes
+                fmi_version=spec.fmi_version, parameters=dict(spec.parameters),
+                start=dict(spec.start), sample_period=spec.sample_period,
+                input_extrapolation=spec.input_extrapolation, logging_on=spec.logging,
+                feedthrough=spec.feedthrough, event_mode=spec.event_mode)
             interface = spec.interface
             if interface == "auto":
                 md = load_fmu_info(path).md
