@@ -33,6 +33,7 @@ import math
 import operator
 from collections.abc import Callable
 from itertools import repeat
+from typing import Any, Protocol, TypeGuard, cast
 
 import numpy as np
 
@@ -97,8 +98,19 @@ def _check(tree: ast.AST, expression: str, key: str | None, file: str | None) ->
             raise _reject(expression, f"the function {node.id!r} used without a call", key, file)
 
 
+class _CompiledExpression(Protocol):
+    """What :func:`compile_expression` returns: ``f(t) -> float``, with the text and
+    namespace it evaluates (read by :func:`evaluate_on_grid`)."""
+
+    expression: str
+    source: str
+    namespace: dict[str, Any]
+
+    def __call__(self, t: float) -> float: ...
+
+
 def compile_expression(expression: str, *, key: str | None = None,
-                       file: str | None = None) -> Callable[[float], float]:
+                       file: str | None = None) -> _CompiledExpression:
     """Compile a safe expression of ``t`` into a function ``f(t) -> float``.
 
     Parameters
@@ -144,9 +156,10 @@ def compile_expression(expression: str, *, key: str | None = None,
     def f(t: float) -> float:
         return float(eval(code, namespace, {"t": t}))  # noqa: S307 - whitelisted AST only
 
-    f.expression = expression  # type: ignore[attr-defined]
-    f.source, f.namespace = source, namespace  # type: ignore[attr-defined] - evaluate_on_grid
-    return f
+    compiled = cast(_CompiledExpression, f)  # the function, with its attributes below
+    compiled.expression = expression
+    compiled.source, compiled.namespace = source, namespace
+    return compiled
 
 
 # ------------------------------------------------------------------ on a grid
@@ -236,11 +249,12 @@ def _on_grid(node: ast.AST, t: np.ndarray, namespace: dict, uses_t: set) -> _Val
         return result
     if isinstance(node, ast.Call):
         args = [_on_grid(a, t, namespace, uses_t) for a in node.args]
+        assert isinstance(node.func, ast.Name)  # the whitelist calls names only
         return _elementwise(namespace[node.func.id], *args)  # math's, or float_pow
     raise TypeError(f"unexpected node {type(node).__name__}")  # pragma: no cover - checked
 
 
-def _binary(op: type, a: _Value, b: _Value) -> _Value:
+def _binary(op: type[ast.operator], a: _Value, b: _Value) -> _Value:
     """``a op b`` on the grid: numpy's ``+ - * /`` on floats, else Python's at each time."""
     if op in _NUMPY_OPS and _is_float(a) and _is_float(b):
         a, b = _as_float(a), _as_float(b)
@@ -250,12 +264,12 @@ def _binary(op: type, a: _Value, b: _Value) -> _Value:
     return _elementwise(_PYTHON_OPS[op], a, b)
 
 
-def _is_float(x: _Value) -> bool:
+def _is_float(x: _Value) -> TypeGuard[np.ndarray | int | float]:
     """A float vector, or a number Python turns into a float in ``+ - * /`` with one."""
     return isinstance(x, (np.ndarray, int, float))
 
 
-def _as_float(x: _Value) -> np.ndarray | float:
+def _as_float(x: np.ndarray | float) -> np.ndarray | float:
     return x if isinstance(x, np.ndarray) else float(x)
 
 
