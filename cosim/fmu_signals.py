@@ -25,7 +25,9 @@ variables, arrays of texts and arrays sized by structural parameters are not por
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -60,7 +62,7 @@ class PortType:
     """
 
     name: str
-    ctype: type
+    ctype: type[ctypes._SimpleCData[Any]]
     getter: str
     setter: str
     lo: float = -np.inf
@@ -227,7 +229,10 @@ class TypedPorts:
             vname, element = ports[n]
             groups.setdefault(variables[vname].type, {}).setdefault(vname, []).append(
                 (element, k))
-        self.groups = []
+        # per type: the port type, the ports' indices, the value references (a list
+        # for text), the C buffer (None for text), the get and set functions
+        self.groups: list[tuple[PortType, np.ndarray, Any, Any, Callable[..., Any],
+                                Callable[..., Any]]] = []
         for tname, members in groups.items():
             pt = PORT_TYPES[fmi_version][tname]
             vnames = list(members)
