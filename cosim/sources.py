@@ -27,7 +27,7 @@ from __future__ import annotations
 import csv
 import math
 import pathlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -55,6 +55,7 @@ class Source(Component):
     direct_feedthrough: dict = {}
     input_names: tuple[str, ...] = ()
     input_start: dict = {}
+    _signal_info: Mapping[str, object] | None = None   # set: replaces the derived one
 
     def __init__(self, name: str, *, sample_period: float | None = None,
                  output: str = "y", unit: str = "", quantity: str = "") -> None:
@@ -72,11 +73,18 @@ class Source(Component):
         self._t = 0.0
 
     @property
-    def signal_info(self) -> dict:
+    def signal_info(self) -> Mapping[str, object]:
         """Each output's quantity, symbol (the port name) and unit (options ``unit``,
-        ``quantity``)."""
+        ``quantity``); a mapping assigned to it replaces them, as on any
+        :class:`~cosim.component.Component`."""
+        if self._signal_info is not None:
+            return self._signal_info
         return {n: {"quantity": self.quantity, "symbol": n, "unit": self.unit}
                 for n in self.output_names}
+
+    @signal_info.setter
+    def signal_info(self, info: Mapping[str, object]) -> None:
+        self._signal_info = info
 
     def value(self, t: float) -> np.ndarray:  # pragma: no cover - abstract
         """Return the output vector at time ``t``."""
@@ -271,6 +279,7 @@ class Table(Source):
             raise ConfigError('interpolation must be "hold" or "linear"',
                               key=f"{name}.interpolation", value=interpolation)
         self.interpolation = interpolation
+        self.file: str | None
         if file is not None:
             self.file = str(file)
             names, t, y = self._read_csv(pathlib.Path(file))

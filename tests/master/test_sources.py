@@ -121,3 +121,17 @@ def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0, f"{module.__name__} has no docstring examples"
     assert result.failed == 0
+
+
+def test_a_source_signal_info_follows_its_options_and_an_assigned_one_replaces_it():
+    """signal_info is derived from unit / quantity; assigned (as on any Component) it
+    is the one the figures use (cosim.signals)."""
+    from cosim.signals import SignalInfo, component_signal_info
+
+    src = Ramp("r", slope=2.0, unit="m", quantity="position")
+    assert dict(src.signal_info) == {"y": {"quantity": "position", "symbol": "y", "unit": "m"}}
+    src.unit = "mm"  # derived when read
+    assert src.signal_info["y"] == {"quantity": "position", "symbol": "y", "unit": "mm"}
+    src.signal_info = {"y": {"quantity": "reference", "symbol": "r", "unit": "rad"}}
+    assert component_signal_info(src) == {"y": SignalInfo("reference", "r", "rad")}
+    assert component_signal_info(Ramp("r2", slope=1.0))["y"].unit == ""
