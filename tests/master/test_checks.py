@@ -43,6 +43,21 @@ def test_the_checks_tools_are_in_the_test_extra():
     assert {"ruff", "mypy", "import-linter"} <= names
 
 
+def test_no_module_is_excluded_from_the_checks():
+    """docs/architecture.md, "Checks": no per-file ruff exclusion, no mypy override
+    that ignores a module's errors; the only overrides are the libraries without type
+    information (ignore_missing_imports)."""
+    import tomllib
+
+    tool = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]
+    assert "per-file-ignores" not in tool["ruff"]["lint"]
+    assert "extend-per-file-ignores" not in tool["ruff"]["lint"]
+    overrides = tool["mypy"].get("overrides", [])
+    assert [sorted(o) for o in overrides] == [["ignore_missing_imports", "module"]]
+    assert not any(m.startswith(PACKAGES) for m in overrides[0]["module"])
+    assert "ignore_errors" not in tool["mypy"]
+
+
 def test_ruff_finds_nothing():
     run = subprocess.run([_tool("ruff"), "check", "--no-cache", "."], cwd=ROOT,
                          capture_output=True, text=True, timeout=600)
