@@ -175,7 +175,7 @@ def _address(fn) -> int:
     if isinstance(fn, int):
         return fn
     address = ctypes.cast(fn, ctypes.c_void_p).value
-    if address is None:  # as a None stored into the address table did
+    if address is None:  # NULL (a None stored in the address table raised TypeError too)
         raise TypeError(f"{fn!r} is a NULL pointer: the compiled loop cannot call it")
     return address
 
