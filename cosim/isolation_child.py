@@ -45,6 +45,7 @@ from .isolation_wire import (
     STEP_AND_OUTPUTS,
     wake,
 )
+from .parent_death import die_with_parent
 
 __all__ = ["run_child", "detach", "serve", "LOG_MARK", "STEP_FAILED_KINDS"]
 
@@ -117,14 +118,7 @@ def detach(wake_in: int, wake_out: int, output: int, parent_pid: int) -> tuple[i
         except (OSError, ValueError):
             pass
     signal.pthread_sigmask(signal.SIG_SETMASK, set())
-    if sys.platform.startswith("linux"):   # end with the master, even after kill -9
-        try:
-            import ctypes
-            ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent_pid:   # the master died before the line above
-        os._exit(70)
+    die_with_parent(parent_pid, code=70)   # end with the master, even after kill -9
     import faulthandler
     faulthandler.disable()   # a crash of the FMU is reported by the parent, in one line
     wake_in, wake_out, output = _move_high(wake_in), _move_high(wake_out), _move_high(output)

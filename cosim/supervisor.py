@@ -31,7 +31,6 @@ API (``Scenario.run``, ``Master.run``) runs in the caller's process.
 
 from __future__ import annotations
 
-import ctypes
 import gc
 import json
 import os
@@ -48,6 +47,7 @@ import numpy as np
 
 from . import breadcrumbs, watchdog
 from .errors import ComponentCrashed
+from .parent_death import die_with_parent
 
 __all__ = ["ENABLED", "PRELOAD", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
            "describe_end"]
@@ -291,7 +291,7 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
     """Run ``fn(*args)``; send ``("value", x)`` or ``("raise", exc)``; exit."""
     code = 0
     try:
-        _die_with_parent(parent)
+        die_with_parent(parent)
         watchdog._SUPERVISING[0] = 0  # this process ends its run itself on a signal
         _restore(old)
         if own_group:
@@ -409,17 +409,6 @@ def _quiet_faulthandler() -> None:
                                           or "faulthandler" in sys._xoptions):
         faulthandler.disable()
 
-
-def _die_with_parent(parent: int) -> None:
-    """SIGKILL when the parent dies (Linux); end now if it died already."""
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, signal.SIGKILL, 0, 0, 0)   # PR_SET_PDEATHSIG = 1
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # died before the signal was armed
-        os._exit(1)
 
 
 # ---------------------------------------------------------------------- the parent

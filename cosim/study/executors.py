@@ -22,14 +22,14 @@ from __future__ import annotations
 import abc
 import concurrent.futures as cf
 import contextlib
-import ctypes
 import os
 import signal
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
+
+from .. import parent_death
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
            "die_with_parent", "worker_signals"]
@@ -200,14 +200,7 @@ def die_with_parent(parent_pid: int, poll: float = 1.0) -> None:
     poll : float
         Seconds between the checks of the thread.
     """
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, signal.SIGKILL, 0, 0, 0)   # PR_SET_PDEATHSIG = 1
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent_pid:   # died before the signal was armed
-        os._exit(1)
+    parent_death.die_with_parent(parent_pid)
 
     def watch() -> None:
         while True:

@@ -21,7 +21,7 @@ MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosi
            "cosim.validation", "cosim.isolation", "cosim.isolation_child",
            "cosim.isolation_process", "cosim.isolation_wire", "cosim.trust",
            "cosim.code_entries", "cosim.cli_trust", "cosim.supervisor", "cosim.breadcrumbs",
-           "cosim.controller_base", "cosim.progress_bar"]
+           "cosim.controller_base", "cosim.progress_bar", "cosim.parent_death"]
 
 
 @pytest.mark.parametrize("name", MODULES)
