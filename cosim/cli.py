@@ -15,7 +15,8 @@ import sys
 
 from .errors import UserError
 
-__all__ = ["main", "build_parser", "call_command", "configure_logging", "PROJECT_LOGGERS"]
+__all__ = ["main", "build_parser", "call_command", "configure_logging", "version_line",
+           "PROJECT_LOGGERS"]
 
 #: Modules providing sub-commands, in the order they appear in ``cosim --help``.
 COMMAND_MODULES = ("cosim.cli_run", "cosim.cli_plot", "cosim.cli_scenario", "fmus.cli", "cosim.study.cli",
@@ -74,14 +75,65 @@ def build_parser() -> argparse.ArgumentParser:
         prog="cosim",
         description="FMI co-simulation for sampled-data robustness studies.",
     )
-    parser.add_argument("-v", "--verbose", action="count", default=0,
-                        help="more log output: -v cosim's info and the FMUs' warnings and "
-                        "errors, -vv debug and every FMU log message")
+    parser.add_argument("--version", action="version", version=version_line(),
+                        help="print cosim's version (and fmpy's, numpy's, Python's) and exit")
+    _add_verbose(parser, _VERBOSE_DEST, default=0)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for module_name in COMMAND_MODULES:
         importlib.import_module(module_name).register(subparsers)
+    _add_verbose_to_subcommands(parser, depth=1)
     return parser
+
+
+#: Where ``-v`` given before the sub-command is counted; after it (at nesting ``depth``)
+#: it is counted in ``_VERBOSE_DEST + "_" + depth`` (argparse gives each sub-parser a
+#: namespace of its own, copied over the parent's: one destination would lose counts).
+_VERBOSE_DEST = "verbose"
+
+
+def _add_verbose(parser: argparse.ArgumentParser, dest: str, default) -> None:
+    parser.add_argument("-v", "--verbose", dest=dest, action="count", default=default,
+                        help="more log output: -v cosim's info and the FMUs' warnings and "
+                        "errors, -vv debug and every FMU log message (before or after "
+                        "the sub-command)")
+
+
+def _add_verbose_to_subcommands(parser: argparse.ArgumentParser, depth: int) -> None:
+    """Accept ``-v`` after every sub-command (and sub-sub-command) too."""
+    for action in parser._actions:  # argparse has no public accessor for sub-parsers
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in set(action.choices.values()):
+                _add_verbose(sub, f"{_VERBOSE_DEST}_{depth}", default=argparse.SUPPRESS)
+                _add_verbose_to_subcommands(sub, depth + 1)
+
+
+def verbosity(args: argparse.Namespace) -> int:
+    """The number of ``-v`` flags, wherever they were given on the command line."""
+    return sum(value for key, value in vars(args).items()
+               if key == _VERBOSE_DEST or key.startswith(_VERBOSE_DEST + "_"))
+
+
+def version_line() -> str:
+    """``cosim <version> (fmpy ..., numpy ..., Python ...)``: what ``cosim --version`` prints.
+
+    The versions are the installed distributions' (:mod:`importlib.metadata`).
+    """
+    import platform
+    from importlib import metadata
+
+    def installed(distribution: str) -> str:
+        try:
+            return metadata.version(distribution)
+        except metadata.PackageNotFoundError:
+            return "not installed"
+
+    return (f"cosim {installed(_DISTRIBUTION)} (fmpy {installed('fmpy')}, numpy {installed('numpy')}, "
+            f"Python {platform.python_version()})")
+
+
+#: The distribution name of this package on PyPI (``pyproject.toml``).
+_DISTRIBUTION = "cosim-sampled"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -108,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
 def _run_command(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.verbose = verbosity(args)
     configure_logging(args.verbose)
     return call_command(args.func, args)
 
