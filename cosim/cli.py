@@ -9,6 +9,7 @@ are printed as one line and exit with code 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import logging
 import sys
@@ -16,7 +17,7 @@ import sys
 from .errors import UserError
 
 __all__ = ["main", "build_parser", "call_command", "configure_logging", "version_line",
-           "PROJECT_LOGGERS"]
+           "verbosity", "notices_on_stderr", "PROJECT_LOGGERS", "NOTICE_LOGGERS"]
 
 #: Modules providing sub-commands, in the order they appear in ``cosim --help``.
 COMMAND_MODULES = ("cosim.cli_run", "cosim.cli_plot", "cosim.cli_scenario", "fmus.cli", "cosim.study.cli",
@@ -67,6 +68,33 @@ def configure_logging(verbosity: int) -> None:
         logger.setLevel(level)
     logging.getLogger("cosim.fmu").setLevel(logging.CRITICAL + 1 if verbosity == 0 else level)
     _handler = handler
+
+
+#: Loggers whose INFO records are shown at every verbosity as ``cosim: message`` (the
+#: FMU build of :func:`fmus.build.build_cached`, tens of seconds on first use).
+NOTICE_LOGGERS = ("fmus.build.notice",)
+
+
+@contextlib.contextmanager
+def notices_on_stderr():
+    """Print the INFO records of :data:`NOTICE_LOGGERS` as ``cosim: message`` on stderr,
+    at every verbosity, while the command runs (:func:`main`); the Python API (and a
+    test calling the library after a command) leaves them to its own logging set-up."""
+    handler = _StderrHandler()
+    handler.setFormatter(logging.Formatter("cosim: %(message)s"))
+    loggers = [logging.getLogger(name) for name in NOTICE_LOGGERS]
+    saved = [(lg.level, lg.propagate) for lg in loggers]
+    for logger in loggers:
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
+        logger.propagate = False
+    try:
+        yield
+    finally:
+        for logger, (level, propagate) in zip(loggers, saved, strict=True):
+            logger.removeHandler(handler)
+            logger.setLevel(level)
+            logger.propagate = propagate
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -162,7 +190,8 @@ def _run_command(argv: list[str] | None) -> int:
     args = parser.parse_args(argv)
     args.verbose = verbosity(args)
     configure_logging(args.verbose)
-    return call_command(args.func, args)
+    with notices_on_stderr():
+        return call_command(args.func, args)
 
 
 def call_command(func, args: argparse.Namespace) -> int:

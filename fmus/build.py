@@ -14,12 +14,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import logging
 import os
 import platform
 import shlex
 import shutil
 import subprocess
 import tempfile
+import time
 import zipfile
 from pathlib import Path
 
@@ -289,6 +291,12 @@ def _source_hash(model_dir: Path, compiler: Compiler, fmi_version: int) -> str:
     return h.hexdigest()[:20]
 
 
+#: INFO records of :func:`build_cached` when it compiles (a cache miss, not a hit): the
+#: command line prints them (``cosim: building ...``), the Python API leaves them to
+#: the caller's logging configuration.
+_notice = logging.getLogger("fmus.build.notice")
+
+
 def cache_dir() -> Path:
     """The FMU cache: ``$COSIM_FMU_CACHE`` or ``~/.cache/cosim/fmus``."""
     env = os.environ.get("COSIM_FMU_CACHE")
@@ -364,4 +372,8 @@ def build_cached(model_dir: str | Path, fmi_version: int = 2) -> Path:
     target = target_dir / f"{name}.fmu"
     if target.is_file():
         return target
-    return build_fmu(model_dir, target_dir, fmi_version)
+    _notice.info("building %s (FMI %d) from source, first use ...", name, fmi_version)
+    started = time.perf_counter()
+    built = build_fmu(model_dir, target_dir, fmi_version)
+    _notice.info("built %s (FMI %d) in %.1f s", name, fmi_version, time.perf_counter() - started)
+    return built

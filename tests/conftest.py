@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from fmus.build import locate
+from fmus.build import list_models, locate
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -15,6 +15,16 @@ def _private_trust_store(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("COSIM_TRUST_DIR", str(tmp_path_factory.mktemp("trust_store")))
         yield
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _plants_built():
+    """The plants of fmus/ built before any test: a test that runs ``cosim`` on a model
+    name then finds them in the cache and sees no ``cosim: building ...`` line (on
+    stderr, from the first command that compiles one: tests/master/test_build_notice.py)."""
+    for name in list_models():
+        for version in (2, 3):
+            locate(name, version)
 
 
 @pytest.fixture(scope="session")
