@@ -23,6 +23,7 @@ __all__ = [
     "AlgebraicLoopError",
     "LoopNotConverged",
     "ComponentRaised",
+    "raise_site",
     "StepFailed",
     "ComponentCrashed",
     "CallTimedOut",
@@ -105,15 +106,52 @@ class StepFailed(CosimError):
 
 class ComponentRaised(StepFailed):
     """A component call raised a Python exception (a Python component's bug or check,
-    not an FMU status): ``ctrl: evaluate raised ZeroDivisionError at t = 0.1: float
-    division by zero``.  :attr:`status` is the exception's type name, :attr:`log` its
-    message."""
+    not an FMU status): ``ctrl: evaluate raised ZeroDivisionError at t = 0.1 (mypd.py:12:
+    return 1 / x): float division by zero``.  :attr:`status` is the exception's type
+    name, :attr:`log` its message, :attr:`location` the user's line that raised
+    (:func:`raise_site`; ``""`` when the exception came from cosim's own code or a
+    library only)."""
 
     def __init__(self, component: str, time: float, exc: BaseException, call: str) -> None:
         super().__init__(component, time, type(exc).__name__, call=call, log=str(exc))
+        self.location = raise_site(exc)
+        where = f" ({self.location})" if self.location else ""
         detail = f": {exc}" if str(exc) else ""
         self.args = (f"{component}: {call} raised {type(exc).__name__} at "
-                     f"t = {time:.16g}{detail}",)
+                     f"t = {time:.16g}{where}{detail}",)
+
+
+def raise_site(exc: BaseException) -> str:
+    """``file.py:LINE: source`` of the innermost frame of ``exc``'s traceback that is the
+    user's code: not in the ``cosim`` package, the standard library or an installed
+    package, and read from a file; ``""`` when there is none.
+
+    Parameters
+    ----------
+    exc : BaseException
+        A caught exception (with its ``__traceback__``).
+
+    Returns
+    -------
+    str
+        E.g. ``"mypd.py:12: return 1 / x"``.
+    """
+    import os
+    import sysconfig
+    import traceback
+
+    excluded = {os.path.dirname(os.path.abspath(__file__))}
+    excluded |= {os.path.abspath(sysconfig.get_paths()[k]) for k in ("stdlib", "purelib",
+                                                                     "platlib")}
+    for frame in reversed(traceback.extract_tb(exc.__traceback__)):
+        path = os.path.abspath(frame.filename)
+        if frame.filename.startswith("<") or not os.path.isfile(path):
+            continue
+        if any(path.startswith(root + os.sep) for root in excluded):
+            continue
+        source = f": {frame.line.strip()}" if frame.line else ""
+        return f"{os.path.basename(path)}:{frame.lineno}{source}"
+    return ""
 
 
 class WallClockFailure(CosimError):

@@ -39,6 +39,7 @@ exception of the master's own code, or of the recorder, propagates as itself.
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -52,6 +53,8 @@ from .options import MasterOptions
 from .plan import Evaluate, Plan, SolveLoop
 from .snapshot import RunState
 from .tables import SourceTables
+
+log = logging.getLogger(__name__)
 
 __all__ = ["RunFailure", "RunTerminated", "Diverged", "Stepper", "component_failure"]
 
@@ -112,11 +115,14 @@ def component_failure(exc: Exception, component: Component, call: str,
         Carrying ``exc`` itself if it is a :class:`~cosim.errors.CosimError` (an FMU's
         :class:`~cosim.errors.StepFailed` names its call and status), else a
         :class:`~cosim.errors.ComponentRaised` (a ``StepFailed`` with the exception's
-        type as status).
+        type as status), whose message and traceback are logged at INFO
+        (``cosim -v``).
     """
     if isinstance(exc, CosimError):
         return RunFailure(exc)
-    return RunFailure(ComponentRaised(component.name, time, exc, call))
+    error = ComponentRaised(component.name, time, exc, call)
+    log.info("%s", error, exc_info=exc)            # the traceback, shown with cosim -v
+    return RunFailure(error)
 
 
 class Stepper:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import logging
 import math
 import pathlib
+import re
 
 import numpy as np
 import pytest
@@ -75,15 +76,27 @@ def run_both(build, stop=2.0, expect_compiled=True):
 
 
 def assert_same(a, b):
-    """Two results (or exceptions with partial results) equal bit for bit."""
+    """Two results (or exceptions with partial results) equal bit for bit; a failure's
+    messages compared without the raising line (``ComponentRaised.location``): a
+    kernel's step error is described, not raised in Python, so the compiled loop's
+    message has none where the Python loop's has one."""
+    located = [f" ({e.location})" for e in (a, b) if getattr(e, "location", "")]
+
+    def plain(text):
+        for where in located:
+            text = text.replace(where, "", 1) if isinstance(text, str) else text
+        return text
+
     if isinstance(a, Exception):
-        assert type(a) is type(b) and str(a) == str(b)
+        assert type(a) is type(b) and plain(str(a)) == plain(str(b))
         a, b = a.result, b.result
-    assert (a.status, a.message, a.failure_time) == (b.status, b.message, b.failure_time)
+
+    assert (a.status, plain(a.message), a.failure_time) == (b.status, plain(b.message),
+                                                            b.failure_time)
     assert a.data.dtype == b.data.dtype and len(a.data) == len(b.data)
     for name in a.data.dtype.names:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
-    strip = lambda md: {k: v for k, v in md.items() if k != "wall_time_s"}  # noqa: E731
+    strip = lambda md: {k: plain(v) for k, v in md.items() if k != "wall_time_s"}  # noqa: E731
     assert strip(a.metadata) == strip(b.metadata)
 
 
@@ -272,6 +285,9 @@ def test_kernel_errors_raise_as_in_python(two_mass_fmu):
     a, b = run_both(lambda: kernel_loop(two_mass_fmu[2], zmax=0.03), stop=3.0)
     assert isinstance(a, StepFailed) and a.call == "step" and a.status == "ValueError"
     assert 1.0 < a.time < 2.0 and str(a).endswith("the integral left [-zmax, zmax]")
+    assert a.location == ""
+    assert re.fullmatch(r'test_compiled_loop\.py:\d+: raise ValueError\("the integral left '
+                        r'\[-zmax, zmax\]"\)', b.location), b.location
     assert_same(a, b)
 
 
