@@ -39,6 +39,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .time_format import format_time
+
 __all__ = ["SharedRegion", "Snapshot", "RowBuffer", "crumbs", "call_code", "row_buffer",
            "compiled_status", "compiled_mode", "register_compiled", "report_exit",
            "current", "set_current", "call_in_progress", "set_in_flight", "hand_over_in_flight", "EXIT", "CODE", "TIME", "MODE", "STATUS", "DATA_SIZE"]
@@ -366,9 +368,9 @@ def call_in_progress() -> str:
     str
     """
     snap = _REGION.read() if _REGION is not None else None
-    if snap is None or snap.component is None:
+    if snap is None or snap.component is None or snap.time is None:
         return "the FMU call"
-    return f"{snap.component}: {snap.call} at t = {snap.time:.16g}"
+    return f"{snap.component}: {snap.call} at t = {format_time(snap.time)}"
 
 
 _IN_FLIGHT = None

@@ -13,6 +13,8 @@ from __future__ import annotations
 import html
 from collections.abc import Iterable, Sequence
 
+from .time_format import format_time
+
 __all__ = ["MAX_NAMES", "MAX_ROWS", "names_text", "html_summary", "run_text", "run_html",
            "sweep_text", "sweep_html", "scenario_html"]
 
@@ -91,7 +93,9 @@ def _units(result) -> dict[str, str]:
 def _span(result) -> str:
     if not len(result.data):
         return "nothing recorded" if not result.rows else f"{result.rows} points (in the CSV)"
-    return f"{result.rows} points, t = {result.time[0]:g} .. {result.time[-1]:g} s"
+    step = result.metadata.get("step") if isinstance(result.metadata, dict) else None
+    return (f"{result.rows} points, t = {format_time(result.time[0], step)} .. "
+            f"{format_time(result.time[-1], step)} s")
 
 
 def run_text(result) -> str:

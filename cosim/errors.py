@@ -13,6 +13,8 @@ from __future__ import annotations
 # does not import cosim) raises them; the same classes
 from fmus.errors import BuildError, ConfigError, CosimError, FMULoadError, UserError
 
+from .time_format import format_time
+
 __all__ = [
     "CosimError",
     "MissingDependency",
@@ -83,7 +85,7 @@ class LoopNotConverged(CosimError):
         self.members = list(members)
         self.iterations = iterations
         super().__init__(
-            f"algebraic loop did not converge at t = {time:.16g} after {iterations} iterations: "
+            f"algebraic loop did not converge at t = {format_time(time)} after {iterations} iterations: "
             f"residual {residual:.3g}; loop members: {', '.join(self.members)}"
         )
 
@@ -98,7 +100,7 @@ class StepFailed(CosimError):
         self.status = status
         self.call = call
         self.log = log
-        msg = f"{component}: {call} returned {status} at t = {time:.16g}"
+        msg = f"{component}: {call} returned {status} at t = {format_time(time)}"
         if log:
             msg += f"; FMU log: {log}"
         super().__init__(msg)
@@ -118,7 +120,7 @@ class ComponentRaised(StepFailed):
         where = f" ({self.location})" if self.location else ""
         detail = f": {exc}" if str(exc) else ""
         self.args = (f"{component}: {call} raised {type(exc).__name__} at "
-                     f"t = {time:.16g}{where}{detail}",)
+                     f"t = {format_time(time)}{where}{detail}",)
 
 
 def raise_site(exc: BaseException) -> str:
@@ -179,7 +181,7 @@ class CallTimedOut(StepFailed, WallClockFailure):
         self.seconds = seconds
         shown = "doStep" if call == "step" and what == "FMU" else call
         self.args = (f"{component}: {shown} did not return within {seconds:g} s at "
-                     f"t = {time:.16g}; the isolated {what} process was killed "
+                     f"t = {format_time(time)}; the isolated {what} process was killed "
                      f"(isolation_timeout)",)
 
 
@@ -196,7 +198,7 @@ class ComponentCrashed(StepFailed):
     def __init__(self, component: str, time: float, call: str, how: str) -> None:
         super().__init__(component, time, "crashed", call=call)
         self.how = how
-        self.args = (f"{component}: {call} crashed ({how}) at t = {time:.16g}",)
+        self.args = (f"{component}: {call} crashed ({how}) at t = {format_time(time)}",)
 
     def __reduce__(self):
         return (type(self), (self.component, self.time, self.call, self.how))
@@ -213,7 +215,7 @@ class FMUTerminated(StepFailed):
     def __init__(self, component: str, time: float, call: str, log: str = "") -> None:
         super().__init__(component, time, "terminateSimulation", call=call, log=log)
         Exception.__init__(self, f"{component}: the FMU terminated the simulation at "
-                                 f"t = {time:.16g} ({call})")
+                                 f"t = {format_time(time)} ({call})")
 
 
 class SignalConversionError(StepFailed):
@@ -232,7 +234,7 @@ class SignalConversionError(StepFailed):
                          call=f"{variable} = {value!r}", log=f"expected {expected}")
         through = f" through {connection}" if connection else ""
         through += f"; {hint}" if hint else ""
-        Exception.__init__(self, f"{component}.{variable} = {value!r} at t = {time:.16g}: "
+        Exception.__init__(self, f"{component}.{variable} = {value!r} at t = {format_time(time)}: "
                                  f"expected {expected}{through}")
 
 
@@ -255,7 +257,7 @@ class SignalNotFinite(CosimError):
         self.variable = variable
         self.time = time
         self.value = value
-        super().__init__(f"{component}.{variable} = {value} at t = {time:.16g} (not finite)")
+        super().__init__(f"{component}.{variable} = {value} at t = {format_time(time)} (not finite)")
 
 
 class UntrustedCode(UserError):

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .time_format import format_time
+
 __all__ = ["RunResult", "write_csv", "read_csv", "STATUSES"]
 
 #: Possible values of :attr:`RunResult.status`: ``"terminated"`` is a normal end at
@@ -368,14 +370,18 @@ class RunResult:
         return csv_path
 
     def summary(self) -> str:
-        """One line: status, points, time span, wall time."""
+        """One line: status, points, time span, wall time (times to the resolution of the
+        run's step, :func:`cosim.time_format.format_time`)."""
         n = len(self.data)
+        step = self.metadata.get("step") if isinstance(self.metadata, dict) else None
         if n:
-            text = f"{self.status}: {n} points, t = {self.time[0]:g} .. {self.time[-1]:g}"
+            text = (f"{self.status}: {n} points, t = {format_time(self.time[0], step)} .. "
+                    f"{format_time(self.time[-1], step)}")
         elif self.rows:
             text = f"{self.status}: {self.rows} points (in the CSV, not kept in memory)"
         elif self.failure_time is not None:
-            text = (f"{self.status} at t = {self.failure_time:g}, the first point: "
+            text = (f"{self.status} at t = {format_time(self.failure_time, step)}, the first "
+                    f"point: "
                     f"nothing recorded")
         else:
             text = f"{self.status}: nothing recorded"

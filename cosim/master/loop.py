@@ -49,6 +49,7 @@ from ..breadcrumbs import TIME
 from ..component import Component
 from ..errors import ComponentRaised, CosimError, FMUTerminated, LoopNotConverged, SignalNotFinite
 from ..loops import solve_loop
+from ..time_format import format_time
 from .options import MasterOptions
 from .plan import Evaluate, Plan, SolveLoop
 from .snapshot import RunState
@@ -76,7 +77,7 @@ class Diverged(SignalNotFinite):
                  limit: float) -> None:
         super().__init__(component, variable, time, value)
         self.limit = limit
-        self.args = (f"{component}.{variable} = {value:.6g} at t = {time:.16g} exceeds the "
+        self.args = (f"{component}.{variable} = {value:.6g} at t = {format_time(time)} exceeds the "
                      f"divergence limit {limit:g}",)
 
     def __str__(self) -> str:

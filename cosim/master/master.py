@@ -9,6 +9,7 @@ failure into the run's outcome (see :mod:`cosim.master` for the semantics).
 
 from __future__ import annotations
 
+import functools
 import logging
 import time as _time
 from collections.abc import Mapping, Sequence
@@ -28,6 +29,7 @@ from ..recording import Recorder
 from ..references import class_label
 from ..results import RunResult
 from ..text_signals import TEXT_TYPES
+from ..time_format import step_resolution
 from .compiled import CompiledStepper, make_stepper
 from .conversions import explain_conversion
 from .loop import Diverged, RunFailure, RunTerminated, Stepper
@@ -38,6 +40,19 @@ from .snapshot import MasterSnapshot, RunState, free_states
 __all__ = ["Master"]
 
 log = logging.getLogger(__name__)
+
+
+
+def _times_at_step_resolution(method):
+    """The messages made during ``method`` print times to the step's resolution
+    (:mod:`cosim.time_format`: ``t = 5.373`` for a step of 1 ms)."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with step_resolution(self.options.step):
+            return method(self, *args, **kwargs)
+
+    return wrapper
 
 
 class Master:
@@ -214,6 +229,7 @@ class Master:
             raise error
         return result
 
+    @_times_at_step_resolution
     def initialize(self) -> None:
         """Set up every component at the start time: the master is then at point 0.
 
@@ -253,6 +269,7 @@ class Master:
         self._stepper = make_stepper(self._plan, self.components, self.options, rs)
         rs.wall += _time.perf_counter() - wall0
 
+    @_times_at_step_resolution
     def advance(self, n_steps: int | None = None) -> bool:
         """Exchange and step over ``n_steps`` communication steps (default: to the stop
         time).

@@ -17,6 +17,7 @@ from typing import Any
 from ..errors import ConfigError, CosimError, UserError
 from ..results import RunResult
 from ..streaming import ResultStream, ResultWriteError
+from ..time_format import format_time
 from ..toml_errors import integer_too_long
 from ..watchdog import Deadline, watchdog_policy
 from .build import build_master
@@ -452,7 +453,7 @@ def _interrupted(master, exc: BaseException, stream: ResultStream | None) -> Run
         reached = stream.last_time
     message = str(exc) or status
     if reached is not None:
-        message += f" at t = {reached:g} s"
+        message += f" at t = {format_time(reached, master.options.step)} s"
     result.status, result.message = status, message
     result.metadata.update(status=status, message=message, failure_time=reached)
     return result

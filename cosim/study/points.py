@@ -37,6 +37,7 @@ from .. import watchdog
 from ..atomic import atomic_path
 from ..errors import WallClockFailure
 from ..results import write_csv
+from ..time_format import format_time
 from .config import MetricSpec
 from .metrics import METRICS, MetricError
 
@@ -247,7 +248,7 @@ def compute_point(task: PointTask) -> dict:
         return out.value
     if out.crash is not None and out.exit_code == -signal.SIGKILL:
         e = out.crash.error
-        where = f" in {e.component}: {e.call} at t = {e.time:.16g}" if e is not None else ""
+        where = f" in {e.component}: {e.call} at t = {format_time(e.time)}" if e is not None else ""
         raise PointKilled(f"the point's process was killed by SIGKILL{where} (from outside: "
                           f"kill -9, the out-of-memory killer)")
     if out.crash is not None:

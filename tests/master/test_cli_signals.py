@@ -115,7 +115,7 @@ def test_sigint_stops_a_run_that_inherited_sigint_ignored(start_run):
     assert proc.returncode == 130
     data, meta = check_partial(out)
     assert len(data) > 100
-    assert meta["message"] == f"interrupted by SIGINT at t = {data['time'][-1]:g} s"
+    assert meta["message"] == f"interrupted by SIGINT at t = {in_ms(data['time'][-1])} s"
     assert err == f"cosim: {meta['message']}; partial result ({len(data)} points) " \
                   f"written to {out}\n"
 
@@ -199,3 +199,8 @@ def test_main_restores_the_handlers_it_found():
         main(["--help"])
     assert main(["info", "NoSuchModelAnywhere"]) == 2
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+def in_ms(t):
+    """A time as cosim's messages write it for a step of 1 ms: 3 decimals at most."""
+    return f"{t:.3f}".rstrip("0").rstrip(".")

@@ -141,7 +141,7 @@ def test_signal_writes_the_partial_result(start_run, sig, code):
     meta = json.loads((out / "result.json").read_text())
     name = signal.Signals(sig).name
     assert meta["status"] == "interrupted" and meta["rows"] == len(data) > 100
-    assert meta["message"] == f"interrupted by {name} at t = {data['time'][-1]:g} s"
+    assert meta["message"] == f"interrupted by {name} at t = {in_ms(data['time'][-1])} s"
     assert err == f"cosim: {meta['message']}; partial result ({len(data)} points) " \
                   f"written to {out}\n"
 
@@ -156,7 +156,7 @@ def test_timeout_of_a_long_run(start_run):
     data = check_rows(out)
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "timeout" and meta["rows"] == len(data) > 10
-    assert meta["message"] == f"timeout after 2 s at t = {data['time'][-1]:g} s"
+    assert meta["message"] == f"timeout after 2 s at t = {in_ms(data['time'][-1])} s"
     assert err.count("\n") == 1 and err.startswith("cosim: timeout after 2 s at t = ")
 
 
@@ -216,3 +216,8 @@ def test_huge_run_streams_in_bounded_memory(build_test_fmu, tmp_path, stop):
     assert proc.stderr.splitlines()[-1].startswith("cosim: timeout after 2 s at t = ")
     data = check_rows(out)
     assert len(data) > 10 and json.loads((out / "result.json").read_text())["rows"] == len(data)
+
+
+def in_ms(t):
+    """A time as cosim's messages write it for a step of 1 ms: 3 decimals at most."""
+    return f"{t:.3f}".rstrip("0").rstrip(".")
