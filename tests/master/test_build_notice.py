@@ -86,3 +86,10 @@ def test_docs_show_the_lines_printed():
     readme = " ".join((root / "fmus" / "README.md").read_text().split())
     assert ("the logger `fmus.build.notice`, which the `cosim` command prints as "
             "`cosim: building NAME (FMI 2) from source, first use ...`") in readme
+
+
+def test_readme_quotes_the_line():
+    root = pathlib.Path(__file__).parents[2]
+    readme = " ".join((root / "README.md").read_text().split())
+    assert ("saying so on stderr: `cosim: building TwoMassContact (FMI 2) from source, "
+            "first use ...`") in readme
