@@ -1,8 +1,11 @@
 """Times in messages, to the resolution of the communication step.
 
-``t = 5.373`` for a step of 1 ms, not ``t = 5.372945638429999``: :func:`format_time`
+``t = 5.373`` for a step of 1 ms, not ``t = 5.373000000000001``: :func:`format_time`
 prints as many decimals as the step needs (``0.0025`` needs 4), trailing zeros dropped
-(``t = 0.5``, ``t = 2``).  Messages made while a master runs (the exceptions of
+(``t = 0.5``, ``t = 2``); a time off that resolution (a state event, an FMU ending its
+step early at ``t = 0.35`` with a step of 0.1) gets three decimals more, to a
+thousandth of the step (``5.372946`` for ``5.372945638429999`` and 1 ms), so that no
+message names a time that did not happen.  Messages made while a master runs (the exceptions of
 :mod:`cosim.errors`) take the step from :func:`step_resolution`, which
 :class:`cosim.master.Master` sets for its calls; without one, 12 significant digits.
 """
@@ -52,13 +55,20 @@ def format_time(t: float, step: float | None = None) -> str:
     Returns
     -------
     str
-        ``"5.373"`` for ``(5.372945638429999, 1e-3)``, ``"0.5"`` for ``(0.5, 1e-3)``.
+        ``"5.373"`` for ``(5.373000000000001, 1e-3)``, ``"5.372946"`` for
+        ``(5.372945638429999, 1e-3)``, ``"0.35"`` for ``(0.35, 0.1)``, ``"0.5"`` for
+        ``(0.5, 1e-3)``.
     """
     t = float(t)
     step = current_step() if step is None else step
     if step is None or not (step > 0 and math.isfinite(step)) or not math.isfinite(t):
         return f"{t:.12g}"
-    text = f"{t:.{decimals_for(step)}f}"
+    d = decimals_for(step)
+    if abs(round(t, d) - t) > 1e-9 * max(1.0, abs(t)):
+        # off the step's resolution (an event, an early return inside a step): to a
+        # thousandth of the step, never rounded onto a time that did not happen
+        d = min(d + 3, 15)
+    text = f"{t:.{d}f}"
     if "." in text:
         text = text.rstrip("0").rstrip(".")
     return "0" if text in ("-0", "") else text

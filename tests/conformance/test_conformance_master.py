@@ -35,7 +35,8 @@ def test_fmu_requested_termination_is_a_normal_end(conformance_fmu, fmi_version)
     assert r.metadata["status"] == "terminated"
     assert r.metadata["terminated_by"] == {"component": "e", "time": t_end,
                                            "call": f"fmi{fmi_version}DoStep"}
-    assert r.message == f"e: the FMU terminated the simulation at t = {t_end:.16g} " \
+    # off the step's resolution (0.1): to a thousandth of the step, 0.35
+    assert r.message == f"e: the FMU terminated the simulation at t = 0.35 " \
                         f"(fmi{fmi_version}DoStep)"
 
 

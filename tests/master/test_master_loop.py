@@ -123,5 +123,7 @@ def test_a_component_call_failing_is_attributed_to_it(monkeypatch, call):
         Master(comps, conns, MasterOptions(stop=5 * H, step=H)).run()
     e = info.value
     assert (e.component, e.call, e.status, e.time) == ("b", call, "Boom", 0.0)
-    assert str(e) == f"b: {call} raised Boom at t = 0: master-side failure"
+    # the raising line, outside cosim (here this test file), is named in the message
+    assert str(e) == (f"b: {call} raised Boom at t = 0 (test_master_loop.py:96: "
+                      f'raise Boom("master-side failure")): master-side failure')
     assert len(e.result.data) == (1 if call == "step" else 0)  # t0 recorded before stepping

@@ -18,7 +18,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 @pytest.mark.parametrize("t,step,text", [
-    (5.372945638429999, 1e-3, "5.373"), (0.5, 1e-3, "0.5"), (2.0, 1e-3, "2"),
+    (5.373000000000001, 1e-3, "5.373"), (0.5, 1e-3, "0.5"), (2.0, 1e-3, "2"),
+    # off the step's resolution (an event, an early end): to a thousandth of the step
+    (5.372945638429999, 1e-3, "5.372946"), (0.35, 0.1, "0.35"),
     (0.0, 1e-3, "0"), (-1e-9, 1e-3, "0"), (1.2525, 0.0025, "1.2525"), (1.25, 0.0025, "1.25"),
     (12.3, 0.1, "12.3"), (7.0, 5.0, "7"), (1000.499, 1e-3, "1000.499"),
     (1234.5678, 1e-4, "1234.5678"), (0.30000000000000004, None, "0.3"),
@@ -31,8 +33,9 @@ def test_decimals_and_the_context():
     assert [decimals_for(h) for h in (1.0, 0.5, 0.1, 1e-3, 0.0025, 2e-5)] == [0, 1, 1, 3, 4, 5]
     assert format_time(5.372945638429999) == "5.37294563843"   # no step: 12 digits
     with step_resolution(1e-2):
-        assert format_time(5.372945638429999) == "5.37"
-        assert str(StepFailed("plant", 5.372945638429999, "Error")) == (
+        assert format_time(5.370000000000001) == "5.37"
+        assert format_time(5.372945638429999) == "5.37295"
+        assert str(StepFailed("plant", 5.370000000000001, "Error")) == (
             "plant: doStep returned Error at t = 5.37")
     assert format_time(5.372945638429999) == "5.37294563843"
 
@@ -122,3 +125,5 @@ def test_docs_describe_the_format():
             "at t = 1000.499 s` for a step of 1 ms") in doc
     assert format_time(1000.499, 1e-3) == "1000.499" and format_time(0.5, 1e-3) == "0.5"
     assert format_time(2.0, 1e-3) == "2"
+    assert "to a thousandth of the step (`t = 0.35` with a step of 0.1, `t = 5.372946`" in doc
+    assert format_time(0.35, 0.1) == "0.35" and format_time(5.372945638429999, 1e-3) == "5.372946"
