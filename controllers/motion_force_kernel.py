@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from cosim.kernel import CompiledKernel, numba_enabled
+from cosim.kernel import CompiledKernel, numba_enabled, overrides_any
 
 if TYPE_CHECKING:  # pragma: no cover
     from .motion_force import MotionForceSMC
@@ -131,12 +131,6 @@ def describe_error(code: int) -> str:
     return f"the motion/force kernel returned the unknown error code {code}"
 
 
-def _overrides(ctrl: Any, reference: type) -> bool:
-    """Whether the class of ``ctrl``, or ``ctrl`` itself, replaces one of the methods."""
-    cls, own = type(ctrl), vars(ctrl)
-    return any(getattr(cls, n) is not getattr(reference, n) or n in own for n in _METHODS)
-
-
 _FUNCTION: list = []  # [cfunc or None] once decided, per process
 
 
@@ -170,7 +164,7 @@ def compiled_kernel(ctrl: MotionForceSMC) -> CompiledKernel | None:
     """
     from .motion_force import MotionForceSMC
 
-    if _overrides(ctrl, MotionForceSMC) or not numba_enabled():
+    if overrides_any(ctrl, MotionForceSMC, _METHODS) or not numba_enabled():
         return None
     function = _function()
     if function is None:

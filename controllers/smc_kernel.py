@@ -54,7 +54,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from cosim.kernel import CompiledKernel, numba_enabled
+from cosim.kernel import CompiledKernel, numba_enabled, overrides_any
 
 from .filter_kernel import CONSTANTS_SIZE, WORK_SIZE, pack_constants
 
@@ -211,12 +211,6 @@ def describe_error(code: int) -> str:
     return f"the sliding-mode kernel returned the unknown error code {code}"
 
 
-def _overrides(ctrl: Any, reference: type, names: tuple[str, ...]) -> bool:
-    """Whether the class of ``ctrl``, or ``ctrl`` itself, replaces one of the methods."""
-    cls, own = type(ctrl), vars(ctrl)
-    return any(getattr(cls, n) is not getattr(reference, n) or n in own for n in names)
-
-
 _FUNCTION: list = []  # [cfunc or None] once decided, per process
 
 
@@ -252,9 +246,9 @@ def compiled_kernel(ctrl: SlidingModeController) -> CompiledKernel | None:
     from .smc_hinf import SMCHinfController
 
     if isinstance(ctrl, SMCHinfController):
-        if _overrides(ctrl, SMCHinfController, _HINF_METHODS):
+        if overrides_any(ctrl, SMCHinfController, _HINF_METHODS):
             return None
-    elif _overrides(ctrl, SlidingModeController, _SMC_METHODS):
+    elif overrides_any(ctrl, SlidingModeController, _SMC_METHODS):
         return None
     if not numba_enabled():
         return None

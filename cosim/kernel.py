@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["OUTPUTS", "ADVANCE", "CompiledKernel", "numba_enabled", "kernel_signature",
-           "KernelError", "compile_function", "compile_kernel"]
+           "KernelError", "compile_function", "compile_kernel", "overrides_any"]
 
 #: ``action`` of a kernel call: write the outputs.
 OUTPUTS = 0
@@ -202,3 +202,24 @@ class CompiledKernel:
         int
         """
         return int(self.function.address)
+
+
+def overrides_any(obj: Any, reference: type, names: tuple[str, ...]) -> bool:
+    """Whether the class of ``obj``, or ``obj`` itself, replaces one of the methods
+    ``names`` of ``reference`` (a kernel restating those methods then does not apply).
+
+    Parameters
+    ----------
+    obj : object
+        A component.
+    reference : type
+        The class whose methods the kernel restates.
+    names : tuple of str
+        Those methods.
+
+    Returns
+    -------
+    bool
+    """
+    cls, own = type(obj), vars(obj)
+    return any(getattr(cls, n) is not getattr(reference, n) or n in own for n in names)
