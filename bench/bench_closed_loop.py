@@ -1,7 +1,7 @@
 """Benchmark: the master's closed loop against its compiled limit and the FMU's own work.
 
 Run ``python bench/bench_closed_loop.py [--repeat 5] [--plant-substeps 2,10] [--against REV]
-[--profile]`` (needs numba: ``pip install -e ".[fast]"``).  Not a test: the numbers depend
+[--profile]`` (needs numba, a dependency of the package).  Not a test: the numbers depend
 on the machine.
 
 For the Fig. 6 scenario (``scenarios/rascon2012_fig6.toml``, base variant: classical
@@ -11,7 +11,7 @@ process, the repetitions going round robin over the contenders:
 
 - **master** (the compiled loop, ``simulation.compiled = true``: the FMU's C functions
   and the controller's kernel called from one numba function, :mod:`cosim.master.compiled`)
-  and **master, Python loop** (``simulation.compiled = false``):
+  and **master, interpreted engine** (``simulation.compiled = false``):
   ``cosim.load_scenario(...).build_master()`` then ``Master.run()`` (timed:
   initialization, the 25,000 steps with recording, termination; building the components,
   e.g. the H-infinity design, is printed apart as ``build ms``);
@@ -105,7 +105,7 @@ class Case:
         self.compiled = [f"compiled x{n}" for n in plant_substeps]
         old = ("master, old controllers",) if against is not None else ()
         self.times: dict[str, list[tuple[float, float]]] = {
-            k: [] for k in ("master", "master, Python loop", *old, *self.compiled, "floor",
+            k: [] for k in ("master", "master, interpreted engine", *old, *self.compiled, "floor",
                             "floor, compiled")}
         self.loops = {True: self.scenario.with_overrides({"simulation.compiled": True}),
                       False: self.scenario.with_overrides({"simulation.compiled": False})}
@@ -115,9 +115,7 @@ class Case:
         ref.simulate(self.setup, plant_substeps[0])  # compile (or load numba's cache)
 
     def run_master(self) -> None:
-        from cosim.master.compiled import CompiledStepper
-
-        for compiled, key in ((True, "master"), (False, "master, Python loop")):
+        for compiled, key in ((True, "master"), (False, "master, interpreted engine")):
             clock = _Clock()
             master = self.loops[compiled].build_master()
             if compiled:
@@ -130,8 +128,8 @@ class Case:
             result = master.result()
             if result.status != "ok":
                 raise RuntimeError(f"{self.title}: {key} run {result.status}: {result.message}")
-            if (type(master._stepper) is CompiledStepper) != compiled:
-                raise RuntimeError(f"{self.title}: {key}: the other loop ran")
+            if master._stepper is None or master._stepper.interpreted is compiled:
+                raise RuntimeError(f"{self.title}: {key}: the other engine ran")
             if compiled:
                 self.master_q6 = np.array(result["ctrl.q6"])
                 self.master_u = np.array(result["ctrl.u"])
@@ -208,7 +206,7 @@ class Case:
                 key, key.replace("compiled x", "compiled, RK4 x"))
             if key == "master":
                 dq6 = "-"
-            elif key == "master, Python loop":
+            elif key == "master, interpreted engine":
                 dq6 = f"{self.python_dq6:.2g} m"
             elif key == "master, old controllers":
                 dq6 = f"{self.old_dq6:.2g} m"
@@ -253,7 +251,7 @@ def _compiled_floor(plant: _Plant, inputs: tuple[str, ...], U: np.ndarray, h: fl
     rec = np.zeros((len(U), len(OUTPUTS)))
     global _FLOOR, call_c
     if _FLOOR is None:
-        from cosim.kernel import compile_function
+        from cosim.components.kernel import compile_function
         from cosim.master.compiled_points import call_c
 
         _FLOOR = compile_function(_floor_loop)
@@ -352,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
                              "(bench/old_code.py), side by side")
     args = parser.parse_args(argv)
     if not ref.available():
-        print("the compiled reference needs numba: pip install -e \".[fast]\"", file=sys.stderr)
+        print("the compiled reference needs numba: pip install -e .", file=sys.stderr)
         return 2
     from controllers.filter_kernel import compiled_kernel
 
@@ -382,7 +380,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load average {os.getloadavg()[0]:.2f}")
     if args.profile:
         trees = {"this tree, compiled loop": (ROOT, "true"),
-                 "this tree, Python loop": (ROOT, "false")}
+                 "this tree, interpreted engine": (ROOT, "false")}
         if args.against:
             export_revision(args.against, tmp / "tree")
             trees = {args.against: (tmp / "tree", None), **trees}

@@ -8,13 +8,13 @@ The TwoMassContact plant (``fmus.build.locate``) driven by ``u = 3 sin(2 t) + 2`
 through the master (``Master.run``) five ways, side by side in this one process:
 
 - ``in process``: the ``FMUComponent`` itself;
-- ``adaptive (default)``: ``cosim.isolation.ProcessIsolated`` of this tree
+- ``adaptive (default)``: ``cosim.fmi.isolation.ProcessIsolated`` of this tree
   (shared-memory vectors, a pipe that only wakes the other side), its default spin
-  policy (``cosim.isolation_spin.AdaptiveSpin``: spin while it pays);
+  policy (``cosim.fmi.isolation_spin.AdaptiveSpin``: spin while it pays);
 - ``spin 0``: the same with ``spin=0`` (always block, two wake-ups per round trip);
 - ``spin 100us``: the same with ``spin=1e-4`` (a fixed spin-then-block window);
 - ``old REV``: ``ProcessIsolated`` of git revision ``REV`` (default ``115ea41``, a
-  pickled ``multiprocessing`` pipe), its ``cosim/isolation.py`` exported with
+  pickled ``multiprocessing`` pipe), its ``cosim/fmi/isolation.py`` exported with
   ``git archive`` (``bench/old_code.py``) and imported as ``cosim._isolation_old`` (its
   relative imports are this tree's modules).
 
@@ -44,10 +44,10 @@ import time
 
 import numpy as np
 
-from cosim.fmu_component import FMUComponent
-from cosim.isolation import ProcessIsolated
+from cosim.components.sources import Expression
+from cosim.fmi.fmu_component import FMUComponent
+from cosim.fmi.isolation import ProcessIsolated
 from cosim.master import Connection, Master, MasterOptions
-from cosim.sources import Expression
 from fmus.build import locate
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
@@ -58,7 +58,7 @@ OLD_REVISION = "115ea41"
 
 def load_old_isolation(rev: str, tmp: pathlib.Path):
     """``ProcessIsolated`` of revision ``rev``, imported as ``cosim._isolation_old``."""
-    export_revision(rev, tmp, ("cosim/isolation.py",))
+    export_revision(rev, tmp, ("cosim/fmi/isolation.py",))
     spec = importlib.util.spec_from_file_location("cosim._isolation_old",
                                                   tmp / "cosim" / "isolation.py")
     module = importlib.util.module_from_spec(spec)

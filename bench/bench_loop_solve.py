@@ -14,19 +14,19 @@ the cases going round robin, best of ``R``:
   the controller fed by the plant but not feeding it: the same trajectory and the
   same kind of component calls, without the loop;
 
-each in the compiled loop (the controller's kernel; the loop solved with a Jacobian
-kept from point to point and Broyden updates) and in the Python loop
-(``simulation.compiled = false``: Newton with a forward-difference Jacobian at every
-iteration), after one untimed compiled run that loads numba and the compiled code.
+each in the compiled engine (the controller's kernel; the loop solved with a Jacobian
+kept from point to point and Broyden updates) and in the interpreted engine
+(``simulation.compiled = false``: the same solver run as plain Python, the
+controller's own Python methods called back), after one untimed compiled run that loads
+numba and the compiled code.
 
 (The causal implementation, a loop break on ``plant.lambda -> ctrl.lambda``, has no
 loop either, but diverges within a dozen samples: docs/lian1998.md, finding 2.)
 
 Prints µs per sample (wall and CPU time of the process), the controller evaluations
-per sample (the Python loop: counted by wrapping its ``evaluate`` and
-``evaluate_into``, the one the master calls; the compiled loop: its own count of the
-kernel's evaluations, ``CompiledStepper.calls``), and the cost of the loop solve:
-(loop solved - replay) CPU per sample and the ratio, per loop.  Not a test: numbers depend on the
+per sample (the engine's own count, ``CompiledStepper.calls``: the kernel's or the
+callback's), and the cost of the loop solve: (loop solved - replay) CPU per sample and
+the ratio, per engine.  Not a test: numbers depend on the
 machine and its load.
 """
 
@@ -72,35 +72,19 @@ def _replay(loop_solved: cosim.RunResult, period: float, samples: int) -> cosim.
     return cosim.Scenario.from_dict(doc, base_dir=SCENARIO.parent)
 
 
-def _count_python_evaluations(ctrl: cosim.Component, calls: list[int]) -> None:
-    """Count the Python loop's evaluations of ``ctrl``: it calls ``evaluate_into`` where
-    a component has it (a controller does), ``evaluate`` otherwise."""
-    for name in ("evaluate", "evaluate_into"):
-        method = getattr(ctrl, name)
-
-        def counted(*args, _method=method):
-            calls[0] += 1
-            return _method(*args)
-
-        setattr(ctrl, name, counted)
-
-
 def time_case(scenario: cosim.Scenario, compiled: bool) -> tuple[float, float, float, str]:
     """Return (wall s, CPU s, controller evaluations per sample, status) of one run, in
-    the compiled loop (its own count of the kernel's evaluations) or the Python loop."""
+    the compiled or the interpreted engine (its own count of the evaluations)."""
     scenario = scenario.with_overrides({"simulation.compiled": compiled})
     master = scenario.build_master()
     index = next(i for i, c in enumerate(master.components) if c.name == "ctrl")
-    calls = [0]
-    if not compiled:  # (wrapped methods would cost the compiled loop its kernel)
-        _count_python_evaluations(master.components[index], calls)
     wall, cpu = time.perf_counter(), time.process_time()
     result = master.run()
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    if compiled:
-        calls[0] = int(master._stepper.calls[index])
+    assert master._stepper is not None
+    calls = int(master._stepper.calls[index])
     samples = max(1, round(result.time[-1] / result.metadata["step"]) + 1)
-    return wall, cpu, calls[0] / samples, result.status
+    return wall, cpu, calls / samples, result.status
 
 
 def main() -> None:
@@ -113,7 +97,8 @@ def main() -> None:
     solved = _scenario(args.period, args.samples, {})
     replay = _replay(solved.run(plots=False), args.period, args.samples)
     cases = {"loop solved, compiled": (solved, True), "replay, compiled": (replay, True),
-             "loop solved, Python": (solved, False), "replay, Python": (replay, False)}
+             "loop solved, interpreted": (solved, False),
+             "replay, interpreted": (replay, False)}
     time_case(solved, True)  # numba and the compiled code loaded before timing
     best: dict[str, tuple] = {}
     for _ in range(args.repeat):
@@ -129,7 +114,7 @@ def main() -> None:
     print(f"{'case':24s} {'us/sample':>10s} {'cpu us':>8s} {'ctrl evals':>11s}  status")
     for name, (wall, cpu, evals, status) in best.items():
         print(f"{name:24s} {wall:10.1f} {cpu:8.1f} {evals:11.2f}  {status}")
-    for loop in ("compiled", "Python"):
+    for loop in ("compiled", "interpreted"):
         solved, floor = best[f"loop solved, {loop}"], best[f"replay, {loop}"]
         print(f"loop solve, {loop}: {solved[1] - floor[1]:.1f} us CPU per sample "
               f"({solved[1] / floor[1]:.2f} x the loop-free sample)")

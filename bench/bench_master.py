@@ -42,6 +42,7 @@ import argparse
 import cProfile
 import ctypes
 import io
+import logging
 import math
 import os
 import pathlib
@@ -101,10 +102,10 @@ class Setup:
 
 
 # --------------------------------------------------------------------------- master
-def _scenario(s: Setup, n: int, closed_loop: bool):
+def _scenario(s: Setup, n: int, closed_loop: bool, compiled: bool):
     from cosim import Scenario
 
-    sim = {"start": 0.0, "stop": n * s.step, "step": s.step}
+    sim = {"start": 0.0, "stop": n * s.step, "step": s.step, "compiled": compiled}
     plant = {"fmu": str(s.plant), "fmi_version": s.fmi_version}
     if not closed_loop:
         comps = {"force": {"source": "sine", "amplitude": 3.0, "frequency": 1.0 / math.pi,
@@ -118,9 +119,34 @@ def _scenario(s: Setup, n: int, closed_loop: bool):
     return Scenario.from_dict({"simulation": sim, "components": comps, "connections": conns})
 
 
-def _run_master(s: Setup, n: int, closed_loop: bool):
-    master = _scenario(s, n, closed_loop).build_master()
-    master.initialize()
+class _LoopChoice(logging.Handler):
+    """Catches the master's ``master loop: ...`` INFO line (which path ran, and why)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.lines: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        text = record.getMessage()
+        if text.startswith("master loop:"):
+            self.lines.append(text)
+
+
+def _run_master(s: Setup, n: int, closed_loop: bool, compiled: bool):
+    logger = logging.getLogger("cosim.master")
+    choice, level = _LoopChoice(), logger.level
+    logger.addHandler(choice)
+    logger.setLevel(logging.INFO)
+    try:
+        master = _scenario(s, n, closed_loop, compiled).build_master()
+        master.initialize()
+    finally:
+        logger.removeHandler(choice)
+        logger.setLevel(level)
+    ran = "compiled" if choice.lines == ["master loop: compiled"] else "Python"
+    if ran != ("compiled" if compiled else "Python"):
+        raise RuntimeError(f"asked for the {'compiled' if compiled else 'Python'} loop, "
+                           f"the master said {choice.lines}")
     clock = _Clock()
     master.advance()  # the stepping loop alone, set-up and termination not timed
     dt = clock.stop()
@@ -128,14 +154,24 @@ def _run_master(s: Setup, n: int, closed_loop: bool):
     return dt, n, float(master.result()["plant.x2"][-1])
 
 
-def master_a(s: Setup, n: int) -> tuple[float, int, float]:
-    """This project's master (``cosim.Scenario.from_dict(...)``, ``Master.run``), (a)."""
-    return _run_master(s, n, False)
+def master_compiled_a(s: Setup, n: int) -> tuple[float, int, float]:
+    """This project's master, its compiled loop (the default where it applies), (a)."""
+    return _run_master(s, n, False, True)
 
 
-def master_b(s: Setup, n: int) -> tuple[float, int, float]:
-    """This project's master, case (b) (Gauss-Seidel, the default ordering)."""
-    return _run_master(s, n, True)
+def master_compiled_b(s: Setup, n: int) -> tuple[float, int, float]:
+    """This project's master, compiled loop, case (b) (Gauss-Seidel, the default)."""
+    return _run_master(s, n, True, True)
+
+
+def master_python_a(s: Setup, n: int) -> tuple[float, int, float]:
+    """This project's master, its interpreted engine (``simulation.compiled = false``), (a)."""
+    return _run_master(s, n, False, False)
+
+
+def master_python_b(s: Setup, n: int) -> tuple[float, int, float]:
+    """This project's master, interpreted engine, case (b)."""
+    return _run_master(s, n, True, False)
 
 
 # --------------------------------------------------------------------------- fmpy
@@ -435,14 +471,17 @@ def ecos_b(s: Setup, n: int) -> tuple[float, int, float]:
 # --------------------------------------------------------------------------- harness
 #: (label, case (a) function or None, case (b) function or None)
 CONTENDERS: list[tuple[str, Callable | None, Callable | None]] = [
-    ("cosim master (Scenario.run)", master_a, master_b),
+    ("cosim master, compiled engine", master_compiled_a, master_compiled_b),
+    ("cosim master, interpreted engine", master_python_a, master_python_b),
     ("fmpy.simulate_fmu", simulate_fmu_a, None),
     ("fmpy low-level API loop", fmpy_api_a, fmpy_api_b),
     ("fmpy raw ctypes loop", fmpy_raw_a, fmpy_raw_b),
     ("libcosim, Python-driven", libcosim_a, libcosim_b),
     ("ecos, Python-driven", ecos_a, ecos_b),
 ]
-MASTER, HAND, ECOS = "cosim master (Scenario.run)", "fmpy low-level API loop", "ecos, Python-driven"
+MASTER, MASTER_PY = "cosim master, compiled engine", "cosim master, interpreted engine"
+HAND, RAW = "fmpy low-level API loop", "fmpy raw ctypes loop"
+PEERS = ("ecos, Python-driven", "libcosim, Python-driven")
 
 
 def measure(fn: Callable, s: Setup, n: int, best: dict | None = None) -> dict[str, float]:
@@ -495,23 +534,42 @@ def run_case(case: int, s: Setup, n: int, repeat: int) -> dict[str, dict[str, fl
 
 
 def _verdict(a: dict, b: dict) -> str:
-    """Master overhead per step (vs the hand-written fmpy loop and vs the raw ctypes
-    floor) and the target of case (b), in wall and in CPU time."""
+    """Like with like, in wall and in CPU time: each master path's whole step against
+    each peer's whole step (the same FMUs, the same recording), and the overheads over
+    the raw ctypes floor (each contender's step minus the floor's), the master's
+    against the peers'.  Target: on (b), the master's whole step no slower than
+    ecos's, with either path."""
     lines = []
-    raw = "fmpy raw ctypes loop"
     for key, unit in (("us", "wall"), ("cpu_us", "cpu")):
         for name, rows in (("(a)", a), ("(b)", b)):
-            m, hand, floor = rows.get(MASTER), rows.get(HAND), rows.get(raw)
-            if all(isinstance(r, dict) for r in (m, hand, floor)):
-                lines.append(f"{unit}: master overhead per step {name}: "
-                             f"{m[key] - hand[key]:.1f} us over the fmpy low-level API loop, "
-                             f"{m[key] - floor[key]:.1f} us over the raw ctypes loop")
-        m, hand, ecos = b.get(MASTER), b.get(HAND), b.get(ECOS)
-        if all(isinstance(r, dict) for r in (m, hand, ecos)):
-            over = m[key] - hand[key]
-            lines.append(f"{unit}: target (b) master overhead {over:.1f} us <= ecos "
-                         f"Python-driven loop {ecos[key]:.1f} us/step: "
-                         f"{'MET' if over <= ecos[key] else 'NOT MET'}")
+            floor = rows.get(RAW)
+            for path in (MASTER, MASTER_PY):
+                m = rows.get(path)
+                if not isinstance(m, dict):
+                    continue
+                parts = []
+                for peer in PEERS:
+                    p = rows.get(peer)
+                    if isinstance(p, dict):
+                        parts.append(f"{peer.split(',')[0]} {p[key]:.1f} us "
+                                     f"(x{p[key] / m[key]:.2f})")
+                over = (f"; overhead over the raw floor {m[key] - floor[key]:.1f} us"
+                        if isinstance(floor, dict) else "")
+                lines.append(f"{unit} {name} {path}: {m[key]:.1f} us/step whole step vs "
+                             + (", ".join(parts) or "no peer ran") + over)
+            if isinstance(floor, dict):
+                for peer in PEERS:
+                    p = rows.get(peer)
+                    if isinstance(p, dict):
+                        lines.append(f"{unit} {name} {peer}: overhead over the raw floor "
+                                     f"{p[key] - floor[key]:.1f} us")
+        ecos = b.get(PEERS[0])
+        for path in (MASTER, MASTER_PY):
+            m = b.get(path)
+            if isinstance(m, dict) and isinstance(ecos, dict):
+                lines.append(f"{unit}: target (b) {path}, whole step {m[key]:.1f} us <= "
+                             f"ecos whole step {ecos[key]:.1f} us: "
+                             f"{'MET' if m[key] <= ecos[key] else 'NOT MET'}")
     return "\n".join(lines)
 
 
@@ -519,7 +577,7 @@ def profile_master(s: Setup, n: int, top: int = 15) -> str:
     """cProfile of the master on case (b): the ``top`` functions by own time."""
     prof = cProfile.Profile()
     prof.enable()
-    master_b(s, n)
+    master_python_b(s, n)
     prof.disable()
     out = io.StringIO()
     pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(top)

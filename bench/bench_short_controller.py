@@ -52,8 +52,8 @@ class ClassPD(cosim.SampledController):
 
 
 def build(controller: type | None, fmu, stop: float):
-    from cosim.fmu_component import FMUComponent
-    from cosim.sources import Constant
+    from cosim.components.sources import Constant
+    from cosim.fmi.fmu_component import FMUComponent
 
     plant = FMUComponent("plant", fmu)
     opts = cosim.MasterOptions(start=0.0, stop=stop, step=1e-3)

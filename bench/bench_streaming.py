@@ -14,7 +14,7 @@ source; the plant's 8 outputs and ``u`` are recorded at every point (10 columns 
 - **streamed**: ``Master.stream_results(ResultStream(...))``, ``advance()``, then
   ``ResultStream.finish`` (the CSV grows in chunks about once a second, ``fsync`` at
   most once a second);
-- **supervised**: the same in a supervised child (``cosim.supervisor.run``: the
+- **supervised**: the same in a supervised child (``cosim.runtime.supervisor.run``: the
   recorder's buffer in memory shared with the parent, the breadcrumbs written there:
   what ``cosim run`` does now); timed in the child, from the first step to the last.
 
@@ -32,8 +32,8 @@ import tempfile
 import time
 
 import cosim
-from cosim import supervisor
-from cosim.streaming import ResultStream
+from cosim.results.streaming import ResultStream
+from cosim.runtime import supervisor
 
 __all__ = ["scenario", "measure", "main"]
 

@@ -45,7 +45,7 @@ NO_UINF, STATE_FEEDBACK, OUTPUT_FEEDBACK = 0, 1, 2
 
 
 def available() -> bool:
-    """Whether numba is installed (``pip install ".[fast]"``)."""
+    """Whether numba is installed (a dependency of the package)."""
     return numba is not None
 
 
@@ -118,9 +118,9 @@ def tabulate_sources(scenario, times: np.ndarray) -> dict[str, np.ndarray]:
     -------
     dict
         ``{"w1": values, ...}`` by source component name (expressions through
-        :func:`cosim.expression.compile_expression`, the master's function).
+        :func:`cosim.expressions.expression.compile_expression`, the master's function).
     """
-    from cosim.expression import compile_expression
+    from cosim.expressions.expression import compile_expression
 
     table = {}
     for c in scenario.spec.components:

@@ -1,8 +1,8 @@
 """Kill storm: result writers killed with SIGKILL at random moments, each folder checked
-after its kill (repaired as the next reader repairs it: ``cosim.streaming.repair_run``).
+after its kill (repaired as the next reader repairs it: ``cosim.results.streaming.repair_run``).
 
 Run ``python bench/kill_storm.py [--kills 2000] [--runs 0] [--seed 0]``: ``--kills``
-stream writers (``cosim.streaming.ResultStream``, the writer of ``cosim run``, forked
+stream writers (``cosim.results.streaming.ResultStream``, the writer of ``cosim run``, forked
 from a server that has cosim imported; about 0.1 s a kill), then ``--runs`` real
 ``cosim run`` processes (the StepCrash test FMU; about 2 s a kill).  Prints
 ``N kills, 0 torn files (after repair), 0 unreadable`` and the details; exit status 1

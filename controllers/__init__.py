@@ -12,8 +12,8 @@ smc_hinf
     :class:`~controllers.smc_hinf.SMCHinfController`, SMC with the H-infinity
     attenuator (eqs. 37-38), output or state feedback.
 filter_kernel
-    The output-feedback filter over one sample as one loop, compiled by numba when
-    installed (``pip install ".[fast]"``); the numpy path otherwise.
+    The output-feedback filter over one sample as one loop, compiled by numba (a
+    dependency); the numpy path with ``COSIM_NUMBA=0``.
 smc_kernel
     The compiled form of both sliding-mode controllers (``compiled_kernel()``), for
     the master's compiled loop; compiled by :mod:`~controllers.smc_kernel_compiled`

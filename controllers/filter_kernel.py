@@ -13,8 +13,8 @@ as loops over floats, in a form numba compiles (flat arrays, no allocation: the 
 passes a work array), so that the whole sample is one call of compiled code.
 
 :func:`compiled_kernel` returns the numba-compiled :func:`integrate_sample`, or ``None``
-when numba is not installed (``pip install ".[fast]"``), when the environment variable
-``COSIM_NUMBA=0`` disables it (:func:`cosim.kernel.numba_enabled`, the one switch of
+when numba is not installed (it is a dependency of the package), when the environment variable
+``COSIM_NUMBA=0`` disables it (:func:`cosim.components.kernel.numba_enabled`, the one switch of
 every compiled path), or when compiling it fails; the controller then uses its
 numpy path.  numba is imported only by :func:`compiled_kernel`, so a controller that
 does not need the filter never pays for it.
@@ -35,7 +35,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cosim.kernel import compile_function, numba_enabled
+from cosim.components.kernel import compile_function, numba_enabled
 
 __all__ = ["WORK_SIZE", "CONSTANTS_SIZE", "pack_constants", "integrate_sample",
            "compiled_kernel", "numba_enabled"]

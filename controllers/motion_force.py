@@ -59,9 +59,9 @@ from typing import Any
 
 import numpy as np
 
+from cosim.components.kernel import CompiledKernel
+from cosim.components.signals import SignalInfo
 from cosim.errors import CosimError, UserError
-from cosim.kernel import CompiledKernel
-from cosim.signals import SignalInfo
 
 from .base import Parameter, SampledController, positive
 
@@ -371,7 +371,7 @@ class MotionForceSMC(SampledController):
 
         Returns
         -------
-        cosim.kernel.CompiledKernel or None
+        cosim.components.kernel.CompiledKernel or None
             ``None`` when numba is not installed, ``COSIM_NUMBA=0``, compiling fails, or
             a subclass overrides a method that computes the outputs or the state: the
             master then calls the Python methods.

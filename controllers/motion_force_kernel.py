@@ -1,9 +1,9 @@
-"""The compiled form of the motion/force controller (the :mod:`cosim.kernel` protocol).
+"""The compiled form of the motion/force controller (the :mod:`cosim.components.kernel` protocol).
 
 :class:`controllers.motion_force.MotionForceSMC` offers, through ``compiled_kernel()``,
 one numba ``cfunc`` that computes what its Python methods compute, for the master's
-compiled loop: the :data:`~cosim.kernel.OUTPUTS` action is ``set_time(t);
-set_inputs(inputs); evaluate()``, the :data:`~cosim.kernel.ADVANCE` action
+compiled loop: the :data:`~cosim.components.kernel.OUTPUTS` action is ``set_time(t);
+set_inputs(inputs); evaluate()``, the :data:`~cosim.components.kernel.ADVANCE` action
 ``set_inputs(inputs); step(t, h)``.  This module holds what needs no numba: the layout
 of the packed ``data`` array, :func:`pack` (the controller's constants and state into
 ``data``), :func:`store` (``data`` back into the controller) and
@@ -17,7 +17,7 @@ Every formulation and switching law is compiled.  ``compiled_kernel`` returns ``
 subclass (or an instance) that replaces a method computing the outputs or the state.
 
 The position check: where the measured position is off the circle or off the branch
-``q1 > 0``, :data:`~cosim.kernel.OUTPUTS` returns :data:`OFF_CIRCLE` and writes nothing;
+``q1 > 0``, :data:`~cosim.components.kernel.OUTPUTS` returns :data:`OFF_CIRCLE` and writes nothing;
 the compiled loop then runs that point in Python, whose ``evaluate`` raises the
 :class:`~controllers.motion_force.ConstraintViolation` (or
 :class:`~controllers.motion_force.InitialPositionInadmissible`) with its message.
@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from cosim.kernel import CompiledKernel, numba_enabled, overrides_any
+from cosim.components.kernel import CompiledKernel, numba_enabled, overrides_any
 
 if TYPE_CHECKING:  # pragma: no cover
     from .motion_force import MotionForceSMC
@@ -159,7 +159,7 @@ def compiled_kernel(ctrl: MotionForceSMC) -> CompiledKernel | None:
 
     Returns
     -------
-    cosim.kernel.CompiledKernel or None
+    cosim.components.kernel.CompiledKernel or None
         With ``data`` packed from the controller's current state and inputs.
     """
     from .motion_force import MotionForceSMC

@@ -1,7 +1,7 @@
 """The compiled motion/force kernel (imports numba: imported by
 :func:`controllers.motion_force_kernel.compiled_kernel` only).
 
-One ``cfunc`` of :func:`cosim.kernel.kernel_signature`, :data:`motion_force_kernel`,
+One ``cfunc`` of :func:`cosim.components.kernel.kernel_signature`, :data:`motion_force_kernel`,
 serves every formulation and switching law of
 :class:`controllers.motion_force.MotionForceSMC`; the layout of ``data`` and what the
 kernel guarantees are in :mod:`controllers.motion_force_kernel`.  The functions below are
@@ -22,7 +22,7 @@ import math
 
 import numba
 
-from cosim.kernel import ADVANCE, compile_function, compile_kernel
+from cosim.components.kernel import ADVANCE, compile_function, compile_kernel
 
 from .motion_force_kernel import (
     AMP,
@@ -175,5 +175,5 @@ def _motion_force_kernel(data, n_data, inputs, n_inputs, outputs, n_outputs, t, 
                 numba.carray(outputs, n_outputs), t, h, action)
 
 
-#: The kernel (a numba ``cfunc`` of :func:`cosim.kernel.kernel_signature`).
+#: The kernel (a numba ``cfunc`` of :func:`cosim.components.kernel.kernel_signature`).
 motion_force_kernel = compile_kernel(_motion_force_kernel)

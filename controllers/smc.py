@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from cosim.kernel import CompiledKernel
-from cosim.signals import SignalInfo
+from cosim.components.kernel import CompiledKernel
+from cosim.components.signals import SignalInfo
 
 from .base import Parameter, SampledController, non_negative, positive
 from .model import CONTACT_MODELS, ModelParameters, eta_coefficients
@@ -301,7 +301,7 @@ class SlidingModeController(SampledController):
 
         Returns
         -------
-        cosim.kernel.CompiledKernel or None
+        cosim.components.kernel.CompiledKernel or None
             ``None`` when numba is not installed, ``COSIM_NUMBA=0``, compiling fails, or
             a subclass overrides a method that computes the outputs or the state: the
             master then calls the Python methods.

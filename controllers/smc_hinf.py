@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
+from cosim.components.signals import SignalInfo
 from cosim.errors import ConfigError
-from cosim.signals import SignalInfo
 
 from .base import Parameter, non_negative, positive
 from .filter_kernel import WORK_SIZE, compiled_kernel, pack_constants

@@ -1,11 +1,11 @@
-"""The compiled form of the sliding-mode controllers (the :mod:`cosim.kernel` protocol).
+"""The compiled form of the sliding-mode controllers (the :mod:`cosim.components.kernel` protocol).
 
 :class:`controllers.smc.SlidingModeController` (classical SMC) and
 :class:`controllers.smc_hinf.SMCHinfController` (state feedback and output feedback, the
 filter integrated by RK4 or Euler) offer, through ``compiled_kernel()``, one numba
 ``cfunc`` that computes what their Python methods compute, for the master's compiled
-loop: the :data:`~cosim.kernel.OUTPUTS` action is ``set_inputs(inputs); evaluate()``,
-the :data:`~cosim.kernel.ADVANCE` action ``set_inputs(inputs); step(t, h)``.  This module
+loop: the :data:`~cosim.components.kernel.OUTPUTS` action is ``set_inputs(inputs); evaluate()``,
+the :data:`~cosim.components.kernel.ADVANCE` action ``set_inputs(inputs); step(t, h)``.  This module
 holds what needs no numba: the layout of the packed ``data`` array, :func:`pack` (the
 controller's constants and state into ``data``), :func:`store` (``data`` back into the
 controller's ``_state``), and :func:`compiled_kernel`; the compiled code is in
@@ -22,8 +22,8 @@ that replaces any of the methods that compute the outputs or the state: the kern
 would not know its changes.
 
 The law once per sample: as ``evaluate`` and ``step`` share one evaluation of the law
-for one set of inputs, :data:`~cosim.kernel.OUTPUTS` keeps its law in ``data`` with the
-inputs it was computed for, and :data:`~cosim.kernel.ADVANCE` reuses it when called with
+for one set of inputs, :data:`~cosim.components.kernel.OUTPUTS` keeps its law in ``data`` with the
+inputs it was computed for, and :data:`~cosim.components.kernel.ADVANCE` reuses it when called with
 the same inputs (bit for bit), else computes it anew.  ``data`` also keeps the last
 inputs the kernel saw, which :func:`store` hands back as the controller's inputs, so
 that ``get_state()`` after ``store`` is what the Python path's ``get_state()`` gives.
@@ -54,7 +54,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from cosim.kernel import CompiledKernel, numba_enabled, overrides_any
+from cosim.components.kernel import CompiledKernel, numba_enabled, overrides_any
 
 from .filter_kernel import CONSTANTS_SIZE, WORK_SIZE, pack_constants
 
@@ -239,7 +239,7 @@ def compiled_kernel(ctrl: SlidingModeController) -> CompiledKernel | None:
 
     Returns
     -------
-    cosim.kernel.CompiledKernel or None
+    cosim.components.kernel.CompiledKernel or None
         With ``data`` packed from the controller's current state and inputs.
     """
     from .smc import SlidingModeController

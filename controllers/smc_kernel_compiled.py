@@ -1,7 +1,7 @@
 """The compiled sliding-mode kernel (imports numba: imported by
 :func:`controllers.smc_kernel.compiled_kernel` only).
 
-One ``cfunc`` of :func:`cosim.kernel.kernel_signature`, :data:`smc_kernel`, serves the
+One ``cfunc`` of :func:`cosim.components.kernel.kernel_signature`, :data:`smc_kernel`, serves the
 classical SMC and both attenuators (``data[MODE]``); the layout of ``data`` and what the
 kernel guarantees are in :mod:`controllers.smc_kernel`.  The functions below are the
 Python methods of :class:`controllers.smc.SlidingModeController` and
@@ -24,7 +24,7 @@ import math
 import numba
 import numpy as np
 
-from cosim.kernel import ADVANCE, compile_function, compile_kernel
+from cosim.components.kernel import ADVANCE, compile_function, compile_kernel
 
 from .filter_kernel import integrate_sample
 from .smc_kernel import (
@@ -223,5 +223,5 @@ def _smc_kernel(data, n_data, inputs, n_inputs, outputs, n_outputs, t, h, action
                 numba.carray(outputs, n_outputs), h, action)
 
 
-#: The kernel (a numba ``cfunc`` of :func:`cosim.kernel.kernel_signature`).
+#: The kernel (a numba ``cfunc`` of :func:`cosim.components.kernel.kernel_signature`).
 smc_kernel = compile_kernel(_smc_kernel)

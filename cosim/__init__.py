@@ -7,20 +7,21 @@ Main entry points::
                                    {"simulation.stop": 2.0})
     result = scenario.run("out/")        # RunResult: .data, .metadata, .status
 
-Writing a controller (see :mod:`cosim.controller`)::
+Writing a controller (see :mod:`cosim.components.controller`)::
 
     @cosim.sampled_controller(inputs=["e"], outputs=["u"], parameters={"k": 2.0})
     def P(t, y, p):
         return p.k * y.e
 
 Every public name is imported on first use (``cosim.sampled_controller`` and the
-other controller-writing names load :mod:`cosim.controller`; ``cosim`` never imports
-the ``controllers`` package).
+other controller-writing names load :mod:`cosim.components.controller`; ``cosim`` never
+imports the ``controllers`` package).
 """
 
 __version__ = "0.1.0"
 
-from . import startup as _startup  # noqa: E402 - first: the command's start-up signals
+# first: the command's start-up signals
+from cosim.process import startup as _startup  # noqa: E402 - after __version__
 
 _startup.install()
 
@@ -31,9 +32,10 @@ __all__ = ["__version__", "load_scenario", "Scenario", "RunResult", "Master", "M
 #: imports nothing heavy, so that the command line installs its signal handlers before
 #: numpy and the master load (a Ctrl-C during start-up ends quietly).
 _LAZY = {"Connection": "master", "Master": "master", "MasterOptions": "master",
-         "RunResult": "results", "Scenario": "scenario", "load_scenario": "scenario",
-         "sampled_controller": "controller", "Controller": "controller",
-         "SampledController": "controller", "Parameter": "controller"}
+         "RunResult": "results.run_result", "Scenario": "scenario",
+         "load_scenario": "scenario", "sampled_controller": "components.controller",
+         "Controller": "components.controller", "SampledController": "components.controller",
+         "Parameter": "components.controller"}
 #: Sub-packages that ``import cosim`` used to import: still reachable as attributes.
 _SUBMODULES = {"master", "results", "scenario"}
 

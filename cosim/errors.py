@@ -5,18 +5,32 @@ component, variable, time, status).  User mistakes derive from :class:`UserError
 the command line prints their message on one line and exits with code 2, without a
 traceback.  :class:`CosimError`, :class:`UserError`, :class:`ConfigError`,
 :class:`FMULoadError` and :class:`BuildError` are those of :mod:`fmus.errors`.
+
+The failure of a run carries what the run computed before it in declared fields:
+:attr:`CosimError.result` (the partial result, :class:`PartialResult`: a
+``cosim.results.run_result.RunResult``, ``None`` unless a run attached it) and
+:attr:`CosimError.results` (``Scenario.run_all``: the runs completed before it);
+``cosim.runtime.watchdog.RunInterrupted.result`` for an interrupted run.
 """
 
 from __future__ import annotations
 
 # the base classes and the FMU toolchain's exceptions, defined where the toolchain (which
 # does not import cosim) raises them; the same classes
-from fmus.errors import BuildError, ConfigError, CosimError, FMULoadError, UserError
+from fmus.errors import (
+    BuildError,
+    ConfigError,
+    CosimError,
+    FMULoadError,
+    PartialResult,
+    UserError,
+)
 
 from .time_format import format_time
 
 __all__ = [
     "CosimError",
+    "PartialResult",
     "MissingDependency",
     "UserError",
     "ConfigError",
@@ -38,6 +52,7 @@ __all__ = [
     "UntrustedCode",
     "BuildError",
     "RollbackNotSupported",
+    "SSPError",
 ]
 
 
@@ -167,7 +182,7 @@ class WallClockFailure(CosimError):
 
 class CallTimedOut(StepFailed, WallClockFailure):
     """A call of a process-isolated component did not return within its limit
-    (:mod:`cosim.isolation`); the component's process was killed.
+    (:mod:`cosim.fmi.isolation`); the component's process was killed.
 
     ``plant: doStep did not return within 30 s at t = 0.5; the isolated FMU process was
     killed (isolation_timeout)``.  :attr:`status` is ``"did not return"``,
@@ -189,7 +204,7 @@ class ComponentCrashed(StepFailed):
     """An FMU call ended the process running it (a signal, ``abort()``, ``exit()``):
     ``plant: fmi2DoStep crashed (SIGSEGV) at t = 0.5``.
 
-    Built by the supervisor of the run (:mod:`cosim.supervisor`) from the breadcrumb
+    Built by the supervisor of the run (:mod:`cosim.runtime.supervisor`) from the breadcrumb
     the dead process left; :attr:`status` is ``"crashed"``, :attr:`how` says how the
     process ended (``"SIGSEGV"``, ``"exit code 3"``, ``"exit code 0 before the run
     ended"``).
@@ -262,14 +277,14 @@ class SignalNotFinite(CosimError):
 
 class UntrustedCode(UserError):
     """A scenario or sweep file that loads Python code from files and is not trusted
-    (never trusted with ``cosim trust``, or changed since: see :mod:`cosim.trust`).
+    (never trusted with ``cosim trust``, or changed since: see :mod:`cosim.code.trust`).
 
     Parameters
     ----------
     message : str
         The refusal: every code-loading entry as parsed and the command that trusts it.
     files : list, optional
-        The :class:`cosim.code_entries.ScannedFile` of each file refused.
+        The :class:`cosim.code.entries.ScannedFile` of each file refused.
     """
 
     def __init__(self, message: str, files: list | None = None) -> None:
@@ -283,9 +298,38 @@ class RollbackNotSupported(CosimError, NotImplementedError):
 
 class MissingDependency(CosimError, ImportError):
     """An optional package a method needs is not installed (``to_pandas`` without
-    pandas); the message names the method, the package and how to install it."""
+    pandas); the message names the method, the package, the project's extra that
+    installs it (of the same name) and how to install it."""
 
     def __init__(self, what: str, package: str) -> None:
         super().__init__(f"{what} needs {package}, which is not installed: "
-                         f"pip install {package} (or the 'test' extra: pip install -e .[test])")
+                         f"pip install {package} (or the '{package}' extra: "
+                         f"pip install 'cosim-sampled[{package}]')")
         self.package = package
+
+
+class SSPError(ConfigError):
+    """A problem with an SSP file (``.ssp``, ``.ssd``, ``.ssv``, ``.ssm``): not valid
+    against the SSP 1.0 schema, an element or attribute the importer does not support,
+    a name that resolves to nothing.  One line naming the file, the line and the
+    element: ``system.ssd:12: ssd:SignalDictionaryReference 'bus': signal dictionaries
+    are not supported``.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, or not supported.
+    file : str, optional
+        The SSP file (for a file inside an ``.ssp`` archive: ``system.ssp!resources/x.ssv``).
+    line : int, optional
+        The line of the element.
+    element : str, optional
+        The element, as :func:`cosim.ssp.xml.describe` names it.
+    """
+
+    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
+                 element: str | None = None) -> None:
+        where = f"{file}:{line}" if file and line else file
+        super().__init__(message, file=where, key=element)
+        self.line = line
+        self.element = element

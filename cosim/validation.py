@@ -11,8 +11,8 @@ one), the dotted key, the value and what was expected::
 :class:`Checker` holds the checks, bound to a file: the scenario schema
 (:mod:`cosim.scenario.schema`) and the sweep files (:mod:`cosim.study.config`) use one
 each.  The options dataclasses of the Python API (:class:`~cosim.master.MasterOptions`,
-:class:`~cosim.loops.LoopSolverOptions`, :class:`~cosim.recording.RecordOptions`,
-:class:`~cosim.effects.EffectConfig`, :class:`~cosim.master.Connection`) declare their
+:class:`~cosim.master.loops.LoopSolverOptions`, :class:`~cosim.results.recording.RecordOptions`,
+:class:`~cosim.master.effects.EffectConfig`, :class:`~cosim.master.Connection`) declare their
 fields as specs (:class:`Number`, :class:`Integer`, :class:`Choice`, :class:`Boolean`,
 ...) checked by :func:`check_fields` on construction; a scenario table that holds the
 same settings is checked against the same specs (:meth:`Checker.fields`), so a

@@ -3,7 +3,8 @@
 ``cosim fmus build [DIR ...] [--out OUT]`` builds model folders (any folder with a
 ``variables.toml`` and ``model.c`` following the neutral model API of
 ``fmus/README.md``; default: every plant of ``fmus/``) into ``OUT/fmi2/<Model>.fmu`` and
-``OUT/fmi3/<Model>.fmu``.  ``cosim fmus new NAME [--dir DIR]`` writes a model folder
+``OUT/fmi3/<Model>.fmu`` (``--fmi-version 1``: ``OUT/fmi1-cs/<Model>.fmu`` and
+``OUT/fmi1-me/<Model>.fmu``, FMI 1.0 Co-Simulation and Model Exchange).  ``cosim fmus new NAME [--dir DIR]`` writes a model folder
 ``DIR/NAME`` that builds as it is (:mod:`fmus.scaffold`).
 """
 
@@ -13,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .build import FMUS_DIR, build_fmu, list_models
+from .build import FMUS_DIR, INTERFACES, build_fmu, build_folder, list_models
 from .errors import BuildError, ConfigError
 
 __all__ = ["register"]
@@ -49,8 +50,10 @@ def _build(args: argparse.Namespace) -> int:
     dirs = _model_dirs(args)
     try:
         for version in versions:
-            for model_dir in dirs:
-                print(build_fmu(model_dir, Path(args.out) / f"fmi{version}", version))
+            for interface in (INTERFACES if version == 1 else (None,)):
+                out = Path(args.out) / build_folder(version, interface)
+                for model_dir in dirs:
+                    print(build_fmu(model_dir, out, version, interface))
     except BuildError as exc:
         # not a user mistake but the machine's (no compiler) or the model's C code
         print(f"cosim: error: {exc}", file=sys.stderr)
@@ -79,7 +82,7 @@ def register(subparsers) -> None:
     Parameters
     ----------
     subparsers : argparse._SubParsersAction
-        The sub-command registry of the ``cosim`` parser (see ``cosim/cli.py``).
+        The sub-command registry of the ``cosim`` parser (see ``cosim/cli/__init__.py``).
     """
     p = subparsers.add_parser("fmus", help="build plant FMUs from C source",
                               description="Build plant FMUs from C source (the plants of "
@@ -95,8 +98,10 @@ def register(subparsers) -> None:
                         "'cosim fmus new'; default: every plant of fmus/")
     b.add_argument("--out", default="fmus-build", metavar="OUT",
                    help="output folder (default: ./fmus-build)")
-    b.add_argument("--fmi-version", type=int, choices=(2, 3), default=None,
-                   help="build only this FMI version (default: both)")
+    b.add_argument("--fmi-version", type=int, choices=(1, 2, 3), default=None,
+                   help="build only this FMI version (default: 2 and 3; 1 writes "
+                        "OUT/fmi1-cs/ and OUT/fmi1-me/, FMI 1.0 Co-Simulation and Model "
+                        "Exchange)")
     b.add_argument("--model", action="append", metavar="NAME",
                    help="build this plant of fmus/ (repeatable)")
     b.set_defaults(func=_build)

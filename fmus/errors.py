@@ -8,9 +8,37 @@ line's handling of :class:`UserError` (one line, exit code 2) cover the toolchai
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Protocol
 
-__all__ = ["CosimError", "UserError", "ConfigError", "FMULoadError", "BuildError"]
+__all__ = ["CosimError", "UserError", "ConfigError", "FMULoadError", "BuildError",
+           "PartialResult"]
+
+
+class PartialResult(Protocol):
+    """The type of :attr:`CosimError.result`: a ``cosim.results.run_result.RunResult``.
+
+    Declared here by the members every result has, because this module (the base of
+    the bundle's exceptions, raised by the FMU toolchain too) imports no ``cosim``;
+    ``cosim.results.run_result.partial_result(exc)`` gives it as a ``RunResult``.
+    """
+
+    @property
+    def status(self) -> str:
+        """``"failed"``, ``"diverged"``, ``"interrupted"``, ``"timeout"``, ..."""
+
+    @property
+    def message(self) -> str:
+        """What happened."""
+
+    @property
+    def failure_time(self) -> float | None:
+        """Time of the failure."""
+
+    @property
+    def rows(self) -> int:
+        """Rows computed before the failure."""
 
 
 class CosimError(Exception):
@@ -18,16 +46,19 @@ class CosimError(Exception):
 
     Attributes
     ----------
-    result : cosim.results.RunResult
-        Set on the failure of a run (``cosim.master``, ``cosim.scenario``): the partial
-        result.  Not set otherwise.
-    results : dict of str to cosim.results.RunResult
-        Set by ``Scenario.run_all`` on its failure: the runs completed before it.
+    result : PartialResult or None
+        On the failure of a run (``cosim.master``, ``cosim.scenario``): the partial
+        result (a ``cosim.results.run_result.RunResult``), every row computed before
+        the failure.  ``None`` otherwise.
+    results : mapping of str to PartialResult
+        On the failure of ``Scenario.run_all``: the runs completed before it, by run
+        name (``"base"``, then the variants); empty otherwise.
     """
 
-    # declared, not set: only the failures of a run carry them
-    result: Any
-    results: dict[str, Any]
+    #: the partial result of a failed run (None: not a run's failure)
+    result: PartialResult | None = None
+    #: the runs of a ``Scenario.run_all`` completed before its failure (empty otherwise)
+    results: Mapping[str, PartialResult] = MappingProxyType({})
 
 
 class UserError(CosimError):

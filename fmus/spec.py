@@ -31,7 +31,7 @@ _SOLVER_DOC = {
     "max_step": ("s", "Largest internal step of the embedded solver (Co-Simulation)"),
 }
 
-_CAUSALITIES = ("parameter", "input", "output", "local", "independent")
+_CAUSALITIES = ("parameter", "input", "output", "local", "independent", "structuralParameter")
 _VARIABILITIES = ("constant", "fixed", "tunable", "discrete", "continuous")
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Float32", "Int8", "UInt8",
           "Int16", "UInt16", "UInt32", "Int64", "UInt64", "Binary")
@@ -55,7 +55,7 @@ _C_KEYWORDS = frozenset(
 #: The keys of ``[model]``.
 _MODEL_KEYS = ("name", "description", "start_time", "stop_time", "step_size",
                "can_interpolate_inputs", "pass_non_finite_outputs", "has_event_mode",
-               "might_return_early")
+               "might_return_early", "refuse_event_mode")
 _KEYS = frozenset({"name", "vr", "causality", "variability", "type", "unit", "start", "min",
                    "max", "nominal", "description", "state", "derivative_of",
                    "event_indicator", "dependencies", "dimensions", "declared_type"})
@@ -99,7 +99,11 @@ class Variable:
         For an output: the states and inputs it depends on (``()`` none; ``None``
         undeclared, i.e. all; a state output defaults to its own state).
     dimensions : tuple of int
-        FMI 3.0 array variables (numeric types): the fixed sizes, ``()`` for a scalar.
+        FMI 3.0 array variables (numeric types): the sizes, ``()`` for a scalar (a size
+        given by a structural parameter is that parameter's start value).
+    size_parameters : tuple of (str or None)
+        For each dimension, the structural parameter that sets it (the model
+        description's ``<Dimension valueReference=...>``), None for a fixed size.
     declared_type : str or None
         An Enumeration's type, a name of ``[enumerations]`` (the model description's
         TypeDefinitions; the variable's ``declaredType``); None for other types.
@@ -122,6 +126,7 @@ class Variable:
     dependencies: tuple[str, ...] | None = None
     dimensions: tuple[int, ...] = ()
     declared_type: str | None = None
+    size_parameters: tuple[str | None, ...] = ()
 
     @property
     def count(self) -> int:
@@ -167,6 +172,11 @@ class ModelSpec:
         ``mightReturnEarlyFromDoStep`` and, with ``earlyReturnAllowed``, returns from
         ``fmi3DoStep`` at each event (``earlyReturn``, ``lastSuccessfulTime``); default
         false.
+    refuse_event_mode : bool
+        ``[model] refuse_event_mode`` (with ``has_event_mode``): ``hasEventMode`` is
+        declared, yet ``fmi3InstantiateCoSimulation`` with ``eventModeUsed`` returns NULL,
+        as some third-party FMUs do (a test model of the importer's fallback); default
+        false.
     pass_non_finite_outputs : bool
         ``[model] pass_non_finite_outputs``: the getters return NaN/inf outputs with OK
         (as a third-party FMU may; for test models of the importer's checks); default
@@ -186,6 +196,7 @@ class ModelSpec:
     pass_non_finite_outputs: bool = False
     has_event_mode: bool = False
     might_return_early: bool = False
+    refuse_event_mode: bool = False
     enumerations: dict = dataclasses.field(default_factory=dict)
 
     @property
@@ -234,7 +245,8 @@ def _given_number(path: Path, key: str, value: object, kind: str) -> float:
     return number
 
 
-def _variable(path: Path, i: int, raw: dict, enumerations: dict) -> Variable:
+def _variable(path: Path, i: int, raw: dict, enumerations: dict,
+              structural: dict[str, int]) -> Variable:
     key = f"variable[{i}]"
     unknown = sorted(set(raw) - _KEYS)
     if unknown:
@@ -251,21 +263,25 @@ def _variable(path: Path, i: int, raw: dict, enumerations: dict) -> Variable:
         raise _err(path, f"{key}.type", f"expected one of {_TYPES}", vtype)
     causality = raw.get("causality", "local")
     if causality not in _CAUSALITIES or causality == "independent":
-        raise _err(path, f"{key}.causality", "expected parameter, input, output or local",
-                   causality)
-    default_var = ("fixed" if causality == "parameter"
+        raise _err(path, f"{key}.causality", "expected parameter, input, output or local "
+                   "(or structuralParameter, an FMI 3.0 array size)", causality)
+    if causality == "structuralParameter" and vtype != "UInt64":
+        raise _err(path, f"{key}.type", "a structuralParameter (an array size) is a UInt64",
+                   vtype)
+    default_var = ("fixed" if causality in ("parameter", "structuralParameter")
                    else "continuous" if vtype in ("Real", "Float32") else "discrete")
     variability = raw.get("variability", default_var)
     if variability not in _VARIABILITIES:
         raise _err(path, f"{key}.variability", f"expected one of {_VARIABILITIES}", variability)
-    if causality == "parameter" and variability not in ("fixed", "tunable"):
+    if causality in ("parameter", "structuralParameter") and variability not in (
+            "fixed", "tunable"):
         raise _err(path, f"{key}.variability", "a parameter is fixed or tunable", variability)
     if vtype not in ("Real", "Float32") and variability == "continuous":
         raise _err(path, f"{key}.variability", f"a {vtype} cannot be continuous", variability)
-    dims = _dimensions(path, key, raw.get("dimensions"), vtype)
+    dims, size_parameters = _dimensions(path, key, raw.get("dimensions"), vtype, structural)
     declared = _declared_type(path, key, raw.get("declared_type"), vtype, enumerations)
     start = _start(path, f"{key}.start", raw.get("start"), vtype, dims)
-    needs_start = causality in ("parameter", "input")
+    needs_start = causality in ("parameter", "structuralParameter", "input")
     if needs_start and start is None:
         raise _err(path, f"{key}.start", f"a {causality} needs a start value")
     if not needs_start and start is not None:
@@ -298,16 +314,16 @@ def _variable(path: Path, i: int, raw: dict, enumerations: dict) -> Variable:
     derivative_of = raw.get("derivative_of")
     event_indicator = bool(raw.get("event_indicator", False))
     if (state or derivative_of or event_indicator) and (
-            vtype != "Real" or variability != "continuous" or dims
+            vtype != "Real" or variability != "continuous" or (dims and event_indicator)
             or causality not in ("output", "local")):
         raise _err(path, key, "states, derivatives and event indicators are continuous Real "
-                   "outputs or locals")
+                   "outputs or locals (event indicators scalars)")
     return Variable(name=name, vr=vr, causality=causality, variability=variability, type=vtype,
                     unit=unit, start=start, min=vmin, max=vmax, description=description.strip(),
                     state=state, derivative_of=derivative_of, event_indicator=event_indicator,
                     nominal=_number(path, f"{key}.nominal", raw.get("nominal"), "nominal"),
                     dependencies=_dependencies(path, key, raw, causality, state, name),
-                    dimensions=dims, declared_type=declared)
+                    dimensions=dims, declared_type=declared, size_parameters=size_parameters)
 
 
 def _declared_type(path: Path, key: str, raw: object, vtype: str,
@@ -349,16 +365,35 @@ def _enumerations(path: Path, raw: object) -> dict:
     return out
 
 
-def _dimensions(path: Path, key: str, raw: object, vtype: str) -> tuple[int, ...]:
+def _dimensions(path: Path, key: str, raw: object, vtype: str,
+                structural: dict[str, int]) -> tuple[tuple[int, ...], tuple[str | None, ...]]:
+    """The sizes and, per dimension, the structural parameter naming it (None: fixed).
+    A size given by a structural parameter is its start value (the C storage's size)."""
     if raw is None:
-        return ()
+        return (), ()
     if (not isinstance(raw, list) or not raw or not all(
-            isinstance(d, int) and not isinstance(d, bool) and 1 <= d <= 10000 for d in raw)):
-        raise _err(path, f"{key}.dimensions", "expected a list of sizes in 1..10000", raw)
+            (isinstance(d, int) and not isinstance(d, bool) and 1 <= d <= 10000)
+            or (isinstance(d, str) and d in structural) for d in raw)):
+        raise _err(path, f"{key}.dimensions", "expected a list of sizes in 1..10000 or "
+                   f"names of structural parameters ({', '.join(structural) or 'none'})", raw)
     if vtype not in NUMERIC_TYPES:
         raise _err(path, f"{key}.dimensions", f"a {vtype} cannot be an array (numeric types "
                    f"only)", raw)
-    return tuple(raw)
+    return (tuple(structural[d] if isinstance(d, str) else d for d in raw),
+            tuple(d if isinstance(d, str) else None for d in raw))
+
+
+def _structural_sizes(path: Path, raw_vars: list) -> dict[str, int]:
+    """The structural parameters (name -> start value, an array size in 1..10000)."""
+    out = {}
+    for raw in raw_vars:
+        if isinstance(raw, dict) and raw.get("causality") == "structuralParameter":
+            start = raw.get("start")
+            if isinstance(start, bool) or not isinstance(start, int) or not 1 <= start <= 10000:
+                raise _err(path, f"variable {raw.get('name')}.start", "a structuralParameter "
+                           "needs a start value in 1..10000 (an array size)", start)
+            out[str(raw.get("name"))] = start
+    return out
 
 
 def _start(path: Path, key: str, raw: object, vtype: str,
@@ -456,6 +491,10 @@ def _check_model(path: Path, name: str, variables: list[Variable], units: dict) 
             if target is None or not target.state:
                 raise _err(path, f"variable {v.name}.derivative_of",
                            "expected the name of a variable with state = true", v.derivative_of)
+            if v.dimensions != target.dimensions:
+                raise _err(path, f"variable {v.name}.dimensions",
+                           f"a derivative has the dimensions of its state "
+                           f"{list(target.dimensions)}", list(v.dimensions))
             if v.derivative_of in derivative_of:
                 raise _err(path, f"variable {v.name}.derivative_of",
                            f"state already has derivative {derivative_of[v.derivative_of]}",
@@ -528,7 +567,9 @@ def load_spec(model_dir: str | Path) -> ModelSpec:
     raw_vars = data.get("variable", [])
     if not isinstance(raw_vars, list):
         raise _err(path, "variable", "expected [[variable]] tables")
-    variables = [_variable(path, i, raw, enumerations) for i, raw in enumerate(raw_vars)]
+    structural = _structural_sizes(path, raw_vars)
+    variables = [_variable(path, i, raw, enumerations, structural)
+                 for i, raw in enumerate(raw_vars)]
     declared = {v.name for v in variables}
     solver = {k: v for k, v in data.get("solver", {}).items()}
     for sname in list(SOLVER_DEFAULTS):
@@ -553,13 +594,16 @@ def load_spec(model_dir: str | Path) -> ModelSpec:
         raise _err(path, "model.pass_non_finite_outputs", "expected true or false",
                    pass_non_finite)
     flags = {}
-    for flag in ("has_event_mode", "might_return_early"):
+    for flag in ("has_event_mode", "might_return_early", "refuse_event_mode"):
         flags[flag] = model.get(flag, False)
         if not isinstance(flags[flag], bool):
             raise _err(path, f"model.{flag}", "expected true or false", flags[flag])
     if flags["might_return_early"] and not flags["has_event_mode"]:
         raise _err(path, "model.might_return_early", "an early return at events needs "
                    "has_event_mode = true", True)
+    if flags["refuse_event_mode"] and not flags["has_event_mode"]:
+        raise _err(path, "model.refuse_event_mode", "refusing an Event Mode it declares "
+                   "needs has_event_mode = true", True)
     digest = hashlib.sha256(text).digest()
     token = "{" + str(uuid.UUID(bytes=digest[:16], version=4)) + "}"
     return ModelSpec(name=name, description=str(model.get("description", name)),

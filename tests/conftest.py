@@ -1,11 +1,41 @@
 """Session fixtures shared by all tests: the plant FMUs (built once into the FMU cache,
-as `cosim run` builds them: `fmus.build.locate`), a private trust store."""
+as `cosim run` builds them: `fmus.build.locate`), a private trust store, one store of
+compiled objects for every FMU cache of the session (``_shared_object_cache``: a test
+building into a cache of its own compiles only what changed), and :func:`cli_in_fork`,
+the ``cosim`` command line without an interpreter's start-up.
+
+CPU budget: the default suite (``python -m pytest``) is to cost at most 150 s of CPU on
+2 cores, FMU builds of a fresh clone included; it is far from that: 569 s of user + sys
+at b8d4a82 from a fresh clone (495 s with the FMU and numba caches warm), 662 s at
+d5a0b41 (four of the cuts below it) on a shared 2-core machine, 2026-12-22
+(bench/README.md, "pytest_cpu_profile.py": ``/usr/bin/time`` and
+``bench/pytest_cpu_profile.py``, which measures each test with its subprocesses; the same
+files cost up to 1.5 times more from one run to the next under the other engineers'
+load, so changes are measured file by file, old and new interleaved).  A fresh clone
+builds 72 FMUs (about 0.9 s of CPU each) and numba compiles the master's loop twice
+(plans with and without timing models hand it differently ordered tables), about 20 s
+each, once in every pool worker that starts before the cache is written.  A new test
+should cost well under a second: reuse the session's FMUs (``two_mass_fmu``,
+``arm_fmu``, ``build_test_fmu``, ``conformance_fmu``: built once, then cached by
+``fmus.build``), call the Python API or :func:`cli_in_fork` rather than a ``cosim``
+subprocess (about 1-3 s of CPU each: numpy, scipy, matplotlib, numba imported anew),
+and keep one real subprocess per command-line feature (signals, exit codes, a
+process's own state).  Longer end-to-end runs are marked ``slow`` (``python -m pytest
+-m slow``)."""
 
 from __future__ import annotations
 
+import os
+import select
+import signal
+import sys
+import tempfile
+from typing import NamedTuple
+
 import pytest
 
-from fmus.build import list_models, locate
+from fmus.build import list_models, locate, object_cache_dir
+from forked_cli import exit_with_cli
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -18,7 +48,18 @@ def _private_trust_store(tmp_path_factory):
 
 
 @pytest.fixture(scope="session", autouse=True)
-def _plants_built():
+def _shared_object_cache():
+    """The tests that build into an FMU cache of their own (``COSIM_FMU_CACHE`` in
+    tmp_path) share the compiled objects of the session's cache
+    (``fmus.build.object_cache_dir``): the same model built again compiles only what
+    changed."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("COSIM_FMU_OBJECTS", str(object_cache_dir()))
+        yield
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _plants_built(_shared_object_cache):
     """The plants of fmus/ built before any test: a test that runs ``cosim`` on a model
     name then finds them in the cache and sees no ``cosim: building ...`` line (on
     stderr, from the first command that compiles one: tests/master/test_build_notice.py)."""
@@ -39,3 +80,56 @@ def arm_fmu() -> dict[int, pathlib.Path]:  # noqa: F821
     """ConstrainedArm built from source (or taken from the cache, as TwoMassContact):
     ``{2: path, 3: path}``."""
     return {v: locate("ConstrainedArm", v) for v in (2, 3)}
+
+
+class ForkedCLI(NamedTuple):
+    """The end of :func:`cli_in_fork`'s command: exit code, standard output and error."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def run_cli_in_fork(argv: list[str], timeout: float = 120.0) -> ForkedCLI:
+    """``cosim.cli.main(argv)`` in a process forked from this one, as ``cosim ARGV``
+    would run it, without the interpreter's start-up and imports (what pytest loaded is
+    inherited): its exit code and what it wrote on its standard output and error (file
+    descriptors 1 and 2, C stdio included).  A command that does not end within
+    ``timeout`` seconds (a hang) is killed and fails the test."""
+    import cosim.scenario  # noqa: F401 - loaded once here, inherited by every fork
+    from cosim.cli import build_parser
+
+    build_parser()  # imports every sub-command's module
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - the child ends with os._exit
+            def prepare():
+                os.dup2(out.fileno(), 1)
+                os.dup2(err.fileno(), 2)
+
+            exit_with_cli(argv, prepare)
+        pidfd = os.pidfd_open(pid)
+        try:
+            ready, _, _ = select.select([pidfd], [], [], timeout)  # its end, or the limit
+            if not ready:
+                os.kill(pid, signal.SIGKILL)
+            _, status = os.waitpid(pid, 0)
+        finally:
+            os.close(pidfd)
+        assert ready, f"cosim {' '.join(argv)[:200]} did not end within {timeout} s"
+        out.seek(0)
+        err.seek(0)
+        return ForkedCLI(os.waitstatus_to_exitcode(status),
+                         out.read().decode("utf-8", "backslashreplace"),
+                         err.read().decode("utf-8", "backslashreplace"))
+
+
+@pytest.fixture(scope="session")
+def cli_in_fork():
+    """:func:`run_cli_in_fork`: ``cli_in_fork(argv, timeout=120) -> ForkedCLI``
+    (``returncode``, ``stdout``, ``stderr``), for the tests of what a command prints
+    and returns; signals, start-up and a process's own state need a real ``cosim``
+    subprocess."""
+    return run_cli_in_fork

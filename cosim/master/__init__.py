@@ -9,14 +9,18 @@ points ``n = 0, m, 2m, ...`` with ``m = T/H`` (which must be a whole number, els
 rounding; what fmpy's ``simulate_fmu`` passes on the same grid); between its instants its
 outputs are held (zero-order hold) and its inputs are not set.  A component is
 not stepped past the stop time (a last partial period is not simulated).  With
-sample-time jitter the instants are ``n_k = k*m + j_k`` (see :class:`Master`).
+sample-time jitter the instants are ``n_k = k*m + j_k`` (see :class:`Master`).  With
+timing models (:mod:`cosim.timing`, ``docs/master.md`` "Timing models") the instants,
+lost measurements and outputs and the actuation instants are drawn per sample when the
+master is made; an actuation instant between points splits its receivers' step there
+when they take variable steps, else it is rounded to a point.
 
 Exchange at a communication point ``t_n``
 ----------------------------------------
 *Gauss-Seidel* (default): outputs are evaluated in dependency order (a component
 whose outputs depend directly on an input is evaluated after the component feeding
 that input), each component receiving the outputs of the current point; algebraic
-loops are solved by :mod:`cosim.loops` if enabled.  Then every due component gets
+loops are solved by :mod:`cosim.master.loops` if enabled.  Then every due component gets
 its final inputs of this point, and the due components advance over
 ``[t_n, t_n + m*H]`` with these inputs held.  So a sampled controller without
 computation delay applies ``u_k = K(y(t_k))`` over ``[t_k, t_{k+1})``.
@@ -35,10 +39,16 @@ before any input of the point is set; at ``t0`` with its inputs' start values),
 through the connection's effects.  It is no same-instant dependency, so it breaks
 algebraic loops through it (under both orderings).
 
-*Jacobi*: every due component gets the outputs of the previous exchange (at
-``t_{n-1}``; at ``t0`` its inputs' start values), through the connections' effects,
-is evaluated, and advances.  Every connection thus carries a one-step lag, and no
-algebraic loop can arise.
+*Jacobi* (libcosim's fixed-step algorithm): every due component is evaluated with
+its inputs as held over the previous step (``y(t_n^-)``: for a Co-Simulation FMU its
+outputs after its ``doStep``), then every due component gets these values as its
+inputs (through the connections' effects) and advances.  The inputs over
+``[t_n, t_{n+1}]`` are thus the outputs at ``t_n`` for every component alike; an
+output with direct feedthrough reflects the inputs of the step before, so no
+algebraic loop can arise.  At ``t0`` the start values are propagated as libcosim's
+initialization does: an evaluation with the inputs' start values, then as many
+rounds as there are components in which every one gets the values of the round
+before and is evaluated.
 
 The recorded values at ``t_n`` are the outputs of that exchange.  The last point
 ``t_N`` is evaluated and recorded but not stepped from.
@@ -72,8 +82,11 @@ Modules
 :mod:`~cosim.master.tables`
     The sources tabulated on the communication grid when a run starts.
 :mod:`~cosim.master.loop`
-    :class:`~cosim.master.loop.Stepper`: the exchange at each point, one helper per
-    action, in the order above.
+    What happens at a point, in the order above; the run's set-up for the engine
+    (:class:`~cosim.master.loop.ExchangeSetup`); the failures of a point.
+:mod:`~cosim.master.compiled`, :mod:`~cosim.master.compiled_points`, :mod:`~cosim.master.interpreted_points`
+    The engine: the points of a run in one function, compiled by numba or
+    interpreted, calling the components' C functions, kernels or Python callbacks.
 :mod:`~cosim.master.master`
     :class:`Master`: set-up, :meth:`~Master.advance`, rollback, results.
 """

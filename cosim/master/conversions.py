@@ -11,7 +11,7 @@ type only where the conversion is exact, or where the connection asks for roundi
   :class:`~cosim.errors.ConversionError` naming the connection and both types, unless
   the connection has ``convert = "round"`` (to the nearest float32).
 * **Integer, Enumeration and Boolean inputs**: every value is checked when it is set
-  (:mod:`cosim.fmu_signals`): a non-integral or out-of-range value stops the run at
+  (:mod:`cosim.fmi.fmu_signals`): a non-integral or out-of-range value stops the run at
   that time with :class:`~cosim.errors.SignalConversionError` naming the connection,
   both types and the value.  ``convert = "round"`` rounds to the nearest integer (ties
   to even) first; a value still out of range is an error (saturate it with
@@ -32,7 +32,8 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 
-from ..component import Component
+from cosim.components.component import Component
+
 from ..errors import ConnectionError_, ConversionError, CosimError, SignalConversionError
 from .options import Connection
 
@@ -49,11 +50,11 @@ def _arrays(component: Component, ports: Sequence[str]) \
         -> Mapping[str, tuple[tuple[int, ...], tuple[str, ...]]]:
     """The component's arrays whose elements are among ``ports`` (its outputs or its
     inputs)."""
-    arrays = getattr(component, "port_arrays", None) or {}
+    arrays = component.port_arrays
     return {name: a for name, a in arrays.items() if a[1] and a[1][0] in ports}
 
 
-def _shape_text(arrays: Mapping, port: str) -> str:
+def _shape_text(arrays: Mapping[str, tuple[tuple[int, ...], tuple[str, ...]]], port: str) -> str:
     if port in arrays:
         return "[" + ", ".join(str(d) for d in arrays[port][0]) + "]"
     return "a scalar"
@@ -121,7 +122,7 @@ def expand_array_connections(components: Sequence[Component], index: Mapping[str
 
 def _type(component: Component, port: str) -> str:
     """The FMI type of a port; Float64 for components without declared types."""
-    return (getattr(component, "port_types", None) or {}).get(port, "Float64")
+    return component.port_types.get(port, "Float64")
 
 
 def _known(components: Sequence[Component], index: Mapping[str, int],

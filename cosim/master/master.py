@@ -2,8 +2,9 @@
 
 The master checks its configuration into a :class:`~cosim.master.plan.Plan` when it is
 made; :meth:`Master.initialize` sets the components up and makes the run's
-:class:`~cosim.master.snapshot.RunState` and :class:`~cosim.master.loop.Stepper`;
-:meth:`Master.advance` runs the stepper over the points asked for and turns a
+:class:`~cosim.master.snapshot.RunState` and its engine
+(:class:`~cosim.master.compiled.CompiledStepper`); :meth:`Master.advance` runs the
+engine over the points asked for and turns a
 failure into the run's outcome (see :mod:`cosim.master` for the semantics).
 """
 
@@ -12,47 +13,51 @@ from __future__ import annotations
 import functools
 import logging
 import time as _time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Concatenate, ParamSpec, TypeVar, cast
 
-import numpy as np
+from cosim.code.references import class_label
+from cosim.components.component import Component
+from cosim.results.recording import Recorder
+from cosim.results.run_result import RunResult
+from cosim.results.streaming import ResultStream
+from cosim.timing import SampleSchedule, TimingConfig
 
-from ..component import Component
 from ..errors import (
-    ConfigError,
     CosimError,
     FMUTerminated,
     RollbackNotSupported,
     StepFailed,
     WallClockFailure,
 )
-from ..recording import Recorder
-from ..references import class_label
-from ..results import RunResult
-from ..text_signals import TEXT_TYPES
 from ..time_format import step_resolution
+from .columns import make_recorder, recorded_signals, signal_names
 from .compiled import CompiledStepper, make_stepper
 from .conversions import explain_conversion
-from .loop import Diverged, RunFailure, RunTerminated, Stepper
+from .loop import Diverged, RunFailure, RunTerminated
 from .options import Connection, MasterOptions
-from .plan import Plan, make_plan
+from .plan import Plan, announce_timing, check_plan_fits, make_plan
 from .snapshot import MasterSnapshot, RunState, free_states
 
 __all__ = ["Master"]
 
 log = logging.getLogger(__name__)
 
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
-def _times_at_step_resolution(method):
+def _times_at_step_resolution(method: Callable[Concatenate[Master, P], R]) \
+        -> Callable[Concatenate[Master, P], R]:
     """The messages made during ``method`` print times to the step's resolution
     (:mod:`cosim.time_format`: ``t = 5.373`` for a step of 1 ms)."""
 
     @functools.wraps(method)
-    def wrapper(self, *args, **kwargs):
+    def wrapper(self: Master, *args: P.args, **kwargs: P.kwargs) -> R:
         with step_resolution(self.options.step):
             return method(self, *args, **kwargs)
 
-    return wrapper
+    return cast("Callable[Concatenate[Master, P], R]", wrapper)  # (functools.wraps: untyped)
 
 
 class Master:
@@ -77,6 +82,18 @@ class Master:
         are ``n_k = k*m + j_k`` with ``j_0 = 0`` and ``j_k`` uniform in ``0..J``
         (``J < m``) drawn from ``numpy.random.default_rng(seed)``; it is stepped with
         the variable step ``(n_{k+1} - n_k)*H``.
+    timing : TimingConfig, optional
+        Timing models per sampled component, shared processors and networks
+        (:mod:`cosim.timing`; ``docs/master.md``, "Timing models").
+    announce : bool, optional
+        Log how the timing models' actuation instants between communication points
+        are applied (one line per timed component, logger ``cosim.master.plan``;
+        :class:`cosim.Scenario` says it when loaded, not at every run).
+    plan : Plan, optional
+        The plan made from these settings and these components' declarations (by
+        :func:`~cosim.master.plan.make_plan`, e.g. when a scenario was checked): used
+        as it is, not made again (:func:`~cosim.master.plan.check_plan_fits` checks
+        that the components have its names and ports).
 
     Raises
     ------
@@ -96,18 +113,32 @@ class Master:
     def __init__(self, components: Sequence[Component], connections: Sequence[Connection],
                  options: MasterOptions, *, computation_delay: Mapping[str, int] | None = None,
                  input_start: Mapping[str, float] | None = None,
-                 jitter: Mapping[str, tuple[int, int]] | None = None) -> None:
+                 jitter: Mapping[str, tuple[int, int]] | None = None,
+                 timing: TimingConfig | None = None, announce: bool = True,
+                 plan: Plan | None = None) -> None:
         self.components = list(components)
         self.connections = list(connections)
         self.options = options
-        self._plan: Plan = make_plan(self.components, self.connections, options,
-                                     dict(computation_delay or {}), dict(jitter or {}),
-                                     dict(input_start or {}))
+        if plan is None:
+            plan = make_plan(self.components, self.connections, options,
+                             dict(computation_delay or {}), dict(jitter or {}),
+                             dict(input_start or {}), timing)
+        else:
+            check_plan_fits(plan, self.components)
+        self._plan: Plan = plan
+        if announce:
+            announce_timing(self._plan)
         self._rs: RunState | None = None
-        self._stepper: Stepper | CompiledStepper | None = None
-        self._stream = None
+        self._stepper: CompiledStepper | None = None
+        self._stream: ResultStream | None = None
 
     # ------------------------------------------------------------ configuration
+    @property
+    def timing_schedules(self) -> dict[str, SampleSchedule]:
+        """The timed components' per-sample schedules (:mod:`cosim.timing.samples`),
+        drawn from their seeds when the master was made, by component name."""
+        return {self._plan.names[i]: s for i, s in self._plan.timing.items()}
+
     @property
     def evaluation_order(self) -> list[list[str]]:
         """Evaluation stages by component name (a stage with several names is a loop;
@@ -116,20 +147,20 @@ class Master:
 
     def signal_names(self) -> list[str]:
         """All outputs as ``component.output``, in vector order."""
-        return [f"{c.name}.{o}" for c in self.components for o in c.output_names]
+        return signal_names(self.components)
 
     def check_recording(self) -> None:
         """Raise ConfigError if a recorded signal is unknown."""
         self._recorder(n_points=1)
 
-    def stream_results(self, stream) -> None:
+    def stream_results(self, stream: ResultStream | None) -> None:
         """Write the recorded rows to ``stream`` as the next run goes.
 
         Parameters
         ----------
-        stream : cosim.streaming.ResultStream or None
+        stream : cosim.results.streaming.ResultStream or None
             Opened by :meth:`initialize`; the caller finishes it
-            (:meth:`~cosim.streaming.ResultStream.finish`) with the run's metadata.
+            (:meth:`~cosim.results.streaming.ResultStream.finish`) with the run's metadata.
         """
         self._stream = stream
 
@@ -143,56 +174,11 @@ class Master:
             ``name[i,j]``, row-major), else every output but the String and Binary ones
             (recorded when named: they make the CSV unreadable by ``fmpy.util.read_csv``).
         """
-        rec = self.options.recording
-        if rec.signals is None:
-            return tuple(f"{c.name}.{o}" for c in self.components for o in c.output_names
-                         if getattr(c, "signal_types", {}).get(o) not in TEXT_TYPES)
-        names: list[str] = []
-        for name in rec.signals:
-            comp, _, port = name.partition(".")
-            i = self._plan.index.get(comp)
-            c = None if i is None else self.components[i]
-            arrays = getattr(c, "port_arrays", None) or {}
-            if c is not None and port in arrays and port not in c.output_names \
-                    and port not in c.input_names:
-                names += [f"{comp}.{e}" for e in arrays[port][1]]
-            else:
-                names.append(name)
-        return tuple(names)
+        return recorded_signals(self.components, self._plan, self.options)
 
-    def _recorder(self, n_points: int | None = None, stream=None) -> Recorder:
-        rec = self.options.recording
-        names = self.recorded_signals()
-        out_index = np.full(len(names), -1, dtype=np.intp)
-        in_refs = []
-        all_out = {n: k for k, n in enumerate(self.signal_names())}
-        seen: set[str] = set()
-        for col, name in enumerate(names):
-            if name in seen:
-                raise ConfigError("signal recorded twice", key="recording.signals", value=name)
-            seen.add(name)
-            if name in all_out:
-                out_index[col] = all_out[name]
-                continue
-            comp, _, port = name.partition(".")
-            index = self._plan.index
-            if comp in index and port in self.components[index[comp]].input_names:
-                i = index[comp]
-                in_refs.append((col, i, self.components[i].input_names.index(port)))
-                continue
-            raise ConfigError("unknown signal to record; expected component.output or "
-                              "component.input", key="recording.signals", value=name)
-        if n_points is None:
-            n_points = self.options.n_steps + 1
-        text = {}  # String / Binary columns: text codes (cosim.text_signals)
-        for col, name in enumerate(names):
-            comp, _, port = name.partition(".")
-            vtype = getattr(self.components[self._plan.index[comp]], "signal_types",
-                            {}).get(port)
-            if vtype in TEXT_TYPES:
-                text[col] = vtype
-        return Recorder(list(names), out_index, in_refs, n_points, rec.every, stream,
-                        text_columns=text, n_outputs=len(all_out))
+    def _recorder(self, n_points: int | None = None,
+                  stream: ResultStream | None = None) -> Recorder:
+        return make_recorder(self.components, self._plan, self.options, n_points, stream)
 
     # ---------------------------------------------------------------------- run
     def run(self) -> RunResult:
@@ -439,34 +425,29 @@ class Master:
             The snapshot is of another master or run, has been released, or was taken
             after a point the run has since been rolled back past.
         """
-        rs = self._running()
-        if snapshot._master is not self or snapshot._run is not rs:
-            raise ValueError("the snapshot belongs to another master or run")
-        if snapshot.released:
-            raise ValueError("the snapshot has been released")
-        if any(r < snapshot.rows for r in rs.rewinds[snapshot._rewinds:]):
-            raise ValueError(f"the snapshot at point {snapshot.n} was taken after a point "
-                             f"the run has since been rolled back past (its recorded rows "
-                             f"were overwritten)")
-        for c, st in snapshot._states:
-            c.set_state(st)
-        rs.load(snapshot._saved)
-        rs.rewinds.append(snapshot.rows)
+        snapshot.restore_into(self, self._running())
 
-    def _metadata(self, status: str, message: str, t_fail: float | None, wall: float) -> dict:
+    def _metadata(self, status: str, message: str, t_fail: float | None,
+                  wall: float) -> dict[str, Any]:
         o = self.options
         comps = {}
         for c, m in zip(self.components, self._plan.decimation, strict=True):
-            d = {"type": class_label(type(c)),
-                 "sample_period": c.sample_period, "decimation": m}
-            describe = getattr(c, "describe", None)
-            if callable(describe):
-                d.update(describe())
+            d: dict[str, Any] = {"type": class_label(type(c)),
+                                 "sample_period": c.sample_period, "decimation": m}
+            d.update(c.describe())
             comps[c.name] = d
         signal_types = {}  # the non-Real signals (Integer, Boolean, ...), by column
         for c in self.components:
-            for port, vtype in getattr(c, "signal_types", {}).items():
+            for port, vtype in c.signal_types.items():
                 signal_types[f"{c.name}.{port}"] = vtype
+        for i, s in self._plan.timing.items():
+            comps[self._plan.names[i]]["timing"] = {
+                "samples": s.n_samples, "samples_lost": int(s.sample_lost.sum()),
+                "outputs_lost": int(s.actuation_lost.sum()),
+                "outputs_applied": int(s.applied.sum()),
+                "delay_mean": float(s.delay.mean()) if s.n_samples else None,
+                "delay_max": float(s.delay.max()) if s.n_samples else None,
+                "rounded_instants": s.rounded}
         return {
             "signal_types": signal_types,
             "status": status, "message": message, "failure_time": t_fail,

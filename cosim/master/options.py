@@ -8,10 +8,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..effects import EffectConfig
+from cosim.master.effects import EffectConfig
+from cosim.master.loops import LoopSolverOptions
+from cosim.results.recording import RecordOptions
+
 from ..errors import ConfigError
-from ..loops import LoopSolverOptions
-from ..recording import RecordOptions
 from ..validation import Boolean, Checker, Choice, Instance, Number, check_fields, whole_multiple
 
 __all__ = ["Connection", "MasterOptions", "decimation_factor", "ORDERINGS", "FAILURE_MODES",

@@ -10,31 +10,38 @@ and prepares what the exchange needs at every point:
   each input reads one slot (:attr:`Plan.sources`);
 * the connection effects of each input;
 * the Gauss-Seidel evaluation program (:attr:`Plan.program`): the stages of
-  :func:`cosim.graph.schedule` in order, each evaluating one component (with or
+  :func:`cosim.master.graph.schedule` in order, each evaluating one component (with or
   without setting its inputs first) or solving one algebraic loop;
 * the *late delivery* rule (:func:`late_receivers`): which components receive their
-  final inputs of a point after the evaluation phase.
+  final inputs of a point after the evaluation phase;
+* the timing models' per-sample schedules (:mod:`cosim.timing`), drawn from their
+  seeds, and the receivers of each timed component's outputs.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
-from ..component import Component
-from ..effects import EffectConfig
-from ..errors import AlgebraicLoopError, ConfigError, ConnectionError_
-from ..graph import PortEdge, Stage, schedule
-from ..text_signals import TEXT_TYPES, TEXTS
+from cosim.components.component import Component
+from cosim.components.text_signals import TEXT_TYPES, TEXTS
+from cosim.master.effects import EffectConfig
+from cosim.master.graph import PortEdge, Stage, schedule
+from cosim.timing import SampleSchedule, TimingConfig, make_schedules
+
+from ..errors import AlgebraicLoopError, ConfigError, ConnectionError_, CosimError
 from ..validation import Checker
 from .conversions import check_conversions, conversion_context, expand_array_connections
 from .options import Connection, MasterOptions, decimation_factor
 
 __all__ = ["InputEffect", "Tear", "HeldValue", "Evaluate", "SolveLoop", "Plan", "make_plan",
-           "late_receivers"]
+           "late_receivers", "announce_timing", "check_plan_fits"]
+
+log = logging.getLogger(__name__)
 
 
 class InputEffect(NamedTuple):
@@ -118,7 +125,7 @@ class Plan:
         Per component, output -> inputs it depends on directly (empty for a
         computation-delayed component).
     stages : list of Stage
-        The evaluation stages of :func:`cosim.graph.schedule`.
+        The evaluation stages of :func:`cosim.master.graph.schedule`.
     program : list of Evaluate or SolveLoop
         The Gauss-Seidel program (computation-delayed components are not in it).
     tears : dict of int to list of Tear
@@ -127,11 +134,20 @@ class Plan:
         The components that receive their final inputs after the evaluation phase.
     text_outputs : tuple of int
         The output slots of String and Binary ports (text codes,
-        :mod:`cosim.text_signals`: not numbers, left out of the divergence check).
+        :mod:`cosim.components.text_signals`: not numbers, left out of the divergence check).
     conversion_context : dict
         ``(component, input) -> connection and types`` of the connections into integer
         and Boolean inputs, for the message of a value they cannot take
         (:func:`cosim.master.conversions.explain_conversion`).
+    timing : dict of int to SampleSchedule
+        The timed components' per-sample schedules (:mod:`cosim.timing.samples`).
+    timing_receivers : dict of int to tuple of int
+        Per timed component, the components that read one of its outputs.
+    timing_notes : list of (int, str)
+        The load-time lines of :func:`announce_timing` (logging level, message).
+    ports : tuple of (tuple of str, tuple of str)
+        Per component, the input and output names the plan was made from
+        (:func:`check_plan_fits`).
     """
 
     names: tuple[str, ...]
@@ -154,7 +170,17 @@ class Plan:
     tears: dict[int, list[Tear]]
     late_receivers: tuple[int, ...] = ()
     text_outputs: tuple[int, ...] = ()
-    conversion_context: dict = field(default_factory=dict)
+    conversion_context: dict[tuple[str, str], tuple[str, str]] = field(default_factory=dict)
+    timing: dict[int, SampleSchedule] = field(default_factory=dict)
+    timing_receivers: dict[int, tuple[int, ...]] = field(default_factory=dict)
+    timing_notes: list[tuple[int, str]] = field(default_factory=list)
+    ports: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...] = ()
+
+    @property
+    def deferred(self) -> frozenset[int]:
+        """The components evaluated after the exchange from the point's inputs, whose
+        outputs are published later: computation-delayed and timed ones."""
+        return frozenset(self.computation_delay) | frozenset(self.timing)
 
     def component_of(self, slot: int) -> int:
         """The component whose output is value-vector slot ``slot``.
@@ -202,7 +228,7 @@ class _Wiring(NamedTuple):
 def make_plan(components: Sequence[Component], connections: Sequence[Connection],
               options: MasterOptions, computation_delay: Mapping[str, int],
               jitter: Mapping[str, tuple[int, int]],
-              input_start: Mapping[str, float]) -> Plan:
+              input_start: Mapping[str, float], timing: TimingConfig | None = None) -> Plan:
     """Check a master's configuration and return its :class:`Plan`.
 
     Parameters
@@ -219,6 +245,8 @@ def make_plan(components: Sequence[Component], connections: Sequence[Connection]
         ``(J, seed)`` by component name.
     input_start : mapping of str to float
         Start values by ``component.input`` (override the components' own).
+    timing : TimingConfig, optional
+        The timing models (:mod:`cosim.timing`).
 
     Returns
     -------
@@ -242,6 +270,8 @@ def make_plan(components: Sequence[Component], connections: Sequence[Connection]
                        for c in components)
     delay = _computation_delays(computation_delay, index)
     jit = _jitter(jitter, index, decimation)
+    timed = _timed(components, index, timing, delay, jit)
+    deferred = set(delay) | timed
     connections = expand_array_connections(components, index, connections)
     for conn in connections:  # texts first: a String is not "inexact" in a Float32
         if conn.src in index and conn.dst in index:
@@ -255,7 +285,7 @@ def make_plan(components: Sequence[Component], connections: Sequence[Connection]
     effects = [[InputEffect(j, int(sources[i][j]), conn.effects)
                 for j, conn in enumerate(wiring.connection_of[i])
                 if conn is not None and conn.effects.active] for i in range(len(components))]
-    feedthrough = [{} if i in delay else {o: frozenset(d) for o, d in
+    feedthrough = [{} if i in deferred else {o: frozenset(d) for o, d in
                                           c.direct_feedthrough.items() if d}
                    for i, c in enumerate(components)]
     stages = schedule([c.output_names for c in components], feedthrough, wiring.edges, names)
@@ -268,7 +298,7 @@ def make_plan(components: Sequence[Component], connections: Sequence[Connection]
     for k, st in enumerate(stages):
         if st.is_loop:
             program.append(SolveLoop(k))
-        elif st.members[0] not in delay:
+        elif st.members[0] not in deferred:
             i = st.members[0]
             program.append(Evaluate(i, bool(feedthrough[i]) and bool(components[i].input_names)))
     tears = {k: [_tear(components, wiring.output_offsets, e) for e in st.tears]
@@ -276,13 +306,16 @@ def make_plan(components: Sequence[Component], connections: Sequence[Connection]
     plan = Plan(names=names, index=index, decimation=decimation, computation_delay=delay,
                 jitter=jit, output_offsets=wiring.output_offsets, n_outputs=n_out,
                 constants=constants, held=held,
-                held_sources=tuple(sorted({h.component for h in held} - set(delay))),
+                held_sources=tuple(sorted({h.component for h in held} - deferred)),
                 break_inputs=[[(j, int(sources[i][j])) for j, conn in enumerate(conns)
                                if conn is not None and conn.break_loop]
                               for i, conns in enumerate(wiring.connection_of)],
                 sources=sources, input_start=starts,
                 effects=effects, feedthrough=feedthrough, stages=stages,
-                program=program, tears=tears)
+                program=program, tears=tears,
+                ports=tuple((tuple(c.input_names), tuple(c.output_names)) for c in components))
+    if timing is not None and timed:
+        _schedule_timing(components, plan, timing, timed, options)
     plan.late_receivers = late_receivers(components, plan)
     plan.text_outputs = tuple(
         int(wiring.output_offsets[i]) + k for i, c in enumerate(components)
@@ -305,11 +338,7 @@ def make_plan(components: Sequence[Component], connections: Sequence[Connection]
 
 def _type_of(c: Component, port: str) -> str:
     """The FMI type of a port (an FMU's variable type; Real for a Python component)."""
-    info = getattr(c, "info", None)
-    ports = getattr(info, "ports", None) or {}
-    if info is not None and port in ports:
-        return info.variables[ports[port][0]].type
-    return getattr(c, "signal_types", {}).get(port, "Real")
+    return c.port_types.get(port) or c.signal_types.get(port, "Real")
 
 
 def _text_code(vtype: str, value: str | bytes, port: str) -> float:
@@ -370,6 +399,126 @@ def _jitter(jitter: Mapping[str, tuple[int, int]], index: Mapping[str, int],
     return {index[name]: (steps, seed) for name, (steps, seed) in jitter.items() if steps > 0}
 
 
+def _timed(components: Sequence[Component], index: Mapping[str, int],
+           timing: TimingConfig | None, delay: Mapping[int, int],
+           jitter: Mapping[int, tuple[int, int]]) -> set[int]:
+    """The components with timing models (sampled, without computation_delay or the
+    older sample-time jitter, whose effects the timing models replace)."""
+    if timing is None:
+        return set()
+    out = set()
+    for name in timing.components:
+        key = f"components.{name}.timing"
+        if name not in index:
+            raise ConfigError("unknown component", key=key, value=name)
+        i = index[name]
+        if components[i].sample_period is None:
+            raise ConfigError("timing models need a sample_period", key=key, value=name)
+        for other, given in (("computation_delay", i in delay), ("jitter", i in jitter)):
+            if given:
+                raise ConfigError(f"give either {other} or a timing table (its delay and "
+                                  f"jitter replace {other})",
+                                  key=f"components.{name}.{other}", value=name)
+        out.add(i)
+    return out
+
+
+def _schedule_timing(components: Sequence[Component], plan: Plan, timing: TimingConfig,
+                     timed: set[int], options: MasterOptions) -> None:
+    """Draw the timed components' schedules into ``plan`` and note (for
+    :func:`announce_timing`) how actuation instants between communication points are
+    applied."""
+    receivers = {i: tuple(sorted({j for j, src in enumerate(plan.sources)
+                                  if any(plan.output_offsets[i] <= s < plan.output_offsets[i + 1]
+                                         for s in src)}))
+                 for i in sorted(timed)}
+    blocker: dict[int, str] = {}
+    for i, rs in receivers.items():
+        for j in rs:
+            c = components[j]
+            if options.ordering == "jacobi":
+                blocker[i] = "the Jacobi ordering exchanges at communication points only"
+            elif plan.decimation[j] != 1 or j in plan.jitter or j in timed:
+                blocker[i] = f"{c.name!r} is not stepped at every communication point"
+            elif not c.handles_variable_steps:
+                blocker[i] = (f"{c.name!r} cannot take variable communication steps "
+                              f"(canHandleVariableCommunicationStepSize is false)")
+            elif c.input_extrapolation != "hold":
+                blocker[i] = (f"{c.name!r} extrapolates its inputs linearly over a "
+                              f"communication step")
+            if i in blocker:
+                break
+    names = [plan.names[i] for i in sorted(timed)]
+    schedules = make_schedules(
+        timing, names, {plan.names[i]: float(components[i].sample_period or 0.0)
+                        for i in timed},
+        options.start, options.step, options.n_steps,
+        {plan.names[i]: i not in blocker for i in timed})
+    plan.timing = {plan.index[n]: s for n, s in schedules.items()}
+    for i in timed:
+        s = schedules[plan.names[i]]
+        if not components[i].handles_variable_steps and \
+                len(np.unique(np.diff(s.sample_point))) > 1:
+            raise ConfigError(f"the jitter or drift of the sampling instants needs variable "
+                              f"communication steps, which {plan.names[i]!r} cannot take "
+                              f"(canHandleVariableCommunicationStepSize is false)",
+                              key=f"components.{plan.names[i]}.timing", value=plan.names[i])
+    plan.timing_receivers = receivers
+    for i, s in plan.timing.items():
+        name = plan.names[i]
+        rule = timing.components[name].actuation_rounding
+        if i in blocker and s.rounded:
+            plan.timing_notes.append((logging.WARNING, (
+                f"{name}: {s.rounded} of {s.n_samples} actuation instants fall between "
+                f"communication points and act at the {rule} point (actuation_rounding = "
+                f"{rule!r}): {blocker[i]}")))
+        elif i not in blocker and s.event_split.any() and receivers[i]:
+            plan.timing_notes.append((logging.INFO, (
+                f"{name}: the steps of {', '.join(plan.names[j] for j in receivers[i])} are "
+                f"split at its actuation instants between communication points")))
+
+
+def check_plan_fits(plan: Plan, components: Sequence[Component]) -> None:
+    """Check that ``components`` are those ``plan`` was made from: the same names, in
+    the same order, with the same input and output ports.
+
+    Parameters
+    ----------
+    plan : Plan
+        A plan made by :func:`make_plan`.
+    components : sequence of Component
+        The components a master is to run it with.
+
+    Raises
+    ------
+    CosimError
+        Naming the first component that differs.
+    """
+    names = tuple(c.name for c in components)
+    if names != plan.names:
+        raise CosimError(f"the plan was made for the components {', '.join(plan.names)}, "
+                         f"not {', '.join(names)}")
+    for c, (inputs, outputs) in zip(components, plan.ports, strict=True):
+        if (tuple(c.input_names), tuple(c.output_names)) != (inputs, outputs):
+            raise CosimError(f"the plan was made for another {c.name!r} (inputs "
+                             f"{', '.join(inputs) or '(none)'}; outputs "
+                             f"{', '.join(outputs) or '(none)'}): its FMU or class changed "
+                             f"since the scenario was checked")
+
+
+def announce_timing(plan: Plan) -> None:
+    """Log, one line per timed component, how its actuation instants between
+    communication points are applied: split steps (INFO), or rounded, and why (WARNING).
+
+    Parameters
+    ----------
+    plan : Plan
+        A plan with timing models.
+    """
+    for level, message in plan.timing_notes:
+        log.log(level, "%s", message)
+
+
 def _port(components: Sequence[Component], index: Mapping[str, int], conn: Connection,
           end: str) -> tuple[int, int]:
     """``(component index, port index)`` of one end (``"from"`` or ``"to"``) of ``conn``."""
@@ -381,8 +530,7 @@ def _port(components: Sequence[Component], index: Mapping[str, int], conn: Conne
     names = c.output_names if end == "from" else c.input_names
     kind = "output" if end == "from" else "input"
     if port not in names:
-        refusal = getattr(c, "port_refusal", None)
-        reason = refusal(port) if callable(refusal) else None
+        reason = c.port_refusal(port)
         if reason:  # an FMU variable that is no port (a String, an array sized at run time)
             raise ConnectionError_(f"component {comp!r} in '{conn}': {reason}",
                                    key=conn.key, value=str(conn))
@@ -501,7 +649,7 @@ def late_receivers(components: Sequence[Component], plan: Plan) -> tuple[int, ..
             in_loop[i] = in_loop[i] or st.is_loop
     # stage after which each output is final (-1: from the start of the point)
     final_at = {node: k for k, st in enumerate(plan.stages) for node in st.finals}
-    for i in plan.computation_delay:  # published at the start of the point
+    for i in plan.deferred:  # published at the start of the point
         for o in components[i].output_names:
             final_at[(i, o)] = -1
 
@@ -517,4 +665,4 @@ def late_receivers(components: Sequence[Component], plan: Plan) -> tuple[int, ..
         return False
 
     return tuple(i for i, c in enumerate(components) if c.input_names and (
-        not plan.feedthrough[i] or i in plan.computation_delay or in_loop[i] or fed_late(i)))
+        not plan.feedthrough[i] or i in plan.deferred or in_loop[i] or fed_late(i)))

@@ -1,7 +1,7 @@
 """Time-only components tabulated on the communication grid.
 
 A component without inputs that provides ``outputs_on_grid(times)`` (every
-:class:`~cosim.sources.Source`) depends on time alone: when a run starts its outputs
+:class:`~cosim.components.sources.Source`) depends on time alone: when a run starts its outputs
 at every point ``t_n = t0 + n*H`` are computed at once (vectorised, bit-identical to
 evaluating it at each point), and at each due point the master copies row ``n`` into
 the value vector instead of calling ``set_time``, ``evaluate`` and ``step``.
@@ -13,7 +13,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..component import Component
+from cosim.components.component import Component, offers
+
 from .options import MasterOptions
 from .plan import Plan
 
@@ -53,13 +54,13 @@ class SourceTables:
         times = None  # the grid, made only when a component is tabulated (a long run has none)
         tables: dict[int, np.ndarray] = {}
         for i, c in enumerate(components):
-            on_grid = getattr(c, "outputs_on_grid", None)
-            if (not callable(on_grid) or c.input_names or i in plan.computation_delay
+            if (not offers(c, "outputs_on_grid") or c.input_names
+                    or i in plan.computation_delay
                     or (N + 1) * len(c.output_names) > MAX_TABLE_VALUES):
                 continue
             if times is None:
                 times = options.start + np.arange(N + 1) * options.step  # t0 + n*H, as the loop
-            table = on_grid(times)
+            table = c.outputs_on_grid(times)
             if table is None:
                 continue  # it raises at some point: evaluated point by point
             table = np.ascontiguousarray(table, dtype=float)

@@ -1,7 +1,7 @@
 """Parameters that a Python component and the FMUs it is connected to must share.
 
 A component class may declare ``matched_parameters = ("r", "g")`` (class attribute,
-see :class:`cosim.component.Component`): each named parameter of the component
+see :class:`cosim.components.component.Component`): each named parameter of the component
 (``component.params[name]``) must equal the parameter of the same name of every FMU
 connected to it (in either direction) that has one; the FMU's value is the one the
 scenario sets, else the FMU's start value.  A disagreement is a
@@ -15,7 +15,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from ..component import Component
+from cosim.components.component import Component
+
 from ..errors import ConfigError
 from .schema import ScenarioSpec
 
@@ -60,7 +61,7 @@ def check_matched_parameters(spec: ScenarioSpec, components: Sequence[Component]
             if b not in neighbours[a]:
                 neighbours[a].append(b)
     for comp in components:
-        names = getattr(comp, "matched_parameters", ())
+        names = comp.matched_parameters
         params = getattr(comp, "params", {})
         for other in neighbours[comp.name]:
             for name in names:

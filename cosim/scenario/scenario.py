@@ -7,49 +7,31 @@ import json
 import logging
 import math
 import pathlib
-import platform
-import sys
 import tomllib
 from collections.abc import Mapping
 from dataclasses import asdict
 from typing import Any
 
+from cosim.master import Master
+from cosim.master.plan import Plan
+from cosim.results.run_result import RunResult, partial_result
+from cosim.results.streaming import ResultStream, ResultWriteError
+from cosim.results.versions import versions
+from cosim.runtime.watchdog import Deadline, RunInterrupted, watchdog_policy
+from cosim.ssp.read import SSP_SUFFIXES, read_ssp
+from cosim.timing.record import timing_file_name, write_timing_csv
+
 from ..errors import ConfigError, CosimError, UserError
-from ..results import RunResult
-from ..streaming import ResultStream, ResultWriteError
 from ..time_format import format_time
 from ..toml_errors import integer_too_long
-from ..watchdog import Deadline, watchdog_policy
 from .build import build_master
+from .check import check_scenario
 from .overrides import apply_overrides
 from .schema import ScenarioSpec, validate
 
 __all__ = ["Scenario", "load_scenario", "versions"]
 
 log = logging.getLogger("cosim.scenario")
-
-
-def versions() -> dict[str, str]:
-    """Versions of the software a result depends on."""
-    import fmpy
-    import numpy
-    import scipy
-
-    from .. import __version__
-
-    return {"cosim": __version__, "fmpy": fmpy.__version__, "numpy": numpy.__version__,
-            "scipy": scipy.__version__, "python": sys.version.split()[0],
-            "platform": platform.platform()}
-
-
-def _check_plots(spec: ScenarioSpec, master, file: str | None) -> None:
-    recorded = set(master.recorded_signals())
-    for k, plot in enumerate(spec.plots):
-        for panel in plot.panels:
-            for sig in panel:
-                if sig not in recorded:
-                    raise ConfigError("signal to plot is not recorded (see recording.signals)",
-                                      file=file, key=f"plots[{k}]", value=sig)
 
 
 def _with_file(exc: ConfigError, file: str | None) -> ConfigError:
@@ -94,9 +76,11 @@ def _jsonable(obj: Any) -> Any:
 class Scenario:
     """A validated scenario; cheap to create, immutable, picklable.
 
-    Create with :func:`load_scenario` or :meth:`from_dict`.  Components are built
-    afresh for every :meth:`run`, so one scenario can be run many times, in any
-    process, with bit-identical results.
+    Create with :func:`load_scenario` or :meth:`from_dict`: the scenario is checked
+    once, from its document and its FMUs' model descriptions (nothing is compiled),
+    into the plan every run of it is made on (:mod:`cosim.scenario.check`).
+    Components are built afresh for every :meth:`run`, so one scenario can be run many
+    times, in any process, with bit-identical results.
 
     Attributes
     ----------
@@ -110,13 +94,14 @@ class Scenario:
         The validated settings.
     """
 
-    __slots__ = ("_doc", "file", "base_dir", "variant", "spec", "_overrides")
+    __slots__ = ("_doc", "file", "base_dir", "variant", "spec", "_overrides", "_plan")
     _doc: str
     file: str | None
     base_dir: str
     variant: str | None
     spec: ScenarioSpec
     _overrides: dict[str, Any]
+    _plan: Plan  # checked once (cosim.scenario.check); every run is made on it
 
     def __init__(self, document: Mapping, *, file: str | None = None,
                  base_dir: str | pathlib.Path = ".", variant: str | None = None,
@@ -125,8 +110,8 @@ class Scenario:
         try:
             doc = apply_overrides(document, overrides, file)
             spec = validate(doc, file=file, base_dir=base_dir)
-            master = build_master(spec)  # checks ports, connections, loops, periods, signals
-            _check_plots(spec, master, file)
+            # ports, connections, loops, periods, signals: from the declarations, no compile
+            plan = check_scenario(spec, file)
         except ConfigError as exc:
             raise _with_file(exc, file) from None
         except UserError as exc:
@@ -139,6 +124,7 @@ class Scenario:
         object.__setattr__(self, "variant", variant)
         object.__setattr__(self, "spec", spec)
         object.__setattr__(self, "_overrides", dict(overrides or {}))
+        object.__setattr__(self, "_plan", plan)
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError("Scenario is immutable; use with_overrides()")
@@ -213,9 +199,14 @@ class Scenario:
             for k in ("base_dir", "source_digest"):
                 if not comp[k]:
                     del comp[k]
-            if comp["event_mode"]:  # keys stay those of scenarios before event_mode
-                del comp["event_mode"]
+            if comp["event_mode"] is not False:  # keys stay those of scenarios before
+                del comp["event_mode"]           # event_mode (unset and true: Event Mode)
             comp.pop("isolation_timeout")  # a wall-clock limit, as the run's timeout
+            if comp["timing"] is None:  # keys stay those of scenarios before timing models
+                del comp["timing"]
+        for shared in ("processors", "networks"):
+            if not spec[shared]:
+                del spec[shared]
         payload = json.dumps(_jsonable(spec), sort_keys=True, default=str)
         return hashlib.sha256(payload.encode()).hexdigest()
 
@@ -225,7 +216,7 @@ class Scenario:
 
     def _repr_html_(self) -> str:
         """Jupyter's display: title, file, time span, components, variants."""
-        from ..display import scenario_html
+        from cosim.results.display import scenario_html
 
         return scenario_html(self)
 
@@ -236,9 +227,12 @@ class Scenario:
         return hash(self.key())
 
     # --------------------------------------------------------------------- run
-    def build_master(self):
-        """The :class:`~cosim.master.Master` with freshly built components."""
-        return build_master(self.spec)
+    def build_master(self) -> Master:
+        """The :class:`~cosim.master.Master` with freshly built components (FMUs built
+        from their sources on first use), made on the plan the scenario was checked
+        into when it was made (:mod:`cosim.scenario.check`)."""
+        return build_master(self.spec, announce=False,  # said when the scenario was loaded
+                            plan=self._plan)
 
     def run(self, out_dir: str | pathlib.Path | None = None, variant: str | None = None,
             *, plots: bool = True, progress: bool | None = False) -> RunResult:
@@ -271,10 +265,13 @@ class Scenario:
         StepFailed, SignalNotFinite, LoopNotConverged
             When ``simulation.on_failure = "error"`` (partial result in ``exc.result``,
             written to ``out_dir`` before raising).
+        RunInterrupted, RunTimeout
+            SIGINT / SIGTERM / a plain ``KeyboardInterrupt``, the wall-clock limit
+            (partial result in ``exc.result``, written before raising).
         """
         if variant is not None:
             return self.with_variant(variant).run(out_dir, plots=plots, progress=progress)
-        from ..run_progress import run_master
+        from cosim.results.run_progress import run_master
 
         master = self.build_master()
         self._log_start(master)
@@ -286,7 +283,7 @@ class Scenario:
             with Deadline(self.spec.timeout, on_hang=watchdog_policy()):
                 result = run_master(master, progress, desc=self.label)
         except CosimError as exc:
-            partial: RunResult | None = getattr(exc, "result", None)
+            partial = partial_result(exc)
             if partial is not None:
                 self._finish(partial, master, out_dir, plots, stream)
             elif stream is not None:
@@ -294,13 +291,18 @@ class Scenario:
             raise
         except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, the wall-clock limit
             partial = _interrupted(master, exc, stream)
-            if partial is not None:
-                self._finish(partial, master, out_dir, False, stream)
-                # a plain Ctrl-C (not a RunInterrupted) carries the partial result too
-                setattr(exc, "result", partial)  # noqa: B010
-            elif stream is not None:
-                _give_up(stream, getattr(exc, "status", "interrupted"), str(exc))
-            raise
+            if partial is None:
+                if stream is not None:
+                    _give_up(stream, getattr(exc, "status", "interrupted"), str(exc))
+                raise
+            self._finish(partial, master, out_dir, False, stream)
+            if isinstance(exc, RunInterrupted):
+                exc.result = partial
+                raise
+            # a plain Ctrl-C: the RunInterrupted (a KeyboardInterrupt) that declares it
+            interrupted = RunInterrupted(str(exc) or "interrupted")
+            interrupted.result = partial
+            raise interrupted.with_traceback(exc.__traceback__) from None
         return self._finish(result, master, out_dir, plots, stream)
 
     def run_all(self, out_dir: str | pathlib.Path | None = None, *,
@@ -311,9 +313,11 @@ class Scenario:
         Returns ``{"base": result, variant: result, ...}``; with ``out_dir``, writes
         ``result.csv`` and ``result_<variant>.csv`` (and ``.json``), the plots
         overlaying all runs, each labelled by its :attr:`label` in the legends, and
-        ``report.html`` (:mod:`cosim.report`).
+        ``report.html`` (:mod:`cosim.results.report`).
         A failing run raises (after writing what it has, the report included); the
-        exception's ``results`` attribute holds the runs completed before it.
+        exception's declared :attr:`~cosim.errors.CosimError.results` holds the runs
+        completed before it, its :attr:`~cosim.errors.CosimError.result` the failed
+        run's partial result.
         """
         results: dict[str, RunResult] = {}
         try:
@@ -322,7 +326,7 @@ class Scenario:
                 results[name] = scenario.run(out_dir, plots=False, progress=progress)
         except CosimError as exc:
             exc.results = dict(results)
-            partial = getattr(exc, "result", None)
+            partial = partial_result(exc)
             if out_dir is not None and report and not isinstance(exc, UserError):
                 done = dict(results)
                 if partial is not None:
@@ -330,7 +334,7 @@ class Scenario:
                 self.write_report(done, out_dir, error=str(exc))
             raise
         if out_dir is not None and plots and self.spec.plots:
-            from ..plotting import plot_scenario
+            from cosim.results.plotting import plot_scenario
 
             plot_scenario(self.spec.plots, self.legend(results), out_dir, title=self.title)
         if out_dir is not None and report:
@@ -346,7 +350,7 @@ class Scenario:
 
     def write_report(self, results: Mapping[str, RunResult], out_dir: str | pathlib.Path,
                      run: str | None = None, error: str = "") -> pathlib.Path:
-        """Write ``out_dir/report.html`` for ``results`` (see :mod:`cosim.report`).
+        """Write ``out_dir/report.html`` for ``results`` (see :mod:`cosim.results.report`).
 
         Parameters
         ----------
@@ -363,7 +367,7 @@ class Scenario:
         -------
         pathlib.Path
         """
-        from ..report import write_run_report
+        from cosim.results.report import write_run_report
 
         out = pathlib.Path(out_dir)
         return write_run_report(self, results, out, [out / f for f in self.figure_files(run)],
@@ -402,13 +406,17 @@ class Scenario:
 
     def _finish(self, result: RunResult, master, out_dir, plots: bool,
                 stream: ResultStream | None = None) -> RunResult:
-        from ..signals import signal_info_of
+        from cosim.components.signals import signal_info_of
 
         result.metadata.update(self._run_metadata())
         _name_classes_as_written(result.metadata, self.spec)
         result.metadata["signals"] = {
             col: i.to_dict() for col, i in signal_info_of(master.components, result.names).items()}
         if out_dir is not None:
+            if master.timing_schedules:  # the per-sample timing, beside result.csv
+                pathlib.Path(out_dir).mkdir(parents=True, exist_ok=True)
+                write_timing_csv(master.timing_schedules,
+                                 pathlib.Path(out_dir) / timing_file_name(self._stem))
             if stream is not None:
                 try:
                     stream.finish(result.metadata)
@@ -421,7 +429,7 @@ class Scenario:
             log.info("%s: %s; wrote %s and %s.json", self.label, result.summary(), csv_path,
                      self._stem)
             if plots and self.spec.plots and len(result.data):
-                from ..plotting import plot_scenario
+                from cosim.results.plotting import plot_scenario
 
                 single = self.variant is not None or bool(self.spec.variants)
                 plot_scenario(self.spec.plots, {self.label: result}, out_dir, title=self.title,
@@ -479,6 +487,8 @@ def load_scenario(path: str | pathlib.Path, overrides: Mapping[str, Any] | None 
     ----------
     path : path
         TOML scenario file; relative paths inside it are relative to its directory.
+        An SSP system (``.ssp`` archive or ``.ssd`` file) is read as the scenario it
+        describes (:func:`cosim.ssp.read.read_ssp`, ``docs/ssp.md``).
     overrides : mapping, optional
         Dotted overrides ``{"simulation.stop": 2.0}`` applied before validation.
 
@@ -493,6 +503,10 @@ def load_scenario(path: str | pathlib.Path, overrides: Mapping[str, Any] | None 
         file, the key and the value).
     """
     p = pathlib.Path(path)
+    if p.suffix.lower() in SSP_SUFFIXES:  # an SSP system (docs/ssp.md)
+        imported = read_ssp(p)
+        return Scenario(imported.doc, file=str(p), base_dir=imported.base_dir,
+                        overrides=overrides)
     try:
         with open(p, "rb") as fh:
             doc = tomllib.load(fh)

@@ -12,25 +12,28 @@ from __future__ import annotations
 import pathlib
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-from .. import effects, loops
-from ..chatter import DRAW_STYLES, RUN_LAYOUTS
-from ..effects import EffectConfig
+from cosim.components.sources import SOURCE_TYPES
+from cosim.master import effects, loops
+from cosim.master.effects import EffectConfig
+from cosim.master.loops import LoopSolverOptions
+from cosim.results.chatter import DRAW_STYLES, RUN_LAYOUTS
+from cosim.results.recording import RecordOptions
+from cosim.timing import NetworkOptions, ProcessorOptions, TimingConfig, TimingOptions
+from cosim.timing.options import parse_config
+
 from ..errors import ConfigError, ConnectionError_
-from ..loops import LoopSolverOptions
 from ..master import MasterOptions, decimation_factor
 from ..master import options as master_options
-from ..recording import RecordOptions
-from ..sources import SOURCE_TYPES
 from ..validation import Boolean, Checker, Choice, Integer, Number, Text, whole_multiple
 
 __all__ = ["ComponentSpec", "ConnectionSpec", "PlotSpec", "ScenarioSpec", "validate",
            "parse_connection"]
 
 TOP_KEYS = ("title", "description", "label", "simulation", "components", "connections",
-            "recording", "plots", "variants")
+            "recording", "plots", "variants", "processors", "networks")
 _M = master_options.FIELDS
 SIMULATION_FIELDS = {"start": _M["start"], "stop": _M["stop"], "step": _M["step"],
                      "ordering": _M["ordering"], "loop_solver": None,
@@ -38,7 +41,7 @@ SIMULATION_FIELDS = {"start": _M["start"], "stop": _M["stop"], "step": _M["step"
                      "timeout": Number(positive=True), "compiled": _M["compiled"]}
 LOOP_FIELDS = loops.FIELDS
 INTERFACES = ("auto", "co-simulation", "model-exchange")
-FMU_FIELDS = {"fmu": Text(), "fmi_version": Choice((2, 3)), "parameters": None,
+FMU_FIELDS = {"fmu": Text(), "fmi_version": Choice((1, 2, 3)), "parameters": None,
               "input_extrapolation": Choice(("hold", "linear")), "logging": Boolean(),
               "feedthrough": None, "interface": Choice(INTERFACES), "integrator": None,
               "isolation": Choice(("none", "process")),
@@ -46,6 +49,9 @@ FMU_FIELDS = {"fmu": Text(), "fmi_version": Choice((2, 3)), "parameters": None,
 CLASS_FIELDS = {"class": Text(), "parameters": None}
 COMMON_FIELDS = {"sample_period": Number(positive=True), "computation_delay": Integer(minimum=0),
                  "start": None, "jitter": Number(minimum=0.0), "jitter_seed": Integer(minimum=0)}
+#: A sampled FMU's or class's timing models (cosim.timing.options), checked with the
+#: [processors] and [networks] tables
+TIMING_FIELDS = {"timing": None}
 _E = effects.FIELDS
 CONNECTION_FIELDS = {"from": None, "to": None, "delay": Number(minimum=0.0),
                      "delay_steps": _E["delay_steps"], "delay_samples": Integer(minimum=0),
@@ -93,10 +99,11 @@ class ComponentSpec:
     interface: str = "auto"
     integrator: Mapping[str, Any] | None = None
     isolation: str = "none"
-    event_mode: bool = True
+    event_mode: bool | None = None  # None: used where declared, with a fallback
     isolation_timeout: float | None = None  # seconds per call (not part of Scenario.key())
     base_dir: str = ""
     source_digest: str = ""
+    timing: TimingOptions | None = None   # cosim.timing: the component's timing models
 
 
 @dataclass(frozen=True)
@@ -122,7 +129,7 @@ class PlotSpec:
     title: str = ""
     #: column -> {"quantity", "symbol", "unit"} replacing the declared labels
     signal_info: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
-    #: column -> how it is drawn (:data:`cosim.chatter.DRAW_STYLES`; default "auto")
+    #: column -> how it is drawn (:data:`cosim.results.chatter.DRAW_STYLES`; default "auto")
     style: Mapping[str, str] = field(default_factory=dict)
     #: "overlay" (runs in the same panels) or "separate" (one column of panels per run)
     runs: str = "overlay"
@@ -140,6 +147,16 @@ class ScenarioSpec:
     variants: Mapping[str, Mapping[str, Any]]
     label: str = ""  # legend label of the run (not part of Scenario.key())
     timeout: float | None = None  # wall-clock limit in seconds (not part of Scenario.key())
+    processors: Mapping[str, ProcessorOptions] = field(default_factory=dict)
+    networks: Mapping[str, NetworkOptions] = field(default_factory=dict)
+
+    @property
+    def timing(self) -> TimingConfig | None:
+        """The timing models of the components, processors and networks (None: none)."""
+        comps = {c.name: c.timing for c in self.components if c.timing is not None}
+        if not comps:
+            return None
+        return TimingConfig(comps, self.processors, self.networks)
 
 
 def parse_connection(text: str) -> tuple[str, str, str, str]:
@@ -240,15 +257,15 @@ def _component(c: Checker, name: str, raw: Any, base_dir: pathlib.Path,
                              COMMON_FIELDS, where)}
         t["source"] = c.choice(t["source"], f"{where}.source", tuple(SOURCE_TYPES))
     else:
-        t = c.fields(t, {**(FMU_FIELDS if kind == "fmu" else CLASS_FIELDS), **COMMON_FIELDS},
-                     where)
+        t = c.fields(t, {**(FMU_FIELDS if kind == "fmu" else CLASS_FIELDS), **COMMON_FIELDS,
+                         **TIMING_FIELDS}, where)
     common = _timing(c, name, t, step)
     params = c.table(t.get("parameters", {}), f"{where}.parameters")
     if kind == "fmu":
         return _fmu_component(c, name, t, base_dir, params, common)
     if kind == "class":
-        from ..component import Component
-        from ..references import resolve
+        from cosim.code.references import resolve
+        from cosim.components.component import Component
 
         ref = resolve(t["class"], base_dir, f"{where}.class", base=Component)
         return ComponentSpec(name, "class", t["class"],
@@ -285,7 +302,7 @@ def _fmu_component(c: Checker, name: str, t: Mapping, base_dir: pathlib.Path,
                          input_extrapolation=t.get("input_extrapolation", "hold"),
                          logging=t.get("logging", False), isolation=t.get("isolation", "none"),
                          isolation_timeout=t.get("isolation_timeout"),
-                         event_mode=t.get("event_mode", True), **common)
+                         event_mode=t.get("event_mode"), **common)
 
 
 def _resolve_path_parameters(cls: type, params: dict[str, Any],
@@ -470,6 +487,7 @@ def _validate(c: Checker, doc: Mapping, base: pathlib.Path) -> ScenarioSpec:
         raise c.error("a scenario needs at least one component", "components")
     comps = {name: _component(c, name, t, base, options.step)
              for name, t in comps_raw.items()}
+    comps, processors, networks = _timing_models(c, doc, comps_raw, comps, base)
     return ScenarioSpec(
         title=c.string(doc.get("title", ""), "title"),
         options=options,
@@ -478,5 +496,29 @@ def _validate(c: Checker, doc: Mapping, base: pathlib.Path) -> ScenarioSpec:
         plots=_plots(c, doc),
         variants=_variants(c, doc),
         label=c.string(doc.get("label", ""), "label"),
-        timeout=timeout,
+        timeout=timeout, processors=processors, networks=networks,
     )
+
+
+def _timing_models(c: Checker, doc: Mapping, raw: Mapping, comps: dict[str, ComponentSpec],
+                   base: pathlib.Path) -> tuple[dict[str, ComponentSpec],
+                                                dict[str, ProcessorOptions],
+                                                dict[str, NetworkOptions]]:
+    """The components' ``timing`` tables and the ``[processors]`` / ``[networks]``
+    tables (:mod:`cosim.timing.options`), checked together."""
+    tables = {name: t["timing"] for name, t in raw.items()
+              if isinstance(t, Mapping) and "timing" in t}
+    for name in tables:
+        spec = comps[name]
+        where = f"components.{name}"
+        if spec.sample_period is None:
+            raise c.error("timing models need a sample_period", f"{where}.timing", name)
+        for other, given in (("computation_delay", spec.computation_delay),
+                             ("jitter", spec.jitter_steps)):
+            if given:
+                raise c.error(f"give either {other} or a timing table (its delay and jitter "
+                              f"replace {other})", f"{where}.{other}", raw[name][other])
+    config = parse_config(c, tables, doc.get("processors", {}), doc.get("networks", {}), base)
+    comps = {name: spec if name not in config.components else
+             replace(spec, timing=config.components[name]) for name, spec in comps.items()}
+    return comps, dict(config.processors), dict(config.networks)

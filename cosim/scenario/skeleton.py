@@ -16,10 +16,12 @@ import math
 import os
 import pathlib
 
-from ..component import Component
+from cosim.code.references import resolve
+from cosim.components.component import Component
+from cosim.fmi.fmu_description import REAL_TYPES, load_fmu_info
+from cosim.fmi.fmu_signals import array_shape
+
 from ..errors import ConfigError
-from ..fmu_description import REAL_TYPES, load_fmu_info
-from ..references import resolve
 
 __all__ = ["scenario_skeleton", "write_skeleton"]
 
@@ -38,11 +40,28 @@ def _toml_value(value) -> str:
     return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
+def _toml_item(value) -> str:
+    """A TOML value: a list (an FMI 3 array's start values) or a scalar."""
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(x) for x in value) + "]"
+    return _toml_value(value)
+
+
 def _start(v):
-    """The start value of an fmpy variable as a Python value (or None)."""
+    """The start value of an fmpy variable as a Python value (or None); of an FMI 3
+    array of numbers, the list of its elements (``start="1 0 0"``: ``[1.0, 0.0, 0.0]``)."""
     if v.start is None:
         return None
-    text = str(v.start)
+    if getattr(v, "dimensions", None) and v.type not in ("String", "Binary"):
+        values = [_scalar_start(v, x) for x in str(v.start).split()]
+        shape = array_shape(v)
+        size = math.prod(shape) if shape is not None else len(values)
+        return values * size if len(values) == 1 else values  # one value: every element
+    return _scalar_start(v, str(v.start))
+
+
+def _scalar_start(v, text: str):
+    """One start value (``text``) of the fmpy variable ``v`` as a Python value."""
     if v.type in REAL_TYPES:
         return float(text)
     if v.type in ("Integer", "Int32", "Int64", "Int16", "Int8", "UInt32", "UInt64", "UInt16",
@@ -107,9 +126,10 @@ def scenario_skeleton(fmu: str | os.PathLike, scenario_path: str | os.PathLike,
     stop = float(ex.stopTime) if ex is not None and ex.stopTime is not None else start + 10.0
     step = float(ex.stepSize) if ex is not None and ex.stepSize is not None else 1e-3
     variables = info.variables
-    params = [v for v in md.modelVariables if v.causality == "parameter"
+    params = [v for v in md.modelVariables if v.causality in ("parameter", "structuralParameter")
               and v.variability != "constant"]
-    inputs = [variables[n] for n in info.inputs]
+    # one line per input variable (an FMI 3 array's elements are ports name[i])
+    inputs = [variables[v] for v in dict.fromkeys(info.ports[n][0] for n in info.inputs)]
     outputs = list(info.outputs)
 
     ctrl = None
@@ -152,13 +172,15 @@ def scenario_skeleton(fmu: str | os.PathLike, scenario_path: str | os.PathLike,
               "", "[components.plant.parameters]   # uncomment to change (FMU start values)"]
     for v in params:
         value = _start(v)
-        text = _toml_value(value) if value is not None else "0.0"
-        lines.append(f"# {_key(v.name)} = {text}{_comment(v)}")
+        text = _toml_item(value) if value is not None else "0.0"
+        note = ("  (a structural parameter: an array size, this value only)"
+                if v.causality == "structuralParameter" else "")
+        lines.append(f"# {_key(v.name)} = {text}{_comment(v)}{note}")
     lines += ["", "[components.plant.start]        # input values while not connected"]
     for v in inputs:
         value = _start(v)
         prefix = "# " if value is not None else ""
-        lines.append(f"{prefix}{_key(v.name)} = {_toml_value(value if value is not None else 0.0)}"
+        lines.append(f"{prefix}{_key(v.name)} = {_toml_item(value if value is not None else 0.0)}"
                      f"{_comment(v)}")
     period = _toml_value(float(_nice(10 * step)))
     if ctrl is None:

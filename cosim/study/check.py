@@ -87,7 +87,27 @@ def check_sweep(config: SweepConfig, base: Any, points: list[GridPoint]) -> None
             recorded_by_point.append((point, _recorded(spec, ports)))
         except UserError as exc:
             raise _point_error(config, base, point, exc) from None
+    if config.replicates is not None and points:
+        _check_seed_keys(config, base, points[0], ports)
     _check_metric_signals(config, base, recorded_by_point)
+    _check_metric_instants(config, base)
+
+
+def _check_seed_keys(config: SweepConfig, base: Any, point: GridPoint, ports: Any) -> None:
+    """The replicates' seed keys, set as replicate 0 sets them at the first point."""
+    from ..scenario.overrides import apply_overrides
+    from ..scenario.schema import validate
+    from .replicates import replicate_seeds
+
+    assert config.replicates is not None  # called for a sweep with replicates
+    overrides = dict(point.overrides) | dict(replicate_seeds(config.replicates, 0))
+    try:
+        doc = apply_overrides(base.document, overrides, base.file)
+        _recorded(validate(doc, file=base.file, base_dir=base.base_dir), ports)
+    except UserError as exc:
+        raise ConfigError(f"rejected by the base scenario {pathlib.Path(str(base.file)).name}: "
+                          f"{exc}", file=str(config.file), key="replicates.seed_keys",
+                          value=list(config.replicates.seed_keys)) from None
 
 
 # ------------------------------------------------------------ overrides of a point
@@ -230,17 +250,14 @@ class _PortCache:
     def _fmu_outputs(self, comp, key: str) -> tuple[str, ...] | None:
         import dataclasses
 
-        from ..fmu_description import load_fmu_info
-        from ..scenario.build import build_component, located_fmu
+        from cosim.fmi.fmu_description import load_fmu_info
 
-        path = pathlib.Path(comp.target)
-        if not (path.suffix == ".fmu" or path.is_absolute()):
-            located = located_fmu(comp.target, comp.fmi_version)
-            if located is None:  # not located by loading the base scenario: not built here
-                return None
-            path = located
-        try:
-            info = load_fmu_info(path)
+        from ..scenario.build import build_component, resolve_fmu
+
+        try:  # the model descriptions only: nothing is compiled (cosim.scenario.check)
+            path = resolve_fmu(comp.target, comp.fmi_version, f"components.{comp.name}.fmu",
+                               getattr(comp, "interface", None), build=False)
+            info = load_fmu_info(path, build=False)
         except (UserError, OSError):
             return None  # the point is a failed row with the FMU's own message
         variables = info.variables
@@ -254,7 +271,7 @@ class _PortCache:
                     + (f"; did you mean {close!r}?" if close else ""),
                     key=f"components.{comp.name}.parameters.{pname}", value=value)
         try:  # reads the model description only: checks names, causalities and types
-            build_component(dataclasses.replace(comp, target=str(path)))
+            build_component(dataclasses.replace(comp, target=str(path)), build=False)
         except ConfigError:
             raise
         except UserError:
@@ -268,10 +285,10 @@ class _PortCache:
 
     @staticmethod
     def _python_outputs(comp) -> tuple[str, ...] | None:
-        from ..component import Component
-        from ..references import resolve
-        from ..sources import SOURCE_TYPES
-        from ..text_signals import TEXT_TYPES
+        from cosim.code.references import resolve
+        from cosim.components.component import Component
+        from cosim.components.sources import SOURCE_TYPES
+        from cosim.components.text_signals import TEXT_TYPES
 
         try:
             cls = (SOURCE_TYPES[comp.target] if comp.kind == "source" else
@@ -285,7 +302,7 @@ class _PortCache:
             raise _unknown_parameter(cls, comp, exc) from None
         except Exception:  # noqa: BLE001 - a value the class refuses: a failed row
             return None
-        types = getattr(instance, "signal_types", {}) or {}
+        types = instance.signal_types
         return tuple(o for o in instance.output_names if types.get(o) not in TEXT_TYPES)
 
 
@@ -341,6 +358,10 @@ def _check_metric_signals(config: SweepConfig, base: Any, recorded_by_point: lis
     base_name = pathlib.Path(str(base.file)).name
     for i, metric in enumerate(config.metrics):
         columns = [("signal", metric.signal)]
+        if metric.kind == "quadratic_cost":   # its columns: states and inputs
+            opts = dict(metric.options)
+            columns = [(f"{group}[{j}]", name) for group in ("states", "inputs")
+                       for j, name in enumerate(opts[group])]
         if isinstance(metric.reference, str):
             columns.append(("reference", metric.reference))
         for field_name, signal in columns:
@@ -353,6 +374,24 @@ def _check_metric_signals(config: SweepConfig, base: Any, recorded_by_point: lis
                      else f"{_describe(config, point)} of the base scenario {base_name}")
             raise ConfigError(_missing_message(signal, names, where), file=str(config.file),
                               key=f"metric[{i}].{field_name}", value=signal)
+
+
+def _check_metric_instants(config: SweepConfig, base: Any) -> None:
+    """A metric ``at = "samples"`` needs a sampled component among its columns' ones."""
+    periods = {c.name: c.sample_period for c in base.spec.components}
+    for i, metric in enumerate(config.metrics):
+        if metric.at != "samples":
+            continue
+        columns = [metric.signal] + ([metric.reference] if isinstance(metric.reference, str)
+                                     else [])
+        names = list(dict.fromkeys(c.partition(".")[0] for c in columns))
+        if not any(periods.get(n) for n in names):
+            base_name = pathlib.Path(str(base.file)).name
+            raise ConfigError(f"at = 'samples' evaluates at the sample instants of the "
+                              f"signal's or the reference's component, but "
+                              f"{' and '.join(names)} {'have' if len(names) > 1 else 'has'} no "
+                              f"sample_period in the base scenario {base_name}",
+                              file=str(config.file), key=f"metric[{i}].at", value=metric.at)
 
 
 def _missing_message(signal: str, names: frozenset[str], where: str) -> str:

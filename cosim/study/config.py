@@ -38,6 +38,10 @@ The format is documented in ``docs/study.md``.  In short::
     rtol = 0.02
     divisor_of = 25.0                 # optional: candidates 25/N (or quantum = q: k*q)
 
+    [replicates]                      # optional: N runs per point, their own seeds
+    count = 10
+    seed_keys = ["components.noise.seed"]
+
     [[plot]]
     metric = "max_e_last5"            # x defaults to the critical axis
     where = { "components.ctrl.computation_delay" = 0 }   # optional row filter
@@ -58,14 +62,16 @@ from typing import Any
 
 import numpy as np
 
+from cosim.code.references import is_reference
+
 from ..errors import ConfigError
-from ..references import is_reference
 from ..toml_errors import integer_too_long
 from ..validation import Checker, Integer, Number, Text
-from .metrics import METRICS
+from .metrics import AT, METRICS
 
 __all__ = [
-    "Axis", "Derived", "Variant", "MetricSpec", "Criterion", "PlotSpec", "SweepConfig",
+    "Axis", "Derived", "Variant", "MetricSpec", "Criterion", "PlotSpec", "Replicates",
+    "SweepConfig",
     "read_sweep_config", "parse_sweep_config", "REFERENCE_RE",
 ]
 
@@ -73,8 +79,9 @@ __all__ = [
 REFERENCE_RE = re.compile(r"^\$\{([A-Za-z0-9_.\-]+)\}$")
 
 _TOP_KEYS = ("name", "description", "base", "runner", "combine", "save_runs", "set", "axis",
-             "derived", "variant", "metric", "critical", "plot")
-_METRIC_COMMON = ("name", "kind", "signal", "reference", "window", "last", "label", "unit")
+             "derived", "variant", "metric", "critical", "plot", "replicates")
+_METRIC_COMMON = ("name", "kind", "signal", "reference", "window", "last", "label", "unit",
+                  "at")
 
 
 @dataclass(frozen=True)
@@ -138,6 +145,29 @@ class MetricSpec:
     label: str = ""
     #: unit (default: from the kind and the signal's unit, ``"m s"`` for the IAE of m)
     unit: str | None = None
+    #: ``"all"``: every recorded point (between samples too, where the communication
+    #: step is finer than the sample period); ``"samples"``: only the sample instants of
+    #: the sampled component of ``signal`` (else of ``reference``)
+    at: str = "all"
+
+
+@dataclass(frozen=True)
+class Replicates:
+    """Independent repetitions of every point with their own seeds (``[replicates]``).
+
+    Replicate ``r`` sets each key of ``seed_keys`` to its own integer, the ``j``-th
+    word of ``numpy.random.SeedSequence(seed, spawn_key=(r,)).generate_state(...)``:
+    the same seeds at every grid point (common random numbers), independent streams
+    between replicates and keys.  Summaries give per metric the mean, the standard
+    deviation, the ``confidence`` interval of the mean (t distribution) and the
+    ``quantiles``.
+    """
+
+    count: int
+    seed_keys: tuple[str, ...]
+    seed: int = 0
+    quantiles: tuple[float, ...] = (0.05, 0.5, 0.95)
+    confidence: float = 0.95
 
 
 @dataclass(frozen=True)
@@ -153,6 +183,12 @@ class Criterion:
     max_runs: int = 30
     divisor_of: float | None = None
     name: str = "criterion"
+    #: with replicates: the criterion holds at a point when it holds with probability
+    #: >= ``probability`` (decided on the ``confidence`` interval of the proportion)
+    probability: float | None = None
+    confidence: float = 0.95
+    #: replicates a bisection point may take (batches of ``count``) while undecided
+    max_replicates: int | None = None
 
     @property
     def column(self) -> str:
@@ -169,9 +205,14 @@ class Criterion:
         return value > self.above
 
     def describe(self) -> str:
-        """``"metric < 0.001"`` style text."""
-        return (f"{self.metric} < {self.below:g}" if self.below is not None
+        """``"metric < 0.001"`` style text (``"... with probability >= 0.9 (95 %
+        confidence)"`` with a probability)."""
+        text = (f"{self.metric} < {self.below:g}" if self.below is not None
                 else f"{self.metric} > {self.above:g}")
+        if self.probability is not None:
+            text += (f" with probability >= {self.probability:g} "
+                     f"({100 * self.confidence:g} % confidence)")
+        return text
 
 
 @dataclass(frozen=True)
@@ -209,6 +250,7 @@ class SweepConfig:
     save_runs: bool = False
     description: str = ""
     runner: str | None = None
+    replicates: Replicates | None = None
     axis_keys: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -310,6 +352,12 @@ def parse_sweep_config(raw: dict, path: Path) -> SweepConfig:
         if partners:  # a line (fixed other axes) would hold one value, bisection none
             raise c.error("the critical axis cannot be zipped with other axes (a setting that "
                           "follows it belongs in [derived])", f"axis {crit.axis}", partners[0])
+    replicates = _parse_replicates(c, raw.get("replicates"), axes)
+    for i, crit in enumerate(criteria):
+        where = "critical" if isinstance(raw.get("critical"), dict) else f"critical[{i}]"
+        if crit.probability is not None and replicates is None:
+            raise c.error("a probability needs replicates (a [replicates] table)",
+                          f"{where}.probability", crit.probability)
     critical = criteria[0] if criteria else None
     plots = _parse_plots(c, raw.get("plot", []), names, axes, critical,
                          [v.name for v in variants])
@@ -319,8 +367,35 @@ def parse_sweep_config(raw: dict, path: Path) -> SweepConfig:
         axes=axes, combine=combine, set_overrides=set_overrides, derived=derived,
         variants=variants, metrics=metrics, criteria=criteria, plots=plots,
         save_runs=c.boolean(raw.get("save_runs", False), "save_runs"),
-        description=str(raw.get("description", "")), runner=runner,
+        description=str(raw.get("description", "")), runner=runner, replicates=replicates,
     )
+
+
+def _parse_replicates(c: Checker, raw, axes) -> Replicates | None:
+    if raw is None:
+        return None
+    t = c.fields(c.table(raw, "replicates"),
+                 {"count": Integer(minimum=2), "seed": Integer(minimum=0),
+                  "seed_keys": None, "quantiles": None, "confidence": Number(positive=True)},
+                 "replicates", required=("count", "seed_keys"))
+    keys = c.strings(t["seed_keys"], "replicates.seed_keys",
+                     "a list of dotted scenario keys (each replicate sets them to its seeds)")
+    if not keys or not all(keys):
+        raise c.error("expected a non-empty list of dotted scenario keys",
+                      "replicates.seed_keys", t["seed_keys"])
+    clash = [k for k in keys if k in {a.key for a in axes}]
+    if clash:
+        raise c.error("a seed key cannot also be an axis", "replicates.seed_keys", clash[0])
+    quantiles = t.get("quantiles", [0.05, 0.5, 0.95])
+    if (not isinstance(quantiles, list)
+            or not all(isinstance(q, (int, float)) and not isinstance(q, bool)
+                       and 0 < q < 1 for q in quantiles)):
+        raise c.error("expected a list of numbers in (0, 1)", "replicates.quantiles", quantiles)
+    confidence = t.get("confidence", 0.95)
+    if not confidence < 1:
+        raise c.error("expected a number in (0, 1)", "replicates.confidence", confidence)
+    return Replicates(t["count"], keys, t.get("seed", 0),
+                      tuple(float(q) for q in quantiles), confidence)
 
 
 def _parse_axes(c: Checker, raw, combine: str) -> tuple[Axis, ...]:
@@ -487,7 +562,12 @@ def _parse_metrics(c: Checker, raw) -> tuple[MetricSpec, ...]:
         if name in names:
             raise c.error("metric name given twice", f"{where}.name", name)
         names.add(name)
-        signal = c.string(item.get("signal"), f"{where}.signal", nonempty=True)
+        quadratic: tuple[tuple[str, Any], ...] = ()
+        if kind == "quadratic_cost":
+            quadratic = _quadratic_options(c, item, where)
+            signal = dict(quadratic)["states"][0]   # the first state names the metric
+        else:
+            signal = c.string(item.get("signal"), f"{where}.signal", nonempty=True)
         reference = item.get("reference")
         if reference is not None and not isinstance(reference, str):
             reference = c.number(reference, f"{where}.reference")
@@ -505,19 +585,75 @@ def _parse_metrics(c: Checker, raw) -> tuple[MetricSpec, ...]:
             if window is not None:
                 raise c.error("give window or last, not both", f"{where}.last", last)
             last = c.number(last, f"{where}.last", positive=True)
-        options = tuple((k, item[k]) for k in METRICS[kind][1] if k in item)
+        options = quadratic or tuple((k, item[k]) for k in METRICS[kind][1] if k in item)
         if kind == "settling_time" and "band" not in item:
             raise c.error("settling_time needs band", f"{where}.band")
-        for k, v in options:
+        for k, v in () if quadratic else options:
             if k == "relative":
                 c.boolean(v, f"{where}.{k}")
             else:
                 c.number(v, f"{where}.{k}", positive=(k in ("band", "bound")))
         label = c.string(item["label"], f"{where}.label", nonempty=True) if "label" in item else ""
         unit = c.string(item["unit"], f"{where}.unit", nonempty=True) if "unit" in item else None
+        at = c.choice(item.get("at", "all"), f"{where}.at", AT)
+        if at != "all" and kind == "divergence_time":
+            raise c.error("divergence_time is evaluated at every recorded point", f"{where}.at",
+                          at)
         out.append(MetricSpec(name, kind, signal, reference, window, last, options, label,
-                              unit))
+                              unit, at))
     return tuple(out)
+
+
+def _weights(c: Checker, value: Any, key: str, names: tuple[str, ...]) -> tuple:
+    """A weight of ``quadratic_cost``: an ``n x n`` matrix (rows: lists of numbers) or a
+    list of ``n`` numbers (the diagonal), one row and column per signal of ``names``."""
+    n = len(names)
+    expected = (f"a {n} x {n} matrix (a list of {n} rows of {n} numbers) or a list of {n} "
+                f"numbers (its diagonal), one per signal of {', '.join(names)}")
+    if not isinstance(value, list) or len(value) != n:
+        raise c.error(f"expected {expected}", key, value)
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        rows = [[float(v) if i == j else 0.0 for j in range(n)] for i, v in enumerate(value)]
+    elif all(isinstance(r, list) and len(r) == n for r in value):
+        rows = [[c.number(v, key) for v in r] for r in value]
+    else:
+        raise c.error(f"expected {expected}", key, value)
+    m = np.array(rows, dtype=float)
+    if not all(math.isfinite(v) for v in m.ravel()):
+        raise c.error("expected finite numbers", key, value)
+    if not np.allclose(m, m.T):
+        raise c.error("expected a symmetric matrix", key, value)
+    if np.min(np.linalg.eigvalsh(m)) < -1e-12 * max(1.0, float(np.abs(m).max())):
+        raise c.error("expected a positive semi-definite matrix (a cost that cannot be "
+                      "negative)", key, value)
+    return tuple(tuple(r) for r in rows)
+
+
+def _quadratic_options(c: Checker, item: dict, where: str) -> tuple[tuple[str, Any], ...]:
+    """``states``, ``inputs``, ``Q``, ``R``, ``input_rule`` of a ``quadratic_cost``."""
+    for k in ("signal", "reference"):
+        if k in item:
+            raise c.error("quadratic_cost takes states (and inputs) instead of signal and "
+                          "reference", f"{where}.{k}", item[k])
+    if "states" not in item:
+        raise c.error("quadratic_cost needs states (the recorded columns of x)",
+                      f"{where}.states")
+    states = c.strings(item["states"], f"{where}.states", "a non-empty list of column names")
+    inputs = c.strings(item.get("inputs", []), f"{where}.inputs", "a list of column names")
+    if not states or not all(states):
+        raise c.error("expected a non-empty list of column names", f"{where}.states",
+                      item["states"])
+    if "Q" not in item:
+        raise c.error("quadratic_cost needs Q (the weight of the states)", f"{where}.Q")
+    Q = _weights(c, item["Q"], f"{where}.Q", states)
+    if inputs and "R" not in item:
+        raise c.error("quadratic_cost with inputs needs R (their weight)", f"{where}.R")
+    if "R" in item and not inputs:
+        raise c.error("R weights the inputs: give inputs too", f"{where}.R", item["R"])
+    R = _weights(c, item["R"], f"{where}.R", inputs) if inputs else ()
+    rule = c.choice(item.get("input_rule", "hold"), f"{where}.input_rule",
+                    ("hold", "trapezoid"))
+    return (("states", states), ("inputs", inputs), ("Q", Q), ("R", R), ("input_rule", rule))
 
 
 def _parse_criteria(c: Checker, raw, metric_names: set, axis_keys: list) -> tuple[Criterion, ...]:
@@ -540,7 +676,9 @@ def _parse_criteria(c: Checker, raw, metric_names: set, axis_keys: list) -> tupl
 _CRITICAL_FIELDS = {"name": Text(nonempty=True), "axis": Text(nonempty=True),
                    "metric": Text(nonempty=True), "below": Number(), "above": Number(),
                    "rtol": Number(positive=True), "quantum": Number(positive=True),
-                   "max_runs": Integer(minimum=0), "divisor_of": Number(positive=True)}
+                   "max_runs": Integer(minimum=0), "divisor_of": Number(positive=True),
+                   "probability": Number(positive=True), "confidence": Number(positive=True),
+                   "max_replicates": Integer(minimum=1)}
 
 
 def _parse_critical(c: Checker, raw, where: str, metric_names: set, axis_keys: list,
@@ -565,9 +703,14 @@ def _parse_critical(c: Checker, raw, where: str, metric_names: set, axis_keys: l
     if "quantum" in t and "divisor_of" in t:
         raise c.error("give quantum or divisor_of, not both", f"{where}.divisor_of",
                       t["divisor_of"])
+    for k in ("probability", "confidence"):
+        if k in t and not t[k] < 1:
+            raise c.error("expected a number in (0, 1)", f"{where}.{k}", t[k])
     return Criterion(axis, metric, t.get("below"), t.get("above"), rtol=t.get("rtol", 0.02),
                      quantum=t.get("quantum"), max_runs=t.get("max_runs", 30),
-                     divisor_of=t.get("divisor_of"), name=name)
+                     divisor_of=t.get("divisor_of"), name=name,
+                     probability=t.get("probability"), confidence=t.get("confidence", 0.95),
+                     max_replicates=t.get("max_replicates"))
 
 
 def _parse_plots(c: Checker, raw, metric_names, axes, critical,

@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from .. import parent_death
+from cosim.process import parent_death
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
            "die_with_parent", "worker_signals"]
@@ -156,7 +156,7 @@ def worker_signals() -> None:
     traceback.  SIGTERM ends the worker (the default action), also when the sweep was
     started with SIGTERM ignored or a forked worker inherited the sweep's handler: the
     sweep stops its workers with it.  The signal wake-up descriptor a forked worker
-    inherits (the sweep's, :func:`cosim.watchdog.interruptible`) is dropped, so that a
+    inherits (the sweep's, :func:`cosim.runtime.watchdog.interruptible`) is dropped, so that a
     worker's signal is not taken for one of the sweep's.
     """
     if threading.current_thread() is not threading.main_thread():

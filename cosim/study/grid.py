@@ -23,7 +23,7 @@ from typing import Any
 from ..errors import ConfigError
 from .config import REFERENCE_RE, SweepConfig, Variant
 
-__all__ = ["GridPoint", "expand_grid", "resolve_overrides"]
+__all__ = ["GridPoint", "expand_grid", "group_indices", "resolve_overrides"]
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,21 @@ def _groups(config: SweepConfig) -> list[list[int]]:
             by_name[axis.group] = [i]
             order.append(by_name[axis.group])
     return order
+
+
+def group_indices(config: SweepConfig) -> list[list[int]]:
+    """The axis groups of ``config`` in grid order, each a list of axis indices (an axis
+    without ``group`` alone; ``combine = "zip"``: one group of every axis).
+
+    Parameters
+    ----------
+    config : SweepConfig
+
+    Returns
+    -------
+    list of list of int
+    """
+    return _groups(config)
 
 
 def expand_grid(config: SweepConfig) -> list[GridPoint]:

@@ -6,13 +6,14 @@ digits (``"IAE of q6"``, ``"max |x - 1|, last 6.28 s"``, ``"RMS of (q2 - q2d)"``
 its unit is its ``unit``, else
 derived from the kind and the signal's unit (:func:`cosim.study.metrics.metric_unit`),
 the signal's unit coming from the base scenario's declarations (FMU model description,
-controller ``signal_info``; :mod:`cosim.signals`).
+controller ``signal_info``; :mod:`cosim.components.signals`).
 """
 
 from __future__ import annotations
 
+from cosim.components.signals import SignalInfo
+
 from ..errors import CosimError
-from ..signals import SignalInfo
 from .metrics import METRIC_NAMES, metric_unit
 
 __all__ = ["metric_axis_label", "base_signal_info", "base_title"]
@@ -33,16 +34,18 @@ def base_signal_info(cfg) -> dict[str, SignalInfo]:
     """
     if cfg.base is None:
         return {}
-    from ..scenario import load_scenario
-    from ..signals import signal_info_of
+    from cosim.components.signals import signal_info_of
 
-    try:
-        master = load_scenario(cfg.base).build_master()
+    from ..scenario import load_scenario
+    from ..scenario.build import declared_components
+
+    try:  # the components' declarations: nothing is built (cosim.scenario.check)
+        components = declared_components(load_scenario(cfg.base).spec)
     except CosimError:
         return {}
     signals = [m.signal for m in cfg.metrics] + [m.reference for m in cfg.metrics
                                                  if isinstance(m.reference, str)]
-    return signal_info_of(master.components, signals)
+    return signal_info_of(components, signals)
 
 
 def base_title(cfg) -> str:
@@ -81,6 +84,8 @@ def _describe(metric, symbol: str, info: dict[str, SignalInfo]) -> str:
         symbol = f"{symbol} - {ref:.3g}" if ref > 0 else f"{symbol} + {-ref:.3g}"
     if metric.kind == "max_abs":
         text = f"max |{symbol}|"
+    elif metric.kind == "quadratic_cost":
+        text = "mean of x'Qx + u'Ru" if dict(metric.options)["inputs"] else "mean of x'Qx"
     else:
         text = f"{name} of ({symbol})" if " " in symbol else f"{name} of {symbol}"
     if metric.last is not None:

@@ -45,6 +45,9 @@ __all__ = [
     "total_variation_rate",
     "final_value",
     "divergence_time",
+    "quadratic_cost",
+    "at_sample_instants",
+    "AT",
     "METRICS",
     "METRIC_NAMES",
     "metric_unit",
@@ -346,6 +349,125 @@ def divergence_time(t, x, bound: float = math.inf) -> float:
     return float(t[idx[0]]) if idx.size else math.nan
 
 
+def quadratic_cost(t, x, u, Q, R, window: Window = None, input_rule: str = "hold") -> float:
+    """Time average of the quadratic cost, :math:`\\frac{1}{t_b - t_a}\\int_{t_a}^{t_b}
+    (x'Qx + u'Ru)\\,dt`.
+
+    ``x'Qx`` is integrated by the trapezoidal rule over the samples (``x`` is
+    continuous between them); ``u'Ru`` by the left rectangle rule with
+    ``input_rule = "hold"`` (the default: ``u`` recorded at ``t_k`` is the value held
+    over ``[t_k, t_{k+1})``, as a sampled controller's output or a zero-order hold is,
+    so the integral is exact where ``u`` changes only at samples) or by the
+    trapezoidal rule with ``"trapezoid"`` (an input that varies continuously).
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Sample times (strictly increasing).
+    x : array_like, shape (T, n)
+        The state samples (one column per state).
+    u : array_like, shape (T, m)
+        The input samples (``m = 0``: no input term).
+    Q, R : array_like
+        Weights, ``(n, n)`` and ``(m, m)``.
+    window : (t_a, t_b) or None
+        Samples considered (default: the whole run); ``t_b - t_a`` is their span.
+    input_rule : {"hold", "trapezoid"}
+        Quadrature of ``u'Ru``.
+
+    Returns
+    -------
+    float
+        In units of ``x'Qx``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 1.0, 101)
+    >>> x = t[:, None]          # x = t: 3 int_0^1 t^2 dt = 1 (+ 5e-5 of the trapezoid)
+    >>> u = np.where(t < 0.5, 1.0, 3.0)[:, None]       # held: (1 + 9) / 2 = 5
+    >>> round(quadratic_cost(t, x, u, [[3.0]], [[1.0]]), 6)
+    6.00005
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    u = np.asarray(u, dtype=float).reshape(t.size, -1)
+    Qm, Rm = np.atleast_2d(np.asarray(Q, dtype=float)), np.asarray(R, dtype=float)
+    if x.ndim != 2 or x.shape[0] != t.size or Qm.shape != (x.shape[1], x.shape[1]):
+        raise MetricError(f"x must be (T, n) with Q (n, n), got {x.shape} and {Qm.shape}")
+    if u.shape[1] and Rm.reshape(-1).size != u.shape[1] ** 2:
+        raise MetricError(f"u must be (T, m) with R (m, m), got {u.shape} and {Rm.shape}")
+    if input_rule not in ("hold", "trapezoid"):
+        raise MetricError(f"input_rule must be 'hold' or 'trapezoid', got {input_rule!r}")
+    tw, idx = select_window(t, np.arange(t.size, dtype=float), window)
+    k = idx.astype(int)
+    xw = x[k]
+    fx = np.einsum("ti,ij,tj->t", xw, Qm, xw)
+    total = _trapezoid(tw, fx)
+    if u.shape[1]:
+        uw = u[k]
+        fu = np.einsum("ti,ij,tj->t", uw, Rm.reshape(u.shape[1], u.shape[1]), uw)
+        total += (float(np.sum(fu[:-1] * np.diff(tw))) if input_rule == "hold"
+                  else _trapezoid(tw, fu))
+    return total / float(tw[-1] - tw[0])
+
+
+#: Options of ``quadratic_cost`` in a sweep file (states and inputs: column names).
+QUADRATIC_COST_OPTIONS = ("states", "inputs", "Q", "R", "input_rule")
+
+
+def at_sample_instants(t, x, period: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of ``(t, x)`` taken at the instants ``t0 + k * period``.
+
+    A sampled controller's error is exact at its sample instants; between them the
+    plant moves on under the held control.  Where the communication step is finer
+    than the sample period, every other metric sees both; this selection keeps the
+    sample instants only (a time counts as one when it is within ``1e-6`` of a
+    period of ``t0 + k * period``, so that grid times computed as ``t0 + n*H`` are
+    kept).
+
+    Parameters
+    ----------
+    t, x : array_like
+        Sample times and values, same length.
+    period : float
+        The sample period (> 0).
+    t0 : float
+        The first sample instant (the run's start).
+
+    Returns
+    -------
+    t_s, x_s : ndarray
+        The samples at the sample instants.
+
+    Raises
+    ------
+    MetricError
+        ``period`` is not a positive number, or the shapes differ.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(11) * 0.1
+    >>> at_sample_instants(t, t ** 2, 0.5)[0]
+    array([0. , 0.5, 1. ])
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if t.shape != x.shape:
+        raise MetricError(f"time and values must have the same shape, got {t.shape} and {x.shape}")
+    if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
+        raise MetricError(f"sample period must be a positive number, got {period!r}")
+    k = (t - t0) / period
+    mask = np.abs(k - np.round(k)) <= 1e-6
+    return t[mask], x[mask]
+
+
+#: Where a metric is evaluated: every recorded point, or a sampled component's sample
+#: instants only (:func:`at_sample_instants`).
+AT = ("all", "samples")
+
+
 #: Metric kinds a sweep file may name, with the extra options each accepts.
 METRICS: dict[str, tuple[Callable[..., float], tuple[str, ...]]] = {
     "iae": (iae, ()),
@@ -358,6 +480,7 @@ METRICS: dict[str, tuple[Callable[..., float], tuple[str, ...]]] = {
     "total_variation_rate": (total_variation_rate, ()),
     "final_value": (final_value, ()),
     "divergence_time": (divergence_time, ("bound",)),
+    "quadratic_cost": (quadratic_cost, QUADRATIC_COST_OPTIONS),
 }
 
 #: Short name of each metric kind (figure labels: ``"IAE of q6"``).
@@ -365,14 +488,14 @@ METRIC_NAMES = {
     "iae": "IAE", "ise": "ISE", "itae": "ITAE", "rms": "RMS", "max_abs": "max |.|",
     "settling_time": "settling time", "total_variation": "total variation",
     "total_variation_rate": "total variation rate", "final_value": "final value",
-    "divergence_time": "divergence time",
+    "divergence_time": "divergence time", "quadratic_cost": "quadratic cost",
 }
 
 #: Unit of each metric kind, from the unit ``{u}`` of its signal.
 _UNITS = {
     "iae": "{u} s", "ise": "{u}^2 s", "itae": "{u} s^2", "rms": "{u}", "max_abs": "{u}",
     "settling_time": "s", "total_variation": "{u}", "total_variation_rate": "{u}/s",
-    "final_value": "{u}", "divergence_time": "s",
+    "final_value": "{u}", "divergence_time": "s", "quadratic_cost": "",
 }
 
 

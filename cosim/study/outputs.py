@@ -9,6 +9,10 @@ Files in the output directory:
     ``nan`` marks a metric that has no value (failed or diverged run).
 ``refinement.csv``
     The runs of the bisection (same columns, ``index = -1``).
+``replicates.csv``
+    With ``[replicates]``: one row per replicate run (grid, ``index`` of its point, and
+    bisection, ``index = -1``) with its ``replicate`` number; ``summary.csv`` then
+    holds the statistics (:mod:`cosim.study.replicate_rows`).
 ``critical.json`` / ``critical.csv``
     One entry per criterion and line (variant x other axes): status, critical value,
     bracketing interval, tolerance, message.
@@ -28,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from ..atomic import atomic_path
+from .replicate_rows import replicate_columns
 
 __all__ = ["write_outputs", "format_value", "table_csv"]
 
@@ -65,6 +70,9 @@ def write_outputs(result) -> None:
     out = Path(result.out_dir)
     _write(out / "summary.csv", table_csv(result.columns, result.rows))
     _write(out / "refinement.csv", table_csv(result.columns, result.refinement))
+    if result.config.replicates is not None:
+        _write(out / "replicates.csv", table_csv(replicate_columns(result.config),
+                                                 result.replicate_rows))
     crit = [{"criterion_name": c["criterion_name"], "criterion": c["criterion"],
              "line": c["line"], "variant": c["variant"], "others": c["others"],
              "axis": c["axis"], **c["result"].to_dict()}

@@ -3,7 +3,8 @@
 A line is a variant together with the values of the other axes; each line has its own
 colour, marker and line style, open markers of decreasing size so that coinciding
 points stay visible.  Points with no value (a failed or diverged run) leave a gap and
-are marked with ``x`` along the top edge.  When the plotted axis is a criterion's axis,
+are marked with ``x`` along the top edge.  With replicates (``[replicates]``) each
+line's confidence interval of the mean is a band of its colour.  When the plotted axis is a criterion's axis,
 each line's critical value (when bracketed) is a vertical dashed line of the line's
 colour, annotated with its value, one dash pattern per criterion (the criteria on the
 plotted metric, else the first criterion); the thresholds of the criteria on the
@@ -20,11 +21,21 @@ import math
 import textwrap
 from pathlib import Path
 
+from matplotlib.artist import Artist
 from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 from matplotlib.ticker import Formatter, LogLocator, NullFormatter
 from matplotlib.transforms import blended_transform_factory
 
-from ..plotting import LINE_STYLES, WIDTH_IN, figure_style, line_colours, new_figure, save_figure
+from cosim.results.plotting import (
+    LINE_STYLES,
+    WIDTH_IN,
+    figure_style,
+    line_colours,
+    new_figure,
+    save_figure,
+)
+
 from .config import PlotSpec
 from .labels import base_signal_info, base_title, metric_axis_label
 
@@ -197,13 +208,39 @@ def metric_figure(result, spec: PlotSpec, info=None):
                 ax.set_yscale("log")
                 format_log_axis(ax.yaxis, min(drawn.values), max(drawn.values))
             ax.grid(True, which="both", alpha=0.3)
-            ax.legend(handles=ax.get_legend_handles_labels()[0] + handles, loc="upper center",
-                      bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=7.5)
+            drawn_handles, drawn_labels = ax.get_legend_handles_labels()
+            ncol = legend_columns(list(drawn_labels) + [str(h.get_label()) for h in handles])
+            # one column is taller: the axes are shorter, so the same gap below them
+            # (clear of the x label) is a larger fraction of their height
+            ax.legend(handles=drawn_handles + handles, loc="upper center",
+                      bbox_to_anchor=(0.5, -0.14 if ncol == 2 else -0.2), ncol=ncol,
+                      fontsize=7.5)
         ax.set_xlabel(axes[spec.x].title if axes[spec.x].name else spec.x)
         ax.set_ylabel(metric_axis_label(metric, info))
         ax.set_title(_title(cfg, spec, axes, fixed, shown))
         fig.tight_layout()
     return fig, drawn.labels
+
+
+#: The longest legend entry (characters) that still fits two columns under the axes.
+LEGEND_TWO_COLUMNS_MAX = 60
+
+
+def legend_columns(labels: list[str]) -> int:
+    """Columns of a sweep plot's legend: two, unless an entry is too long for two to fit
+    the figure's width (a probabilistic criterion's label, ``critical h (name: metric <
+    0.001 with probability >= 0.9 (95 % confidence))``): then one, and the axes keep
+    their width instead of shrinking to make room for the legend.
+
+    Parameters
+    ----------
+    labels : list of str
+
+    Returns
+    -------
+    int
+    """
+    return 1 if max((len(s) for s in labels), default=0) > LEGEND_TWO_COLUMNS_MAX else 2
 
 
 class _Drawn:
@@ -217,6 +254,7 @@ class _Drawn:
         self.failed = 0
         self.failed_on_lines = 0  # failed points of lines that also have values
         self.critical: dict[str, list[float]] = {}
+        self.bands = False   # a confidence band drawn (replicates)
 
 
 def _draw_lines(ax, lines, spec, others, axes, fixed, shown, crit_by_line, styles) -> _Drawn:
@@ -239,6 +277,7 @@ def _draw_lines(ax, lines, spec, others, axes, fixed, shown, crit_by_line, style
             ax.plot(x, y, marker=MARKERS[k % len(MARKERS)], ms=max(3.5, 8.5 - 1.0 * k),
                     mfc="none", mew=1.1, lw=1.2, ls=LINE_STYLES[k % 4], color=colour,
                     label=label, zorder=2 + 0.01 * k)
+            _draw_band(ax, rows, spec, colour, drawn)
         bad = [xi for xi, r in zip(x, rows, strict=True) if r["status"] != "ok"]
         if bad:
             drawn.failed += len(bad)
@@ -261,6 +300,27 @@ def _draw_lines(ax, lines, spec, others, axes, fixed, shown, crit_by_line, style
     return drawn
 
 
+def _draw_band(ax, rows, spec, colour, drawn: _Drawn) -> None:
+    """The confidence band of the mean of a metric with replicates (``_ci_low`` ..
+    ``_ci_high``), shaded in the line's colour; gaps where a point has none."""
+    lo_key, hi_key = f"{spec.metric}_ci_low", f"{spec.metric}_ci_high"
+    if not rows or lo_key not in rows[0]:
+        return
+    x = [r[spec.x] for r in rows]
+    lo = [r[lo_key] for r in rows]
+    hi = [r[hi_key] for r in rows]
+    finite = [math.isfinite(a) and math.isfinite(b) for a, b in zip(lo, hi, strict=True)]
+    if not any(finite):
+        return
+    if spec.logy:   # a band reaching below zero would hide the line on a log axis
+        lo = [a if a > 0 else math.nan for a in lo]
+    ax.fill_between(x, lo, hi, where=finite, color=colour, alpha=0.18, lw=0, zorder=1.2,
+                    label="_band")
+    drawn.values += [v for v, ok in zip(hi, finite, strict=True) if ok]
+    drawn.values += [v for v, ok in zip(lo, finite, strict=True) if ok and math.isfinite(v)]
+    drawn.bands = True
+
+
 def _say_nothing_to_plot(ax, drawn: _Drawn) -> None:
     """An all-failed plot: a sentence in the middle instead of empty axes."""
     n = drawn.failed
@@ -275,7 +335,7 @@ def _say_nothing_to_plot(ax, drawn: _Drawn) -> None:
 def _criterion_entries(ax, cfg, spec, marked, styles, drawn: _Drawn) -> list:
     """Threshold lines, and legend entries of what is drawn: the thresholds, the
     critical lines (one entry per criterion with a line), the failed points."""
-    handles = []
+    handles: list[Artist] = []
     xname = next(a.title for a in cfg.axes if a.key == spec.x).split(" [")[0]
     right = blended_transform_factory(ax.transAxes, ax.transData)
     for n, c in enumerate(marked):
@@ -291,6 +351,10 @@ def _criterion_entries(ax, cfg, spec, marked, styles, drawn: _Drawn) -> list:
     if drawn.failed_on_lines:
         handles.append(Line2D([], [], color="0.3", ls="none", marker="x",
                               label="failed or diverged"))
+    if drawn.bands and cfg.replicates is not None:
+        handles.append(Patch(color="0.3", alpha=0.18,
+                             label=f"{100 * cfg.replicates.confidence:g} % confidence interval "
+                                   f"of the mean ({cfg.replicates.count} replicates)"))
     return handles
 
 

@@ -33,13 +33,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .. import watchdog
+from cosim.results.run_result import write_csv
+from cosim.runtime import watchdog
+
 from ..atomic import atomic_path
 from ..errors import WallClockFailure
-from ..results import write_csv
 from ..time_format import format_time
 from .config import MetricSpec
-from .metrics import METRICS, MetricError
+from .metrics import METRICS, MetricError, at_sample_instants
 
 __all__ = [
     "RunOutcome", "Runner", "FunctionRunner", "PointTask", "PointKilled", "compute_point",
@@ -108,7 +109,7 @@ class FunctionRunner:
 
 
 def _write_csv(path: str, data: np.ndarray) -> None:
-    """A saved run's CSV: the format of ``cosim run`` (:func:`cosim.results.write_csv`),
+    """A saved run's CSV: the format of ``cosim run`` (:func:`cosim.results.run_result.write_csv`),
     replaced atomically."""
     with atomic_path(path) as tmp:
         write_csv(tmp, data)
@@ -118,7 +119,7 @@ def saved_run_whole(save_dir: str) -> bool:
     """True if ``save_dir`` holds a saved run that ended (a resumed sweep reuses it).
 
     A run folder left by a process that died (``kill -9``) is repaired first
-    (:func:`cosim.streaming.repair_run`: whole rows, status ``"killed"``, one warning
+    (:func:`cosim.results.streaming.repair_run`: whole rows, status ``"killed"``, one warning
     line) and counts as not saved, so its point is run again.
 
     Parameters
@@ -130,7 +131,7 @@ def saved_run_whole(save_dir: str) -> bool:
     -------
     bool
     """
-    from ..whole_rows import KILLED, repair_run
+    from cosim.results.whole_rows import KILLED, repair_run
 
     if not os.path.isdir(save_dir):
         return False
@@ -167,7 +168,26 @@ def _column(data: np.ndarray, name: str) -> np.ndarray:
     return np.asarray(data[name], dtype=float)
 
 
-def evaluate_metric(spec: MetricSpec, data: np.ndarray) -> float:
+def _sample_instants_of(spec: MetricSpec, metadata: Mapping[str, Any] | None) -> tuple:
+    """``(period, t0)`` of the sampled component whose instants ``spec.at = "samples"``
+    selects: that of ``signal``, else that of a ``reference`` column."""
+    components = (metadata or {}).get("components") or {}
+    columns = [spec.signal] + ([spec.reference] if isinstance(spec.reference, str) else [])
+    names = [c.partition(".")[0] for c in columns]
+    for name in names:
+        period = (components.get(name) or {}).get("sample_period")
+        if period is not None:
+            return float(period), float((metadata or {}).get("start") or 0.0)
+    if not components:
+        raise MetricError("at = 'samples' needs the components' sample periods in the "
+                          "run's metadata (a point runner's RunOutcome.metadata['components'])")
+    names = list(dict.fromkeys(names))
+    raise MetricError(f"at = 'samples': {' and '.join(names)} "
+                      f"{'have' if len(names) > 1 else 'has'} no sample period")
+
+
+def evaluate_metric(spec: MetricSpec, data: np.ndarray,
+                    metadata: Mapping[str, Any] | None = None) -> float:
     """Compute the metric ``spec`` on the recorded ``data`` of a run.
 
     Parameters
@@ -175,6 +195,10 @@ def evaluate_metric(spec: MetricSpec, data: np.ndarray) -> float:
     spec : MetricSpec
     data : numpy structured array
         With a ``time`` column.
+    metadata : mapping, optional
+        The run's metadata; ``spec.at = "samples"`` reads the sample period of the
+        signal's component from ``metadata["components"]`` and the start from
+        ``metadata["start"]``.
 
     Returns
     -------
@@ -186,6 +210,8 @@ def evaluate_metric(spec: MetricSpec, data: np.ndarray) -> float:
         Unknown signal, window not covered by the data, ...
     """
     t = _column(data, "time")
+    if spec.kind == "quadratic_cost":
+        return _quadratic_cost(spec, data, t)
     x = _column(data, spec.signal)
     if isinstance(spec.reference, str):
         x = x - _column(data, spec.reference)
@@ -199,8 +225,26 @@ def evaluate_metric(spec: MetricSpec, data: np.ndarray) -> float:
     if spec.last is not None:
         if t.size == 0:
             raise MetricError("no samples")
-        window = (t[-1] - spec.last, None)
+        window = (t[-1] - spec.last, None)  # the run's last point, not its last sample
+    if spec.at == "samples":
+        t, x = at_sample_instants(t, x, *_sample_instants_of(spec, metadata))
     return float(fn(t, x, window=window, **options))
+
+
+def _quadratic_cost(spec: MetricSpec, data: np.ndarray, t: np.ndarray) -> float:
+    """``quadratic_cost`` of the columns its options name, over its window."""
+    opts = dict(spec.options)
+    x = np.column_stack([_column(data, name) for name in opts["states"]])
+    u = (np.column_stack([_column(data, name) for name in opts["inputs"]])
+         if opts["inputs"] else np.zeros((t.size, 0)))
+    window = spec.window
+    if spec.last is not None:
+        if t.size == 0:
+            raise MetricError("no samples")
+        window = (t[-1] - spec.last, None)
+    fn, _ = METRICS["quadratic_cost"]
+    return float(fn(t, x, u, opts["Q"], opts["R"] or np.zeros((0, 0)), window=window,
+                    input_rule=opts["input_rule"]))
 
 
 #: Exceptions of a failed point that depend on the machine's speed and load (a
@@ -221,7 +265,7 @@ def compute_point(task: PointTask) -> dict:
     isolated call over its ``isolation_timeout``: :data:`WALL_CLOCK_ERRORS` raised, or
     ``metadata["wall_clock_failure"]`` of the outcome) is a ``"failed"`` record marked
     ``timed_out``, which the sweep does not store.  The point runs supervised
-    (:mod:`cosim.supervisor`, in the main thread of a process that can fork): an FMU
+    (:mod:`cosim.runtime.supervisor`, in the main thread of a process that can fork): an FMU
     crashing its process makes a failed record whose reason names the call
     (``plant: fmi2DoStep crashed (SIGSEGV) at t = 0.5``), stored like other failures;
     a point ended by its wall-clock limit while an FMU call hung is a failed record
@@ -238,7 +282,7 @@ def compute_point(task: PointTask) -> dict:
     dict
         As :func:`run_point`.
     """
-    from .. import supervisor
+    from cosim.runtime import supervisor
 
     if not supervisor.available() or threading.current_thread() is not threading.main_thread():
         return run_point(task)
@@ -305,14 +349,15 @@ def run_point(task: PointTask) -> dict:
                                    on_hang=watchdog.watchdog_policy()):
                 outcome = task.runner.run(task.payload, task.save_dir)
         except watchdog.RunTimeout as exc:
-            partial = getattr(exc, "result", None)
+            partial = exc.result
             outcome = RunOutcome(None, "failed", partial.message if partial else str(exc))
             timed_out = True
         status, reason = outcome.status, outcome.message
         if status == "ok":
             for spec in task.metrics:
                 try:
-                    metrics[spec.name] = _clean(evaluate_metric(spec, outcome.data))
+                    metrics[spec.name] = _clean(evaluate_metric(spec, outcome.data,
+                                                                outcome.metadata))
                 except MetricError as exc:
                     status, reason = "failed", f"metric {spec.name!r}: {exc}"
                     break

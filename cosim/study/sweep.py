@@ -56,6 +56,8 @@ from .points import (
 from .progress import make_progress
 from .provenance import code_fingerprint
 from .reasons import failure_text
+from .replicate_rows import aggregate_row, probability_columns, with_seeds
+from .replicates import replicate_seeds, stat_columns
 from .runners import is_point_runner
 from .store import PointStore
 
@@ -103,6 +105,9 @@ class SweepResult:
     executor: str = ""
     wall_time: float = 0.0
     n_corrupt: int = 0
+    #: with ``[replicates]``: one row per replicate run (grid and bisection), with its
+    #: ``replicate`` number (``replicates.csv``)
+    replicate_rows: list[dict] = field(default_factory=list)
 
     @property
     def table(self) -> np.ndarray:
@@ -185,18 +190,36 @@ class SweepResult:
         cosim.errors.MissingDependency
             pandas is not installed (it is optional: ``pip install pandas``).
         """
-        from ..results import _pandas
+        from cosim.results.run_result import _pandas
 
         return _pandas("SweepResult.to_pandas()").DataFrame(self.rows, columns=self.columns)
 
+    def to_xarray(self):
+        """The summary table as an :class:`xarray.Dataset` over the grid: dimensions
+        ``variant`` and one per axis group, the axes' values as coordinates, each
+        metric a variable with its ``units`` (:mod:`cosim.study.datasets`).
+
+        Returns
+        -------
+        xarray.Dataset
+
+        Raises
+        ------
+        cosim.errors.MissingDependency
+            xarray is not installed (it is optional: the ``xarray`` extra).
+        """
+        from .datasets import sweep_dataset
+
+        return sweep_dataset(self)
+
     def __repr__(self) -> str:
-        from ..display import sweep_text
+        from cosim.results.display import sweep_text
 
         return sweep_text(self)
 
     def _repr_html_(self) -> str:
         """Jupyter's display: counts, axes, metrics, critical values."""
-        from ..display import sweep_html
+        from cosim.results.display import sweep_html
 
         return sweep_html(self)
 
@@ -329,7 +352,8 @@ class Sweep:
             result = SweepResult(self.config, _columns(self.config), rows, critical,
                                  refinement, out, state.n_computed, state.n_reused,
                                  executor.description, time.perf_counter() - start,
-                                 n_corrupt=len(state.corrupt))
+                                 n_corrupt=len(state.corrupt),
+                                 replicate_rows=state.replicate_rows)
             write_outputs(result)
         finally:
             release_lock(lock)
@@ -374,9 +398,9 @@ def _import_function(config: SweepConfig):
     """The point function of ``runner``: beside the sweep file first, then installed.
 
     A function from a local file is returned as a picklable
-    :class:`~cosim.references.LocalFunction`, resolved again in each worker.
+    :class:`~cosim.code.references.LocalFunction`, resolved again in each worker.
     """
-    from ..references import LocalFunction, resolve
+    from cosim.code.references import LocalFunction, resolve
 
     runner = config.runner
     assert runner is not None  # called for a sweep file that names a runner
@@ -395,8 +419,15 @@ def _import_function(config: SweepConfig):
 
 
 def _columns(config: SweepConfig) -> list[str]:
-    cols = ["index", "variant", *config.axis_keys, *(m.name for m in config.metrics)]
+    rep = config.replicates
+    cols = ["index", "variant", *config.axis_keys]
+    for m in config.metrics:
+        cols += [m.name] + (stat_columns(m.name, rep) if rep is not None else [])
     cols += [crit.column for crit in config.criteria]
+    if rep is not None:
+        cols += [c for crit in config.criteria if crit.probability is not None
+                 for c in probability_columns(crit)]
+        cols.append("replicates_ok")
     return cols + ["status", "reason", "diverged_time", "key"]
 
 
@@ -413,6 +444,7 @@ class _RunState:
         self.n_reused = 0
         self.corrupt: dict[str, str] = {}
         self.timeout: float | None = None
+        self.replicate_rows: list[dict] = []
 
     # -- resolving and running -------------------------------------------------
     def _prepare(self, overrides: tuple) -> tuple[str, Any, str | None]:
@@ -514,8 +546,20 @@ class _RunState:
         return row
 
     def run_grid(self, points: list[GridPoint], executor: Executor) -> list[dict]:
-        records = self._records([p.overrides for p in points], executor, "sweep")
-        return [self._row(p, r) for p, r in zip(points, records, strict=True)]
+        rep = self.config.replicates
+        if rep is None:
+            records = self._records([p.overrides for p in points], executor, "sweep")
+            return [self._row(p, r) for p, r in zip(points, records, strict=True)]
+        sets = [with_seeds(p.overrides, replicate_seeds(rep, r))
+                for p in points for r in range(rep.count)]
+        records = self._records(sets, executor, "sweep")
+        rows = []
+        for j, p in enumerate(points):
+            recs = records[j * rep.count:(j + 1) * rep.count]
+            reps = [self._row(p, rec) | {"replicate": r} for r, rec in enumerate(recs)]
+            self.replicate_rows += reps
+            rows.append(aggregate_row(self.config, self._row(p, recs[0]), reps))
+        return rows
 
     # -- critical value ----------------------------------------------------------
     def run_critical(self, points: list[GridPoint], rows: list[dict],
@@ -555,6 +599,44 @@ class _RunState:
                         "axis": crit.axis, "result": res})
         return out, refinement
 
+    def _bisect_replicates(self, entries, searches, round_, sets, axis_values, executor,
+                           n_round, refinement, seen) -> None:
+        """One bisection round with replicates: each candidate runs its replicates in
+        batches of ``count`` until the criterion is decided at its confidence (or
+        ``max_replicates`` is reached: then the point estimate decides)."""
+        rep = self.config.replicates
+        assert rep is not None  # called only for a sweep with replicates
+        state = [{"i": i, "h": h, "vals": vals, "base": ov, "reps": []}
+                 for (i, h), vals, ov in zip(round_, axis_values, sets, strict=True)]
+        open_ = state
+        batch = 0
+        while open_:
+            batch += 1
+            runs = [(st, r) for st in open_
+                    for r in range(len(st["reps"]), len(st["reps"]) + rep.count)]
+            records = self._records([with_seeds(st["base"], replicate_seeds(rep, r))
+                                     for st, r in runs], executor,
+                                    f"critical period, bisection round {n_round}"
+                                    + (f", replicates batch {batch}" if batch > 1 else ""))
+            for (st, r), record in zip(runs, records, strict=True):
+                st["reps"].append(self._row(entries[st["i"]]["representative"], record, -1,
+                                            st["vals"]) | {"replicate": r})
+            still = []
+            for st in open_:
+                crit = entries[st["i"]]["crit"]
+                first = st["reps"][0]
+                row = aggregate_row(self.config, dict(first), st["reps"])
+                undecided = row.get(f"decided_{crit.name}") is False
+                if undecided and len(st["reps"]) < _replicates_needed(crit, rep.count):
+                    still.append(st)
+                    continue
+                searches[st["i"]].update(st["h"], row[crit.column])
+                if row["key"] not in seen:
+                    seen[row["key"]] = row
+                    refinement.append(row)
+                    self.replicate_rows += st["reps"]
+            open_ = still
+
     def _bisect(self, entries, searches, executor) -> list[dict]:
         variants = {v.name: v for v in self.config.variants}
         keys = self.config.axis_keys
@@ -578,6 +660,10 @@ class _RunState:
                 axis_values.append(vals)
                 sets.append(resolve_overrides(self.config, variants[rep.variant],
                                               dict(zip(keys, vals, strict=True))))
+            if self.config.replicates is not None:
+                self._bisect_replicates(entries, searches, round_, sets, axis_values,
+                                        executor, n_round, refinement, seen)
+                continue
             records = self._records(sets, executor, f"critical period, bisection round {n_round}")
             for (i, h), vals, record in zip(round_, axis_values, records, strict=True):
                 row = self._row(entries[i]["representative"], record, -1, vals)
@@ -585,6 +671,11 @@ class _RunState:
                 if record["key"] not in seen:  # one row per run (criteria may share runs)
                     seen[record["key"]] = row
                     refinement.append(row)
+
+
+def _replicates_needed(crit, count: int) -> int:
+    """The most replicates a bisection point of ``crit`` runs while undecided."""
+    return max(count, crit.max_replicates if crit.max_replicates is not None else 4 * count)
 
 
 def _failed_record(key: str, reason: str, fingerprint: str) -> dict:

@@ -95,6 +95,13 @@ fmi3Instance fmi3InstantiateCoSimulation(
                        "(hasEventMode=false): events are handled inside fmi3DoStep.");
         return NULL;
     }
+    if (eventModeUsed && MODEL_REFUSES_EVENT_MODE) {  /* a test model of a third-party FMU */
+        if (logMessage)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                       "fmi3InstantiateCoSimulation: this instance cannot use Event Mode "
+                       "(eventModeUsed refused although hasEventMode=true).");
+        return NULL;
+    }
     c = (Fmi3Instance *)instantiate(instanceName, instantiationToken, loggingOn,
                                     instanceEnvironment, logMessage, KIND_CS);
     if (c) {

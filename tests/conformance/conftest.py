@@ -50,3 +50,22 @@ def conformance_fmu():
 
     yield build
     pool.shutdown(wait=True, cancel_futures=True)
+
+
+@pytest.fixture(scope="session")
+def fmi1_fmu():
+    """``fmi1_fmu(name, interface) -> path`` of an FMI 1.0 build (``interface``
+    ``"co-simulation"`` or ``"model-exchange"``: an FMI 1.0 FMU offers one) of a model of
+    tests/conformance/models/ or a plant of fmus/, built on first request and cached
+    (:func:`fmus.build.build_cached`)."""
+    from fmus.build import FMUS_DIR
+
+    built: dict[tuple[str, str], pathlib.Path] = {}
+
+    def build(name: str, interface: str = "co-simulation") -> pathlib.Path:
+        if (name, interface) not in built:
+            folder = MODELS / name if (MODELS / name).is_dir() else FMUS_DIR / name
+            built[(name, interface)] = build_cached(folder, 1, interface)
+        return built[(name, interface)]
+
+    return build

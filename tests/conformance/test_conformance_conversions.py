@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import cosim
+from cosim.components.sources import Constant, Ramp
 from cosim.errors import ConfigError, ConversionError, SignalConversionError
-from cosim.fmu_component import FMUComponent
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.sources import Constant, Ramp
 
 OPTS = MasterOptions(stop=1.0, step=0.25)
 

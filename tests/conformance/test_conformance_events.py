@@ -19,9 +19,9 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Slave
 
-from cosim.fmu_component import FMUComponent
+from cosim.components.sources import Step
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.sources import Step
 
 _GETTERS = {"Float64": "getFloat64", "Int32": "getInt32", "Boolean": "getBoolean"}
 MODELS = pathlib.Path(__file__).parent / "models"
@@ -180,7 +180,7 @@ def test_discrete_input_is_set_in_event_mode(conformance_fmu):
 def test_event_mode_is_refused_by_an_fmu_without_it(conformance_fmu):
     """An FMU without hasEventMode is instantiated with eventModeUsed = false (the
     toolchain's FMU refuses eventModeUsed, in one log line)."""
-    from cosim.fmu_description import describe_fmu
+    from cosim.fmi.fmu_description import describe_fmu
 
     path = conformance_fmu("AllTypes", 3)
     assert not FMUComponent("m", path).event_mode_used
@@ -262,3 +262,50 @@ def test_termination_in_event_mode_is_a_normal_end(tmp_path):
     assert abs(r["time"][-1] - 0.35) < 1e-12 and abs(r["e.x"][-1] - 0.35) < 1e-12
     assert r.metadata["terminated_by"]["call"] == "fmi3UpdateDiscreteStates"
     assert comp.event_times == [r["time"][-1]]
+
+
+def test_an_fmu_refusing_event_mode_is_instantiated_again_without_it(conformance_fmu, caplog):
+    """EventModeRefused declares hasEventMode but its fmi3InstantiateCoSimulation returns
+    NULL with eventModeUsed (fmpy's ``simulate_fmu(use_event_mode=True)`` fails alike):
+    without ``event_mode`` it is instantiated again without Event Mode, with one WARNING
+    naming the FMU, and the run is bit for bit the run with ``event_mode = false``; the
+    counter is floor(t) and x its exact integral (to 1e-9)."""
+    import logging
+
+    path = conformance_fmu("EventModeRefused", 3)
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmpy.simulate_fmu(str(path), stop_time=1.0, output_interval=0.1, use_event_mode=True)
+    with caplog.at_level(logging.WARNING, logger="cosim.fmi.fmu_component"):
+        comp, r = _run(path, 3.0, 0.1)
+    records = [x for x in caplog.records if x.name == "cosim.fmi.fmu_component"]
+    assert [x.getMessage() for x in records] == [
+        "m: the FMU EventModeRefused.fmu declares hasEventMode but refused to be "
+        "instantiated with eventModeUsed; instantiated again without it (events handled "
+        "inside fmi3DoStep, as with event_mode = false)"]
+    assert r.status == "ok" and not comp.event_mode_used
+    assert r.metadata["components"]["m"]["event_mode"] is False
+    _, off = _run(path, 3.0, 0.1, event_mode=False)
+    assert r.data.tobytes() == off.data.tobytes()
+    t = r["time"]
+    n = np.floor(t + 1e-9)
+    np.testing.assert_array_equal(r["m.counter"], n)
+    np.testing.assert_allclose(r["m.x"], n * (n - 1) / 2 + n * (t - n), rtol=0, atol=1e-9)
+
+
+def test_event_mode_true_makes_the_refusal_an_error(conformance_fmu):
+    """``event_mode = true`` asks for Event Mode: the FMU refusing it is a one-line
+    StepFailed at the start (from a scenario as from Python), not a fallback."""
+    import cosim
+    from cosim.errors import StepFailed
+
+    path = conformance_fmu("EventModeRefused", 3)
+    doc = {"simulation": {"stop": 0.5, "step": 0.1, "on_failure": "error"},
+           "components": {"m": {"fmu": str(path), "event_mode": True}}}
+    with pytest.raises(StepFailed) as exc:
+        cosim.Scenario.from_dict(doc).run()
+    message = str(exc.value)
+    assert "\n" not in message and message.startswith(
+        "m: fmi3InstantiateCoSimulation returned Error at t = 0; FMU log: the FMU "
+        "EventModeRefused.fmu declares hasEventMode but refused to be instantiated with "
+        "eventModeUsed, and event_mode = true asks for it (without event_mode it runs "
+        "without Event Mode)")

@@ -14,8 +14,8 @@ import fmpy
 import numpy as np
 import pytest
 
-from cosim.fmu_component import FMUComponent
-from cosim.fmu_me import MEComponent
+from cosim.fmi.fmu_component import FMUComponent
+from cosim.fmi.fmu_me import MEComponent
 from cosim.master import Master, MasterOptions
 
 TIGHT = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-12}

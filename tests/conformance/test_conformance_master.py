@@ -12,8 +12,8 @@ from fmpy.fmi3 import FMU3Slave
 from scipy.integrate import solve_ivp
 
 from cosim.errors import AlgebraicLoopError
-from cosim.fmu_component import FMUComponent
-from cosim.fmu_me import MEComponent
+from cosim.fmi.fmu_component import FMUComponent
+from cosim.fmi.fmu_me import MEComponent
 from cosim.master import Connection, Master, MasterOptions
 
 

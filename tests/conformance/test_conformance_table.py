@@ -12,7 +12,7 @@ import zipfile
 import pytest
 
 from cosim.errors import FMULoadError
-from cosim.fmu_component import FMUComponent
+from cosim.fmi.fmu_component import FMUComponent
 
 ROOT = pathlib.Path(__file__).parents[2]
 HERE = pathlib.Path(__file__).parent

@@ -18,12 +18,12 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
 import cosim
-from cosim.effects import EffectConfig
 from cosim.errors import ConfigError, ConnectionError_
-from cosim.fmu_component import FMUComponent
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.recording import RecordOptions
-from cosim.results import read_csv, write_csv
+from cosim.master.effects import EffectConfig
+from cosim.results.recording import RecordOptions
+from cosim.results.run_result import read_csv, write_csv
 
 
 def _slave(path, name):
@@ -73,7 +73,7 @@ def test_string_ports_are_connected_recorded_and_written(conformance_fmu, fmi_ve
     """a.word -> b.s_in: b.s_out and b.n follow the text a.word, value for value with
     the hand-written fmpy loop; a start value of a String input; the streamed CSV holds
     the texts quoted (RFC 4180: the quotes of the comma text doubled), is the file
-    write_csv gives, and reads back (cosim.results.read_csv, Python's csv);
+    write_csv gives, and reads back (cosim.results.run_result.read_csv, Python's csv);
     fmpy.util.read_csv reads every field as a number and cannot read it."""
     path = conformance_fmu("Texts", fmi_version)
     doc = {"simulation": {"stop": 1.0, "step": 0.1},
@@ -163,7 +163,7 @@ def test_text_ports_are_checked_when_the_master_is_built(conformance_fmu):
     # one step late: the start value "a" at t = 0; word changes at 0.5, arrives at 0.6
     assert list(r["u.s_out"][:2]) == ["a!", "low!"]
     assert list(r["u.s_out"][5:7]) == ["low!", 'high, "quoted"!']
-    from cosim.isolation import ProcessIsolated
+    from cosim.fmi.isolation import ProcessIsolated
 
     with pytest.raises(ConfigError, match="not carried across process isolation"):
         ProcessIsolated(FMUComponent("p", conformance_fmu("Texts", 2)))
@@ -174,18 +174,18 @@ def test_text_signals_are_not_plotted(conformance_fmu, caplog):
     a String and a numeric signal draws the number and says which text signals it left
     out; the report's table gives a text's final value; to_numpy takes the numeric
     columns."""
-    from cosim.plotting import signal_figure
+    from cosim.results.plotting import signal_figure
 
     path = conformance_fmu("Texts", 2)
     assert Master([FMUComponent("a", path)], [], MasterOptions(
         stop=1.0, step=0.1)).run().names == ("time", "a.n")  # texts: recorded when named
     r = Master([FMUComponent("a", path)], [], MasterOptions(
         stop=1.0, step=0.1, recording=RecordOptions(signals=("a.word", "a.n")))).run()
-    with caplog.at_level(logging.INFO, logger="cosim.plotting"):
+    with caplog.at_level(logging.INFO, logger="cosim.results.plotting"):
         fig = signal_figure({"run": r}, [["a.word"], ["a.n"]])
     assert len(fig.axes) == 1 and fig.axes[0].get_lines()[0].get_ydata()[0] == 1.0
     assert "not plotted: a.word" in caplog.text
-    from cosim.report import _signals_table
+    from cosim.results.report import _signals_table
 
     table = _signals_table({"base": r})
     assert r.to_numpy().shape == (11, 2)          # time and a.n: the numeric columns
@@ -199,7 +199,7 @@ def test_a_text_in_an_algebraic_loop_is_refused(conformance_fmu):
     """a.s_out -> b.s_in and b.s_out -> a.s_in (s_out depends on s_in): with the loop
     solver enabled the loop is refused in one line (a solver iterates on numbers);
     broken at one connection it runs, one step late there."""
-    from cosim.loops import LoopSolverOptions
+    from cosim.master.loops import LoopSolverOptions
 
     path = conformance_fmu("Texts", 3)
     a, b = FMUComponent("a", path), FMUComponent("b", path)
@@ -219,7 +219,7 @@ def test_a_text_in_an_algebraic_loop_is_refused(conformance_fmu):
 def test_model_exchange_string_input(conformance_fmu, fmi_version):
     """Through the Model Exchange wrapper a String input is a discrete input, set in
     Event Mode where it changes: b.s_out follows a.word as in Co-Simulation."""
-    from cosim.fmu_me import MEComponent
+    from cosim.fmi.fmu_me import MEComponent
 
     path = conformance_fmu("Texts", fmi_version)
     runs = []

@@ -10,12 +10,12 @@ import zipfile
 import numpy as np
 import pytest
 
+from cosim.components.sources import Ramp, Step
 from cosim.errors import ConfigError, FMUTerminated, SignalConversionError
-from cosim.fmu_component import FMUComponent
-from cosim.fmu_me import MEComponent
-from cosim.fmu_signals import port_refusal
+from cosim.fmi.fmu_component import FMUComponent
+from cosim.fmi.fmu_me import MEComponent
+from cosim.fmi.fmu_signals import port_refusal
 from cosim.master import Connection, Master, MasterOptions
-from cosim.sources import Ramp, Step
 
 
 def _edit_description(src, dst, edit):
@@ -110,7 +110,7 @@ def test_enumeration_ports_parameters_and_start_values_match_fmpy(conformance_fm
     import fmpy
 
     import cosim
-    from cosim.fmu_description import describe_fmu
+    from cosim.fmi.fmu_description import describe_fmu
 
     fmu = conformance_fmu("AllTypes", fmi_version)
     text = describe_fmu(fmu)  # cosim info
@@ -182,7 +182,7 @@ def _fmpy_level_chain(path, fmi_version: int, u_level, t) -> dict:
 
 
 def test_integer_signals_are_plotted_as_steps(conformance_fmu):
-    from cosim.plotting import signal_figure
+    from cosim.results.plotting import signal_figure
 
     fmu = FMUComponent("f", conformance_fmu("AllTypes", 2))
     comps = [Ramp("r", slope=1.0), Step("n", time=0.45, initial=-4.0, final=7.0), fmu]
@@ -234,8 +234,8 @@ def test_integer_start_value_from_a_scenario(conformance_fmu, tmp_path):
 def test_string_parameter_is_encoded_once(conformance_fmu, fmi_version):
     """A String parameter reaches fmi2SetString/fmi3SetString (FMI 2 failed in Python:
     'bytes' object has no attribute 'encode'); AllTypes reports its length, and its
-    String output (a port: a text code, cosim.text_signals) is what fmpy reads."""
-    from cosim.text_signals import TEXTS
+    String output (a port: a text code, cosim.components.text_signals) is what fmpy reads."""
+    from cosim.components.text_signals import TEXTS
 
     plant = FMUComponent("p", conformance_fmu("AllTypes", fmi_version),
                          parameters={"label": "euler-1"})
@@ -284,8 +284,8 @@ def test_fmi3_arrays_are_ports_element_by_element(conformance_fmu):
 def test_connecting_a_string_is_a_one_line_error(conformance_fmu, fmi_version):
     """A String output is a port, but connects only to a String input: to a number it
     is a one-line error naming both variables and their types."""
+    from cosim.components.mock import MockComponent
     from cosim.errors import ConnectionError_
-    from cosim.mock import MockComponent
 
     fmu = FMUComponent("f", conformance_fmu("AllTypes", fmi_version))
     with pytest.raises(ConnectionError_) as exc:
@@ -296,7 +296,12 @@ def test_connecting_a_string_is_a_one_line_error(conformance_fmu, fmi_version):
         "String connects only to a String (got 'f.label_out -> k.u')")
 
 
-def test_array_sized_by_a_structural_parameter_is_refused(conformance_fmu, tmp_path):
+def test_array_sized_by_a_structural_parameter_in_the_description_is_a_port(conformance_fmu,
+                                                                           tmp_path):
+    """Arrays' description edited so that u's size is the structural parameter n
+    (``<Dimension valueReference=...>``, start 3): u[1..3] are ports again (they were
+    left out: 'an array whose size is a structural parameter'), with their start values
+    (the binary, which knows no n, is not run: SizedArrays runs such arrays)."""
     def edit(text):
         text = re.sub(r'(name="u".*?)<Dimension start="3" />',
                       r'\1<Dimension valueReference="90" />', text, count=1, flags=re.S)
@@ -306,12 +311,10 @@ def test_array_sized_by_a_structural_parameter_is_refused(conformance_fmu, tmp_p
 
     fmu = _edit_description(conformance_fmu("Arrays", 3), tmp_path / "sp.fmu", edit)
     plant = FMUComponent("p", fmu)
-    assert not any(n.startswith("u[") for n in plant.input_names)
-    assert port_refusal(3, plant.info.variables["u"]) == (
-        "'u' is an array whose size is a structural parameter; the master carries numeric "
-        "signals (Float64, Float32, Int8, UInt8, Int16, UInt16, Int32, UInt32, Int64, UInt64, "
-        "Enumeration, Boolean; fixed-size arrays element by element) and String and Binary "
-        "scalars only")
+    assert plant.input_names[:3] == ("u[1]", "u[2]", "u[3]")
+    assert [plant.input_start[f"u[{i}]"] for i in (1, 2, 3)] == [1.0, 2.0, 3.0]
+    assert plant.port_arrays["u"] == ((3,), ("u[1]", "u[2]", "u[3]"))
+    assert port_refusal(3, plant.info.variables["u"]) is None
 
 
 def test_fmi3_types_are_exact_signals(conformance_fmu):
@@ -333,7 +336,7 @@ def test_fmi3_types_are_exact_signals(conformance_fmu):
     expected = [float(np.float32(np.float32(0.1) + np.float32(1.0))), -127, 0, 8, 0, 0,
                 -2 ** 53 + 1, 2 ** 53]
     np.testing.assert_array_equal(y[:8], expected)
-    from cosim.text_signals import TEXTS  # ... and as ports (text codes)
+    from cosim.components.text_signals import TEXTS  # ... and as ports (text codes)
 
     assert plant.output_names[8:] == ("blob_out", "name_out")
     assert [TEXTS.value(x) for x in y[8:]] == [b"\x02\x00", "cba"]
@@ -414,8 +417,8 @@ def test_typed_csv_columns_read_back_by_fmpy_numpy_and_cosim_plot(conformance_fm
     from fmpy.util import read_csv
 
     from cosim.cli import main
-    from cosim.cli_plot import load_runs
-    from cosim.plotting import signal_figure
+    from cosim.cli.plot import load_runs
+    from cosim.results.plotting import signal_figure
 
     fmu = conformance_fmu("AllTypes", fmi_version)
     start = {"u_int": -4, "u_bool": True, "u_level": 3, "u_real": 0.1}

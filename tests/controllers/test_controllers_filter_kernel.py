@@ -40,7 +40,7 @@ try:
 except ImportError:
     HAVE_NUMBA = False
 needs_numba = pytest.mark.skipif(not (HAVE_NUMBA and fk.numba_enabled()),
-                                 reason="numba not installed (.[fast]) or COSIM_NUMBA=0")
+                                 reason="numba not installed or COSIM_NUMBA=0")
 
 
 def constants(ctrl, h):

@@ -1,6 +1,6 @@
 """The sliding-mode controllers' compiled kernels against their Python methods.
 
-Each kernel (``compiled_kernel()``, protocol :mod:`cosim.kernel`) is called through
+Each kernel (``compiled_kernel()``, protocol :mod:`cosim.components.kernel`) is called through
 ctypes at its C address, sample after sample, side by side with the Python object's
 ``set_inputs`` / ``evaluate`` / ``step`` on the same inputs: a seeded generator of
 physical measurements (positions near the set points with the contact deflection
@@ -52,7 +52,7 @@ import pytest
 import controllers.smc_kernel as sk
 from controllers.smc import SlidingModeController
 from controllers.smc_hinf import SMCHinfController
-from cosim.kernel import ADVANCE, OUTPUTS, numba_enabled
+from cosim.components.kernel import ADVANCE, OUTPUTS, numba_enabled
 
 # the kernels exist with numba installed and not disabled (a run of the suite with
 # COSIM_NUMBA=0 tests the Python paths alone)

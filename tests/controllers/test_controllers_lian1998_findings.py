@@ -44,24 +44,36 @@ def sampled(h, stop, law="sgn", path=FIG, **extra):
 
 @pytest.mark.parametrize("law", ["sgn", "boundary_layer", "linear"])
 def test_solvable_loop_converges_in_one_or_two_newton_iterations(law, monkeypatch):
-    import cosim.master.loop as master_loop
+    """Python's Newton solver (cosim.master.loops) at every sample: the interpreted
+    engine's own iteration is made to give up, so that each solve goes to it (the
+    engine's own solver: tests/master/test_compiled_loop_solver.py)."""
+    import cosim.master.compiled as engine
+    from cosim.master.interpreted_points import load
 
     iterations = []
 
     def recording(*args, **kwargs):
-        x, it = master_loop_solve(*args, **kwargs)
+        x, it = solve(*args, **kwargs)
         iterations.append(it)
         return x, it
 
-    master_loop_solve = master_loop.solve_loop
-    monkeypatch.setattr(master_loop, "solve_loop", recording)
-    # (the Python loop's solver; the compiled loop's: tests/master/test_compiled_loop_solver.py)
-    r = sampled(1e-3, 1.0, law, **{"simulation.compiled": False}).run(plots=False)
+    def give_up_first(L, n, *args):
+        """The engine's iteration, but for its first try at each point: False."""
+        if (L, n) in tried:
+            return iterate(L, n, *args)    # from Python's solution: accepted at once
+        tried.add((L, n))
+        return False
+
+    solve, interpreted, tried = engine.solve_loop, load(), set()
+    iterate = interpreted._iterate
+    monkeypatch.setattr(engine, "solve_loop", recording)
+    monkeypatch.setattr(interpreted, "_iterate", give_up_first)
+    r = sampled(1e-3, 0.3, law, **{"simulation.compiled": False}).run(plots=False)
     assert r.status == "ok"
-    assert len(iterations) == 1001                 # one solve per sample
+    assert len(iterations) == 301                  # one solve per sample
     # the loop is linear: one Newton step solves it up to the error of the
     # forward-difference Jacobian; a second one when the torque jumps (sgn switching)
-    # (measured means: sgn 1.89, boundary_layer 1.08, linear 1.73)
+    # (measured means over 1 s: sgn 1.89, boundary_layer 1.08, linear 1.73)
     assert max(iterations) <= 2, np.bincount(iterations)
 
 

@@ -1,6 +1,6 @@
 """The motion/force controller's compiled kernel against its Python methods.
 
-The kernel (``MotionForceSMC.compiled_kernel()``, protocol :mod:`cosim.kernel`) is called
+The kernel (``MotionForceSMC.compiled_kernel()``, protocol :mod:`cosim.components.kernel`) is called
 through ctypes at its C address, sample after sample, side by side with the Python
 object's ``set_time`` / ``set_inputs`` / ``evaluate`` / ``step`` on the same inputs:
 positions on the circle (q2 in -0.9 .. 0.9 m), velocities, forces of either sign and
@@ -21,7 +21,7 @@ import pytest
 
 import controllers.motion_force_kernel as mk
 from controllers.motion_force import FORMULATIONS, SWITCHING_LAWS, MotionForceSMC
-from cosim.kernel import ADVANCE, OUTPUTS, CompiledKernel, numba_enabled
+from cosim.components.kernel import ADVANCE, OUTPUTS, CompiledKernel, numba_enabled
 
 pytestmark = pytest.mark.skipif(not numba_enabled(),
                                 reason="numba not installed or COSIM_NUMBA=0")

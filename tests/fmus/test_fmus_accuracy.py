@@ -24,8 +24,14 @@ ME_TOL = 1e-5
 EVENT_TOL = 1e-8
 SOLVER = dict(rel_tol=1e-10, abs_tol=1e-12)
 
-# (communication step, number of steps): 1e-4 over 0.5 s, the others over 3 s
-GRIDS = [(1e-4, 5000), (1e-3, 3000), (1e-2, 300), (0.0037, 811)]
+# (communication step, number of steps): 1e-4 over 0.3 s (three switchings of the contact
+# model, at 0.038, 0.093 and 0.250 s), the others over 3 s
+GRIDS = [(1e-4, 3000), (1e-3, 3000), (1e-2, 300), (0.0037, 811)]
+#: the default suite runs every contact model on the coarse grids and the exact switching
+#: model (1, whose instants the FMU locates) on the 3000-step grids too; the smooth
+#: models 2 and 3 on those are slow (a reference is 3000 solve_ivp calls, about 2 s of CPU)
+CASES = [pytest.param(h, n, model, marks=[pytest.mark.slow] if n == 3000 and model != 1 else [])
+         for h, n in GRIDS for model in (1, 2, 3)]
 
 _reference_cache = {}
 
@@ -69,8 +75,7 @@ def assert_close(out, expected, tol, label):
         assert err <= tol * span, f"{label}: {name} error {err:.3g} > {tol:g} x range {span:.3g}"
 
 
-@pytest.mark.parametrize("model", [1, 2, 3])
-@pytest.mark.parametrize("h,n", GRIDS)
+@pytest.mark.parametrize("h,n,model", CASES)
 @pytest.mark.parametrize("version", [2, 3])
 def test_cs_matches_reference(two_mass_fmu, version, h, n, model):
     t, expected, _ = reference(h, n, model)

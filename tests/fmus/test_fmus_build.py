@@ -88,6 +88,39 @@ def test_compiler_identity_cached_until_cleared(monkeypatch, tmp_path, fresh_com
     assert find_compiler().identity == f"{fake} fakecc 2.0"
 
 
+def _library(fmu: Path) -> bytes:
+    with zipfile.ZipFile(fmu) as z:
+        return next(z.read(n) for n in z.namelist() if n.startswith("binaries/"))
+
+
+def test_a_rebuild_compiles_only_the_changed_sources(tmp_path, monkeypatch):
+    """fmus.build.object_cache_dir: one object per C file, named by its sources; the same
+    model built into another folder links the same objects (the same library, byte for
+    byte); after an edit of model.c only model.c is compiled again, and the FMU has it."""
+    from fmpy.validation import validate_fmu
+
+    objects = tmp_path / "objects"
+    monkeypatch.setenv("COSIM_FMU_OBJECTS", str(objects))
+    model = tmp_path / "Feedthrough"
+    shutil.copytree(MODELS / "Feedthrough", model)
+    first = build_fmu(model, tmp_path / "a", 2)
+    with zipfile.ZipFile(first) as z:
+        c_files = sorted(Path(n).name for n in z.namelist()
+                         if n.startswith("sources/") and n.endswith(".c"))
+    compiled = {p.name for p in objects.glob("*.o")}
+    assert sorted(n.rsplit("-", 1)[0] + ".c" for n in compiled) == c_files
+    again = build_fmu(model, tmp_path / "b", 2)
+    assert {p.name for p in objects.glob("*.o")} == compiled
+    assert _library(again) == _library(first)
+    source = model / "model.c"
+    source.write_text(source.read_text() + "\nint cosim_test_marker_symbol = 1;\n")
+    edited = build_fmu(model, tmp_path / "c", 2)
+    new = {p.name for p in objects.glob("*.o")} - compiled
+    assert len(new) == 1 and new.pop().startswith("model-")
+    assert b"cosim_test_marker_symbol" not in _library(first)
+    assert _library(edited) != _library(first) and validate_fmu(str(edited)) == []
+
+
 def test_compile_error_is_reported(tmp_path):
     with pytest.raises(BuildError) as info:
         build_fmu(MODELS / "Broken", tmp_path, 2)
@@ -113,8 +146,8 @@ def test_only_fmi_symbols_exported(two_mass_fmu, tmp_path):
 
 
 def test_fmi_version_checked(tmp_path):
-    with pytest.raises(ConfigError, match="expected FMI version 2 or 3"):
-        build_fmu(MODELS / "Feedthrough", tmp_path, 1)
+    with pytest.raises(ConfigError, match="expected FMI version 1, 2 or 3"):
+        build_fmu(MODELS / "Feedthrough", tmp_path, 4)
     with pytest.raises(FMULoadError, match="unknown plant model 'Nope'.*TwoMassContact"):
         locate("Nope")
     assert issubclass(FMULoadError, UserError)
@@ -221,6 +254,19 @@ description = "in"
      "variable x.state", "a state needs a variable with derivative_of naming it"),
     ('[[variable]]\nname = "p"\nvr = 2\ncausality = "parameter"\nstart = -1.0\nmin = 0.0\n'
      'description = "d"\n', "variable[1] (p).start", "start value outside"),
+    ('[[variable]]\nname = "n"\nvr = 2\ncausality = "structuralParameter"\nstart = 3\n'
+     'description = "d"\n', "variable[1] (n).type", "a structuralParameter (an array size) is "
+     "a UInt64"),
+    ('[[variable]]\nname = "n"\nvr = 2\ncausality = "structuralParameter"\ntype = "UInt64"\n'
+     'start = 0\ndescription = "d"\n', "variable n.start", "a structuralParameter needs a "
+     "start value in 1..10000"),
+    ('[[variable]]\nname = "y"\nvr = 2\ncausality = "output"\ndimensions = ["m"]\n'
+     'description = "d"\n', "variable[1] (y).dimensions", "names of structural parameters "
+     "(none)"),
+    ('[[variable]]\nname = "x"\nvr = 2\ncausality = "output"\nstate = true\ndimensions = [3]\n'
+     'description = "d"\n[[variable]]\nname = "der(x)"\nvr = 3\nderivative_of = "x"\n'
+     'description = "d"\n', "variable der(x).dimensions",
+     "a derivative has the dimensions of its state [3]"),
 ])
 def test_spec_errors_name_file_key_value(tmp_path, extra, key, fragment):
     (tmp_path / "variables.toml").write_text(_BASE + extra)
@@ -228,6 +274,26 @@ def test_spec_errors_name_file_key_value(tmp_path, extra, key, fragment):
         load_spec(tmp_path)
     text = str(info.value)
     assert str(tmp_path / "variables.toml") in text and key in text and fragment in text
+
+
+def test_refuse_event_mode_needs_has_event_mode(tmp_path):
+    (tmp_path / "variables.toml").write_text(_BASE.replace("[model]",
+                                                           "[model]\nrefuse_event_mode = true"))
+    with pytest.raises(ConfigError, match="model.refuse_event_mode: refusing an Event Mode it "
+                                          "declares needs has_event_mode = true"):
+        load_spec(tmp_path)
+
+
+def test_array_states_are_counted_by_element_in_the_c_tables(tmp_path):
+    """A state of dimensions [3]: NX 3, one offset per element (the glue's
+    GetContinuousStates then takes nx = 3)."""
+    from fmus.codegen import c_header, c_source
+
+    spec = load_spec(Path(__file__).parents[1] / "conformance" / "models" / "ArrayState")
+    assert "#define NX 3" in c_header(spec, 3)
+    assert ("const size_t MODEL_X_OFFSET[NX > 0 ? NX : 1] = {offsetof(Variables, x) + 0 * "
+            "sizeof(double), offsetof(Variables, x) + 1 * sizeof(double), offsetof(Variables, "
+            "x) + 2 * sizeof(double)};") in c_source(spec, 3)
 
 
 def test_spec_missing_file(tmp_path):

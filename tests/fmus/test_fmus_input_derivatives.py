@@ -242,12 +242,12 @@ def test_state_with_derivatives_restores_bit_for_bit(plant2, two_mass_fmu):
         e.close()
 
 
-# ---- the master's input_extrapolation = "linear" on the plant (cosim.fmu_component)
+# ---- the master's input_extrapolation = "linear" on the plant (cosim.fmi.fmu_component)
 
 def _master_run(path, extrapolation):
-    from cosim.fmu_component import FMUComponent
+    from cosim.components.sources import Sine
+    from cosim.fmi.fmu_component import FMUComponent
     from cosim.master import Connection, Master, MasterOptions
-    from cosim.sources import Sine
 
     plant = FMUComponent("plant", path, parameters={"contact_model": MODEL, **SOLVER},
                          input_extrapolation=extrapolation)

@@ -62,10 +62,10 @@ def test_building_commands_print_what_the_reference_says(tmp_path, monkeypatch, 
     monkeypatch.chdir(tmp_path)
     real = fmus.cli.build_fmu
 
-    def build(model_dir, out_dir, version):
+    def build(model_dir, out_dir, version, interface=None):
         if Path(model_dir).resolve().parent == FMUS_DIR.resolve():
             return Path(out_dir) / f"{Path(model_dir).name}.fmu"
-        return real(model_dir, out_dir, version)
+        return real(model_dir, out_dir, version, interface)
 
     monkeypatch.setattr(fmus.cli, "build_fmu", build)
     commands = re.search(r"```sh\n(.*?)```", BUILDING, re.S).group(1).splitlines()

@@ -122,3 +122,22 @@ def test_fmi2_and_fmi3_agree(request, model):
     u = plant.u(t)
     np.testing.assert_array_equal(run_ecos(fmus[2], plant, u)[1],
                                   run_ecos(fmus[3], plant, u)[1])
+
+
+@pytest.mark.parametrize("model", sorted(PLANTS))
+def test_fmi1_build_runs_bit_for_bit_as_the_fmi2_build(request, model):
+    """ecos imports FMI 1.0 Co-Simulation (fmi4c): the toolchain's FMI 1.0 build of each
+    plant, with a parameter set, gives bit for bit the FMI 2.0 build's initial and
+    stepped outputs."""
+    from fmus.build import locate
+
+    plant = PLANTS[model]
+    fmu2 = request.getfixturevalue(plant.fixture)[2]
+    t, _ = ecos_grid(500, STEP)
+    u = plant.u(t)
+    initial, got, _ = run_ecos(locate(model, 1), plant, u, plant.start_values)
+    initial2, want, _ = run_ecos(fmu2, plant, u, plant.start_values)
+    # the contact force acts (TwoMassContact), lambda varies (ConstrainedArm)
+    assert np.ptp(want[:, plant.outputs.index(plant.moving)]) > plant.min_range
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(initial, initial2)

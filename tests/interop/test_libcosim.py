@@ -119,3 +119,22 @@ def test_fmi3_is_refused(two_mass_fmu):
     assert not slave.ptr()
     assert "Unsupported FMI version" in message
     assert str(two_mass_fmu[3]) in message
+
+
+@pytest.mark.parametrize("model", sorted(PLANTS))
+def test_fmi1_build_runs_bit_for_bit_as_the_fmi2_build(request, model):
+    """libcosim imports FMI 1.0 Co-Simulation (FMI Library): the toolchain's FMI 1.0
+    build of each plant (``fmus.build.locate(name, 1)``), start values included, gives
+    bit for bit the FMI 2.0 build's outputs, which equal fmpy's (above)."""
+    from fmus.build import locate
+
+    plant = PLANTS[model]
+    fmu2 = request.getfixturevalue(plant.fixture)[2]
+    t, h = libcosim_grid(500, STEP_NS)
+    u = plant.u(t)
+    got = run_libcosim(locate(model, 1), plant, u, plant.start_values)
+    want = run_libcosim(fmu2, plant, u, plant.start_values)
+    # the contact force acts (TwoMassContact), lambda varies (ConstrainedArm)
+    assert np.ptp(want[:, plant.outputs.index(plant.moving)]) > plant.min_range
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(want, _fmpy(fmu2, plant, t, h, u, plant.start_values))

@@ -9,7 +9,7 @@ Two kinds of writer:
 * ``"stream"`` (cheap, hundreds of kills in seconds): a fork server
   (``python kill_storm.py --server ROWS``) imports cosim once and, for each kill, forks
   a child that streams ``ROWS`` rows into the folder with
-  :class:`cosim.streaming.ResultStream` (the writer of ``cosim run``) in chunks of 1 to
+  :class:`cosim.results.streaming.ResultStream` (the writer of ``cosim run``) in chunks of 1 to
   8192 rows; the text of the rows is formatted once in the server, so that the child
   spends its time in ``write`` (where a kill can cut a chunk short), and the parent
   kills the child a random 0 .. ``max_delay`` s after it has opened its stream;
@@ -17,7 +17,7 @@ Two kinds of writer:
   random time after its start (from before the stream opens to well into the run).
 
 After each kill the folder is repaired as a reader does it
-(:func:`cosim.streaming.repair_run`) and checked: ``result.csv`` ends with a whole row,
+(:func:`cosim.results.streaming.repair_run`) and checked: ``result.csv`` ends with a whole row,
 :func:`fmpy.util.read_csv` and :func:`numpy.loadtxt` read it, every row is complete and
 exactly on the time grid with its exact values, and ``result.json`` says how the run
 ended (``"killed"`` with the number of rows, or the status of a run that had ended).
@@ -92,7 +92,7 @@ def check_folder(out: pathlib.Path, result: StormResult, grid_values) -> np.ndar
     :func:`fmpy.util.read_csv` read them (None: no rows)."""
     from fmpy.util import read_csv
 
-    from cosim.streaming import repair_run
+    from cosim.results.streaming import repair_run
 
     csv, js = out / "result.csv", out / "result.json"
     k = result.kills
@@ -155,7 +155,7 @@ def check_folder(out: pathlib.Path, result: StormResult, grid_values) -> np.ndar
 def _server(rows: int) -> None:
     """The fork server: one line ``DIR`` on stdin -> a child streaming into DIR; prints
     ``open PID`` (the child, its stream open) then ``dead STATUS`` (reaped)."""
-    from cosim import streaming
+    from cosim.results import streaming
 
     block = expected_block(rows)
     text = streaming.format_rows(block)

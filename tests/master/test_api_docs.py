@@ -6,22 +6,31 @@ import inspect
 
 import pytest
 
-MODULES = ["cosim", "cosim.component", "cosim.errors", "cosim.expression", "cosim.sources",
-           "cosim.mock", "cosim.effects", "cosim.graph", "cosim.loops", "cosim.master",
-           "cosim.master.options", "cosim.master.plan", "cosim.master.snapshot",
-           "cosim.master.loop", "cosim.master.master", "cosim.master.tables",
-           "cosim.recording", "cosim.results", "cosim.plotting", "cosim.fmu_description",
-           "cosim.fmu_component", "cosim.fmu_me", "cosim.scenario", "cosim.scenario.schema",
-           "cosim.scenario.overrides", "cosim.scenario.build", "cosim.scenario.scenario",
-           "cosim.cli_run", "cosim.controller", "cosim.references", "cosim.scenario.skeleton",
-           "cosim.cli_scenario", "fmus.scaffold", "fmus.cli", "cosim.cli_plot", "cosim.signals",
-           "cosim.report", "cosim.kernel",
-           "cosim.scenario.matching", "cosim.atomic", "cosim.streaming", "cosim.watchdog",
-           "cosim.run_progress", "cosim.gallery", "cosim.study.labels", "cosim.study.plots",
-           "cosim.validation", "cosim.isolation", "cosim.isolation_child",
-           "cosim.isolation_process", "cosim.isolation_wire", "cosim.trust",
-           "cosim.code_entries", "cosim.cli_trust", "cosim.supervisor", "cosim.breadcrumbs",
-           "cosim.controller_base", "cosim.progress_bar", "cosim.parent_death"]
+MODULES = [
+    "cosim", "cosim.errors", "cosim.validation", "cosim.atomic",
+    "cosim.components", "cosim.components.component", "cosim.components.sources",
+    "cosim.components.mock", "cosim.components.controller", "cosim.components.signals",
+    "cosim.components.kernel", "cosim.components.controller_base",
+    "cosim.expressions", "cosim.expressions.expression",
+    "cosim.code", "cosim.code.references", "cosim.code.trust", "cosim.code.entries",
+    "cosim.process", "cosim.process.breadcrumbs", "cosim.process.parent_death",
+    "cosim.master", "cosim.master.effects", "cosim.master.graph", "cosim.master.loops",
+    "cosim.master.options", "cosim.master.plan", "cosim.master.snapshot",
+    "cosim.master.loop", "cosim.master.master", "cosim.master.tables",
+    "cosim.results", "cosim.results.recording", "cosim.results.run_result",
+    "cosim.results.plotting", "cosim.results.report", "cosim.results.streaming",
+    "cosim.results.run_progress", "cosim.results.progress_bar", "cosim.results.versions",
+    "cosim.fmi", "cosim.fmi.fmu_description", "cosim.fmi.fmu_component", "cosim.fmi.fmu_me",
+    "cosim.fmi.isolation", "cosim.fmi.isolation_child", "cosim.fmi.isolation_process",
+    "cosim.fmi.isolation_wire",
+    "cosim.runtime", "cosim.runtime.watchdog", "cosim.runtime.supervisor",
+    "cosim.scenario", "cosim.scenario.schema", "cosim.scenario.overrides",
+    "cosim.scenario.build", "cosim.scenario.scenario", "cosim.scenario.skeleton",
+    "cosim.scenario.matching",
+    "cosim.study.labels", "cosim.study.plots",
+    "cosim.cli.run", "cosim.cli.scenario", "cosim.cli.plot", "cosim.cli.gallery",
+    "cosim.cli.trust", "fmus.scaffold", "fmus.cli",
+]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.effects import EffectConfig
+from cosim.components.mock import MockComponent
 from cosim.errors import AlgebraicLoopError, ConfigError
-from cosim.fmu_component import FMUComponent
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.mock import MockComponent
-from cosim.recording import RecordOptions
+from cosim.master.effects import EffectConfig
+from cosim.results.recording import RecordOptions
 
 H = 1e-3
 A1, B1, A2, B2, START = 0.5, 1.0, -3.0, 2.0, 0.75   # p.y = A1 p.u + B1, q.y = A2 q.u + B2
@@ -79,17 +79,22 @@ def test_break_loop_with_a_delay_delays_the_held_value():
 
 
 def test_break_loop_under_jacobi():
-    """Under Jacobi the broken connection delivers y(t_n^-) too (also at t0), the others
-    the previous exchange's values."""
+    """Under Jacobi every connection delivers y(t_n^-) (the outputs with the inputs
+    held over the step before), so after t0 the broken connection is like the other;
+    at t0 it delivers y_p(t0^-) (p with its start value) through the start rounds."""
     r = broken_ring(ordering="jacobi").run()
-    rows = []
-    p_u, q_y_prev = START, None
-    for n in range(9):
-        q_u = A1 * p_u + B1                           # p with its held input
-        new_p_u = START if n == 0 else q_y_prev       # previous exchange (t0: start)
-        q_y = A2 * q_u + B2
-        rows.append((new_p_u, A1 * new_p_u + B1, q_u, q_y))
-        p_u, q_y_prev = new_p_u, q_y
+    held = A1 * START + B1                        # y_p(t0^-)
+    p_u, q_u = START, -9.0                        # the start values
+    p_y, q_y = A1 * p_u + B1, A2 * q_u + B2
+    for _ in range(2):                            # one round per component
+        p_u, q_u = q_y, held
+        p_y, q_y = A1 * p_u + B1, A2 * q_u + B2
+    p_u, q_u = q_y, held                          # the inputs of the first step
+    rows = [(p_u, p_y, q_u, q_y)]
+    for _ in range(8):
+        p_y, q_y = A1 * p_u + B1, A2 * q_u + B2   # with the inputs of the step before
+        p_u, q_u = q_y, p_y
+        rows.append((p_u, p_y, q_u, q_y))
     np.testing.assert_array_equal(as_array(r), np.array(rows))
 
 
@@ -132,10 +137,10 @@ connections = [{{from = "p.y", to = "q.u", break_loop = {value}}}, "q.y -> p.u"]
 stop = 0.008
 step = 0.001
 [components.p]
-class = "cosim.mock:MockComponent"
+class = "cosim.components.mock:MockComponent"
 parameters = {{a = 0.5, b = 1.0, input_start = 0.75}}
 [components.q]
-class = "cosim.mock:MockComponent"
+class = "cosim.components.mock:MockComponent"
 parameters = {{a = -3.0, b = 2.0, input_start = -9.0}}
 [recording]
 signals = ["p.u", "p.y", "q.u", "q.y"]

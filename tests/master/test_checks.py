@@ -53,9 +53,36 @@ def test_no_module_is_excluded_from_the_checks():
     assert "per-file-ignores" not in tool["ruff"]["lint"]
     assert "extend-per-file-ignores" not in tool["ruff"]["lint"]
     overrides = tool["mypy"].get("overrides", [])
-    assert [sorted(o) for o in overrides] == [["ignore_missing_imports", "module"]]
-    assert not any(m.startswith(PACKAGES) for m in overrides[0]["module"])
+    libraries = [o for o in overrides if "ignore_missing_imports" in o]
+    assert [sorted(o) for o in libraries] == [["ignore_missing_imports", "module"]]
+    assert not any(m.startswith(PACKAGES) for m in libraries[0]["module"])
     assert "ignore_errors" not in tool["mypy"]
+    # the other override only tightens: the flags of mypy --strict, all on
+    strict = [o for o in overrides if o not in libraries]
+    assert len(strict) == 1
+    flags = {k: v for k, v in strict[0].items() if k != "module"}
+    assert set(flags) == STRICT_FLAGS and all(v is True for v in flags.values())
+
+
+#: The flags of ``mypy --strict`` that a per-module override can set.
+STRICT_FLAGS = {"disallow_untyped_defs", "disallow_incomplete_defs", "disallow_untyped_calls",
+                "disallow_untyped_decorators", "disallow_any_generics",
+                "disallow_subclassing_any", "check_untyped_defs", "warn_return_any",
+                "no_implicit_reexport", "strict_equality", "extra_checks"}
+
+
+def test_the_protocol_and_every_engine_module_are_checked_strictly():
+    """docs/architecture.md, "Checks": strict on the component protocol and on every
+    module of cosim.master but the numba kernels (compiled_points)."""
+    import tomllib
+
+    overrides = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mypy"]["overrides"]
+    strict = next(o for o in overrides if "disallow_untyped_defs" in o)
+    engine = {"cosim.master"} | {f"cosim.master.{p.stem}"
+                                 for p in (ROOT / "cosim" / "master").glob("*.py")
+                                 if p.stem != "__init__"}
+    assert set(strict["module"]) == (engine - {"cosim.master.compiled_points"}) | {
+        "cosim.components.protocol", "cosim.components.component"}
 
 
 def test_ruff_finds_nothing():
@@ -76,7 +103,7 @@ def test_the_import_layers_hold():
     run = subprocess.run([_tool("lint-imports")], cwd=ROOT, capture_output=True, text=True,
                          timeout=600, env=_env(ROOT))
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "Contracts: 5 kept, 0 broken." in run.stdout
+    assert "Contracts: 6 kept, 0 broken." in run.stdout
 
 
 def _copy_of_the_packages(tmp_path: pathlib.Path) -> pathlib.Path:
@@ -90,15 +117,25 @@ def _copy_of_the_packages(tmp_path: pathlib.Path) -> pathlib.Path:
     return tmp_path
 
 
+LAYERS = "layers: each package imports only from the packages below it"
+
+
 @pytest.mark.parametrize("module, upward, contract", [
-    ("cosim/master/plan.py", "import cosim.study.sweep",
-     "layers: study > scenario > master > component > errors"),
-    ("cosim/component.py", "from cosim.master import Master",
-     "layers: study > scenario > master > component > errors"),
+    ("cosim/master/plan.py", "import cosim.study.sweep", LAYERS),
+    ("cosim/components/component.py", "from cosim.master import Master", LAYERS),
+    # the two upward imports the relayout removed: the report asked the scenario for the
+    # versions, the supervisor asked the command line for call_command
+    ("cosim/results/report.py", "from cosim.scenario import Scenario", LAYERS),
+    ("cosim/runtime/supervisor.py", "from cosim.cli import call_command", LAYERS),
+    # siblings of one layer import neither other
+    ("cosim/fmi/fmu_component.py", "from cosim.results import RunResult", LAYERS),
     ("fmus/spec.py", "from cosim.errors import StepFailed",
      "the FMU toolchain imports neither the master nor the controllers"),
-    ("cosim/results.py", "import controllers.smc",
+    ("cosim/analysis/loop.py", "import cosim.master",
+     "the exact analysis imports nothing of the master, scenarios or sweeps"),
+    ("cosim/results/run_result.py", "import controllers.smc",
      "the master does not import the controllers (they build on it)"),
+    ("cosim/study/sweep.py", "import cosim.cli.run", "the library does not import the command line"),
 ])
 def test_an_upward_import_breaks_its_contract(tmp_path, module, upward, contract):
     copy = _copy_of_the_packages(tmp_path)

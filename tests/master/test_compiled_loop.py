@@ -1,10 +1,9 @@
-"""The compiled loop (cosim.master.compiled) against the Python loop: the same runs, bit
-for bit (results, statuses, messages, partial results), and the Python loop wherever
-the compiled one does not apply."""
+"""The compiled engine (cosim.master.compiled) against the Python loop's recorded runs
+(tests/python_loop_reference.py): the same runs, bit for bit (results, statuses,
+messages, partial results)."""
 
 from __future__ import annotations
 
-import logging
 import math
 import pathlib
 import re
@@ -12,18 +11,17 @@ import re
 import numpy as np
 import pytest
 
-from cosim.component import Component
-from cosim.effects import EffectConfig
+from cosim.components.component import Component
+from cosim.components.kernel import ADVANCE, OUTPUTS, CompiledKernel, kernel_signature
+from cosim.components.sources import Expression, Sine
 from cosim.errors import SignalNotFinite, StepFailed
-from cosim.fmu_component import FMUComponent
-from cosim.kernel import ADVANCE, OUTPUTS, CompiledKernel, kernel_signature
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
 from cosim.master.compiled import CompiledStepper
-from cosim.master.loop import Stepper
-from cosim.mock import MockComponent
-from cosim.recording import RecordOptions
-from cosim.sources import Expression, Sine
+from cosim.master.effects import EffectConfig
+from cosim.results.recording import RecordOptions
 from fmus.build import build_cached
+from python_loop_reference import python_loop_result
 
 numba = pytest.importorskip("numba")
 
@@ -53,26 +51,36 @@ def pd_loop(plant, pd, *, stop=2.0, effects=None, ctrl_period=None, delay=None,
     return comps, conns, {"computation_delay": delay or {}}, options
 
 
-def run_both(build, stop=2.0, expect_compiled=True):
-    """Run ``build()`` (components, connections, master kwargs, options) with the
-    compiled loop and with the Python loop; return both results (or exceptions)."""
-    out = {}
-    for compiled in (True, False):
-        comps, conns, kwargs, options = build()
-        options.setdefault("recording", RecordOptions())
-        m = Master(comps, conns, MasterOptions(stop=stop, step=H, compiled=compiled,
-                                               **options), **kwargs)
-        try:
-            m.initialize()
-            want = CompiledStepper if compiled and expect_compiled else Stepper
-            assert type(m._stepper) is want
-            m.advance()
-            out[compiled] = m.result()
-        except Exception as exc:  # noqa: BLE001 - compared below
-            out[compiled] = exc
-        finally:
-            m.terminate()
-    return out[True], out[False]
+def run_both(build, stop=2.0, interpreted=False, **master):
+    """Run ``build()`` (components, connections, master kwargs, options) in the compiled
+    engine (``interpreted``: the interpreted one; either asserted to be the one that
+    ran), ``master`` passed on to :class:`Master`; return its result (or exception) and
+    the Python loop's, as recorded (:func:`python_loop_reference.python_loop_result`)."""
+    comps, conns, kwargs, options = build()
+    options.setdefault("recording", RecordOptions())
+    m = Master(comps, conns, MasterOptions(stop=stop, step=H, **options), **kwargs, **master)
+    try:
+        m.initialize()
+        assert type(m._stepper) is CompiledStepper and m._stepper.interpreted == interpreted
+        m.advance()
+        out = m.result()
+    except Exception as exc:  # noqa: BLE001 - compared below
+        out = exc
+    finally:
+        m.terminate()
+    return out, python_loop_result()
+
+
+def _plain_paths(value):
+    """``value`` with every absolute path reduced to its file name (the recorded runs
+    were made in another folder)."""
+    if isinstance(value, dict):
+        return {k: _plain_paths(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain_paths(v) for v in value]
+    if isinstance(value, str) and value.startswith("/"):
+        return pathlib.PurePath(value).name
+    return value
 
 
 def assert_same(a, b):
@@ -96,7 +104,8 @@ def assert_same(a, b):
     assert a.data.dtype == b.data.dtype and len(a.data) == len(b.data)
     for name in a.data.dtype.names:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
-    strip = lambda md: {k: plain(v) for k, v in md.items() if k != "wall_time_s"}  # noqa: E731
+    strip = lambda md: {k: _plain_paths(plain(v))  # noqa: E731
+                        for k, v in md.items() if k != "wall_time_s"}
     assert strip(a.metadata) == strip(b.metadata)
 
 
@@ -130,6 +139,24 @@ def test_multirate_computation_delay_and_effects(two_mass_fmu, pd_fmu):
     assert u.max() == 1.5 and u.min() >= -2.0          # the saturation acted
     q = a["ctrl.x2"] / 1e-3
     np.testing.assert_array_equal(q, np.round(q))       # the quantization acted
+
+
+def test_jacobi_bit_identical(two_mass_fmu, pd_fmu):
+    """Jacobi compiled (after the start rounds of t0, run in Python) as in Python: the
+    PD FMU (feedthrough) at 5 H with a computation delay, effects, a tabulated source;
+    and the kernel loop.  Every value bit for bit."""
+    effects = {"x2": EffectConfig(delay_steps=2, quantization=1e-3),
+               "u": EffectConfig(saturation=(-2.0, 1.5))}
+    rec = RecordOptions(signals=("plant.x2", "ctrl.u", "plant.u", "ctrl.x2", "ctrl.r"))
+    for ctrl_period, delay in ((None, None), (5 * H, {"ctrl": 1})):
+        a, b = run_both(lambda p=ctrl_period, d=delay: pd_loop(
+            two_mass_fmu[2], pd_fmu[2], effects=effects, ctrl_period=p, delay=d,
+            recording=rec, ordering="jacobi"), stop=0.5)
+        assert_same(a, b)
+        assert a.status == "ok" and np.ptp(a["plant.x2"]) > 1e-3
+    a, b = run_both(lambda: kernel_loop(two_mass_fmu[2], ordering="jacobi"),
+                    stop=0.5)
+    assert_same(a, b)
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])
@@ -294,56 +321,52 @@ def test_kernel_errors_raise_as_in_python(two_mass_fmu):
 def test_snapshot_and_restore_between_advances(two_mass_fmu):
     """Advance in pieces, snapshot, run on, restore, run again: the kernel's state and the
     FMU's are those of the Python loop at every step (the compiled loop asks the kernel
-    again after the rollback)."""
-    results = {}
-    for compiled in (True, False):
-        comps, conns, kwargs, _ = kernel_loop(two_mass_fmu[2])
-        m = Master(comps, conns, MasterOptions(stop=1.0, step=H, compiled=compiled), **kwargs)
-        m.initialize()
-        m.advance(300)
-        snap = m.snapshot()
-        m.advance(400)
-        z_before = comps[2].z
-        m.restore(snap)
-        m.advance()
-        results[compiled] = (m.result(), z_before, comps[2].z)
-        m.terminate()
-    (a, za, za_end), (b, zb, zb_end) = results[True], results[False]
+    again after the rollback): the integral before the rollback (at t = 0.7) and at the
+    end are the recorded run's."""
+    comps, conns, kwargs, _ = kernel_loop(two_mass_fmu[2])
+    m = Master(comps, conns, MasterOptions(stop=1.0, step=H), **kwargs)
+    m.initialize()
+    assert type(m._stepper) is CompiledStepper
+    m.advance(300)
+    snap = m.snapshot()
+    m.advance(400)
+    z_before = comps[2].z
+    m.restore(snap)
+    m.advance()
+    a, z_end = m.result(), comps[2].z
+    m.terminate()
+    b = python_loop_result()
     assert_same(a, b)
-    assert za == zb and za_end == zb_end
+    assert z_before == b["ctrl.z"][700] and z_end == b["ctrl.z"][-1]
 
 
-def test_where_the_python_loop_runs(two_mass_fmu, pd_fmu, caplog, monkeypatch):
-    """A component without kernel, Jacobi, simulation.compiled = false and COSIM_NUMBA=0
-    run the Python loop, the INFO log saying why (``cosim -v run``); a short run is
-    compiled."""
-    def loop_of(build, **options):
-        comps, conns, kwargs, _ = build()
-        m = Master(comps, conns, MasterOptions(stop=0.01, step=H, **options), **kwargs)
-        with caplog.at_level(logging.DEBUG, logger="cosim.master.compiled"):
-            caplog.clear()
-            m.initialize()
-        m.terminate()
-        return type(m._stepper), caplog.records[-1].getMessage()
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_break_loop_connection_bit_identical(two_mass_fmu, pd_fmu, fmi_version):
+    """``break_loop`` on ctrl.u -> plant.u (the PD FMU has direct feedthrough): the plant
+    gets u(t_n^-), the controller's output with its inputs as held over the previous
+    step (at t0: their start values), in the compiled loop as in the Python loop, bit for
+    bit; the lag is real (the run differs from the unbroken loop) and the loop still
+    brings x2 to the reference."""
+    rec = ("plant.x2", "plant.u", "ctrl.u")
 
-    mock = lambda: ([MockComponent("m", inputs=())], [], {}, {})  # noqa: E731
-    kernel = lambda: kernel_loop(two_mass_fmu[2])  # noqa: E731
-    assert loop_of(mock) == (Stepper, "master loop: Python (component 'm' (MockComponent) "
-                                      "has no compiled kernel)")
-    assert loop_of(kernel) == (CompiledStepper, "master loop: compiled")
-    assert loop_of(kernel, ordering="jacobi") == (Stepper, "master loop: Python (Jacobi "
-                                                           "ordering)")
-    assert loop_of(kernel, compiled=False) == (Stepper, "master loop: Python "
-                                                        "(simulation.compiled = false)")
-    pd = lambda: pd_loop(two_mass_fmu[2], pd_fmu[2])  # noqa: E731
-    assert loop_of(pd, compiled=True) == (CompiledStepper, "master loop: compiled")
-    # a short run is compiled too (no threshold of points: loading numba and the
-    # compiled loop from their caches costs less than the Python loop on Fig. 6)
-    assert loop_of(kernel) == (CompiledStepper, "master loop: compiled")
-    assert loop_of(kernel, compiled=True) == (CompiledStepper, "master loop: compiled")
-    monkeypatch.setenv("COSIM_NUMBA", "0")
-    assert loop_of(kernel, compiled=True) == (Stepper, "master loop: Python (numba is not "
-                                                       "installed, or COSIM_NUMBA=0)")
+    def loop(broken):
+        comps, conns, kwargs, options = pd_loop(
+            two_mass_fmu[fmi_version], pd_fmu[fmi_version],
+            reference=Sine("ref", amplitude=0.0, frequency=0.5, offset=0.1),
+            recording=RecordOptions(signals=rec))
+        if broken:
+            conns[-1] = Connection("ctrl", "u", "plant", "u", break_loop=True)
+        return comps, conns, kwargs, options
+
+    a, b = run_both(lambda: loop(True))
+    assert_same(a, b)
+    assert a.status == "ok" and len(a["time"]) == 2001
+    # the plant's input at t_n is the controller's output with t_{n-1}'s inputs
+    assert not np.array_equal(a["plant.u"], a["ctrl.u"])
+    unbroken, _ = run_both(lambda: loop(False))
+    np.testing.assert_array_equal(unbroken["plant.u"], unbroken["ctrl.u"])
+    assert not np.array_equal(a["plant.x2"], unbroken["plant.x2"])
+    assert abs(a["plant.x2"][-1] - 0.1) < 0.02 and abs(unbroken["plant.x2"][-1] - 0.1) < 0.02
 
 
 def test_scenario_option(write_scenario, two_mass_fmu):
@@ -369,8 +392,8 @@ def test_scenario_option(write_scenario, two_mass_fmu):
 
 def test_kernel_output_error_runs_the_point_in_python(build_test_fmu):
     """A kernel refusing its inputs (a NaN from the NaNOutput FMU, before the master's
-    check sees it) makes the compiled loop run that point in Python: the component's own
-    evaluate raises, the same failure as in the Python loop."""
+    check sees it) stops the engine, which calls the component's own evaluate with those
+    inputs: it raises, the same failure as in the Python loop's recorded run."""
     def build():
         comps = [Sine("src", amplitude=1.0, frequency=2.0, offset=1.5),
                  FMUComponent("f", build_test_fmu("NaNOutput", 2),
@@ -387,10 +410,10 @@ def test_kernel_output_error_runs_the_point_in_python(build_test_fmu):
 
 def test_streamed_result_identical(tmp_path, two_mass_fmu, pd_fmu):
     """Streamed to disk (the recorder's rows arrive in blocks): the same CSV, byte for
-    byte, over several compiled stretches."""
+    byte, over several compiled stretches as interpreted; the values the Python loop's."""
     import cosim
 
-    texts = {}
+    texts, results = {}, {}
     for compiled in ("true", "false"):
         text = (f'connections = ["plant.x2 -> ctrl.x2", "plant.v2 -> ctrl.v2", '
                 f'"ref.y -> ctrl.r", "ctrl.u -> plant.u"]\n'
@@ -401,28 +424,29 @@ def test_streamed_result_identical(tmp_path, two_mass_fmu, pd_fmu):
                 f'[recording]\nevery = 7\n')
         path = tmp_path / f"{compiled}.toml"
         path.write_text(text)
-        result = cosim.load_scenario(path).run(tmp_path / compiled, plots=False)
+        result = results[compiled] = cosim.load_scenario(path).run(tmp_path / compiled,
+                                                                   plots=False)
         assert result.status == "ok" and len(result["time"]) == 1429
         texts[compiled] = (tmp_path / compiled / "result.csv").read_bytes()
     assert texts["true"] == texts["false"]
+    python = python_loop_result()
+    for name in python.data.dtype.names:
+        np.testing.assert_array_equal(results["true"][name], python[name], err_msg=name)
 
 
 def _figure_runs(file, variant=None, **overrides):
+    """The scenario's run in the compiled engine, and the Python loop's as recorded."""
     import cosim
 
     scenario = cosim.load_scenario(ROOT / "scenarios" / file)
     if variant:
         scenario = scenario.with_variant(variant)
-    out = []
-    for compiled in (True, False):
-        m = scenario.with_overrides({"simulation.compiled": compiled, **overrides}
-                                    ).build_master()
-        m.initialize()
-        assert type(m._stepper) is (CompiledStepper if compiled else Stepper)
-        m.advance()
-        m.terminate()
-        out.append(m.result())
-    return out
+    m = scenario.with_overrides({"simulation.compiled": True, **overrides}).build_master()
+    m.initialize()
+    assert type(m._stepper) is CompiledStepper and not m._stepper.interpreted
+    m.advance()
+    m.terminate()
+    return m.result(), python_loop_result()
 
 
 @pytest.mark.parametrize("variant", [None, "smc_hinf"])
@@ -439,7 +463,7 @@ def test_paper_controllers_with_their_kernels(variant):
 
 def test_output_feedback_within_the_kernels_tolerance():
     """Fig. 4 (output feedback): the kernel's u_inf = -g2' P xi is a BLAS dot that may sum
-    in another order than numpy's (cosim.kernel: within 2e-15 sum |g_i xi_i| per sample);
+    in another order than numpy's (cosim.components.kernel: within 2e-15 sum |g_i xi_i| per sample);
     over 3 s of the closed loop every signal stays within 1e-12 of the Python loop's
     (|u| up to 13 N, |q6| up to 0.37 m; bit for bit where the BLAS sum alike)."""
     a, b = _figure_runs("rascon2012_fig4.toml", **{"simulation.stop": 3.0})
@@ -460,7 +484,7 @@ def test_fmu_call_that_never_returns_in_the_compiled_loop(build_test_fmu, tmp_pa
 
     from fmpy.util import read_csv
 
-    from cosim.watchdog import TIMEOUT_EXIT
+    from cosim.runtime.watchdog import TIMEOUT_EXIT
 
     # The limit covers the process's start-up and numba's loading of the compiled loop
     # as well: it is long enough for those on a loaded machine; the FMU sleeps forever

@@ -1,4 +1,5 @@
-"""Algebraic loops in the compiled loop against the Python loop (differential tests).
+"""Algebraic loops in the compiled loop against the Python loop's recorded runs
+(differential tests, tests/python_loop_reference.py).
 
 The compiled loop solves a loop with its own quasi-Newton iteration (a Jacobian kept
 from point to point, Broyden updates) to the Python solver's criteria (``max |r| <=
@@ -18,18 +19,23 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.component import Component
+from cosim.components.component import Component
+from cosim.components.kernel import (
+    ADVANCE,
+    OUTPUTS,
+    CompiledKernel,
+    kernel_signature,
+    numba_enabled,
+)
 from cosim.errors import LoopNotConverged
-from cosim.fmu_component import FMUComponent
-from cosim.kernel import ADVANCE, OUTPUTS, CompiledKernel, kernel_signature, numba_enabled
-from cosim.loops import LoopSolverOptions
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
 from cosim.master.compiled import CompiledStepper
-from cosim.master.loop import Stepper
+from cosim.master.loops import LoopSolverOptions
+from python_loop_reference import python_loop_result
 
 pytestmark = pytest.mark.skipif(not numba_enabled(),
                                 reason="numba not installed or COSIM_NUMBA=0")
-
 
 class TanhGain(Component):
     """``y = a(t) (u + k tanh(u)) + b``, ``a = a0`` before ``t_s``, ``a1`` from it on;
@@ -84,24 +90,21 @@ def _tanh_kernel():
 
 
 def run_both(build, stop, tolerance=1e-12, max_iterations=20):
-    """The result (or the exception) of the compiled and of the Python loop."""
-    out = {}
-    for compiled in (True, False):
-        comps, conns = build()
-        ls = LoopSolverOptions(enabled=True, tolerance=tolerance,
-                               max_iterations=max_iterations)
-        m = Master(comps, conns, MasterOptions(stop=stop, step=1e-3, compiled=compiled,
-                                               loop_solver=ls))
-        try:
-            m.initialize()
-            assert type(m._stepper) is (CompiledStepper if compiled else Stepper)
-            m.advance()
-            out[compiled] = m.result()
-        except LoopNotConverged as exc:
-            out[compiled] = exc
-        finally:
-            m.terminate()
-    return out[True], out[False]
+    """The result (or the exception) of the compiled engine, and the Python loop's as
+    recorded."""
+    comps, conns = build()
+    ls = LoopSolverOptions(enabled=True, tolerance=tolerance, max_iterations=max_iterations)
+    m = Master(comps, conns, MasterOptions(stop=stop, step=1e-3, loop_solver=ls))
+    try:
+        m.initialize()
+        assert type(m._stepper) is CompiledStepper and not m._stepper.interpreted
+        m.advance()
+        out = m.result()
+    except LoopNotConverged as exc:
+        out = exc
+    finally:
+        m.terminate()
+    return out, python_loop_result()
 
 
 def fmu_ring(path, gains, offsets):
@@ -208,7 +211,7 @@ def test_lian1998_compiled_equals_python_within_the_loop_tolerance(law):
     5.2-5.5: 4.2-4.5 quasi-Newton steps, one forward-difference Jacobian in the run;
     the Python solver: 1 + 4 per Newton iteration)."""
     compiled, stepper = lian(law, True)
-    python, _ = lian(law, False)
+    python = python_loop_result()
     assert isinstance(stepper, CompiledStepper)
     assert compiled.status == python.status == "ok" and len(compiled.data) == 301
     for name, bound in (("plant.q2", 1e-12), ("plant.q1", 1e-12), ("plant.lambda", 2e-8),

@@ -5,9 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
+from cosim.components.mock import MockComponent
+from cosim.components.sources import Expression
 from cosim.master import Connection, Master, MasterOptions
-from cosim.mock import MockComponent
-from cosim.sources import Expression
 
 
 def chain(ordering, stop=0.01, step=1e-3):
@@ -24,12 +24,61 @@ def test_gauss_seidel_uses_current_outputs():
     np.testing.assert_array_equal(r["b.y"], 2.0 * t + 1.0)  # exact: same floats
 
 
-def test_jacobi_one_step_lag():
+def test_jacobi_inputs_are_the_outputs_at_t_n():
+    """b (y = 2u + 1, direct feedthrough) is evaluated with the input it held over the
+    step before (libcosim reads outputs after the step): b.y(t_n) = 2 src(t_{n-1}) + 1;
+    at t0 the start rounds replace b.u's start value 0.5 by src(t0)."""
     r = chain("jacobi").run()
     t = r["time"]
-    # at t0 the input has its start value; afterwards the output of the previous exchange
-    assert r["b.y"][0] == 2.0 * 0.5 + 1.0
+    assert r["b.y"][0] == 2.0 * t[0] + 1.0 != 2.0 * 0.5 + 1.0
     np.testing.assert_array_equal(r["b.y"][1:], 2.0 * t[:-1] + 1.0)
+
+
+def test_a_one_step_lag_on_every_connection_is_delay_1():
+    """The rule "jacobi" had before (every input the previous exchange's output, at
+    t0 its start value) is Gauss-Seidel with delay = 1 on every connection: a ring of
+    three feedthrough components against the rule written out."""
+    from cosim.master.effects import EffectConfig
+    from cosim.results.recording import RecordOptions
+
+    gains = {"p": (0.5, 1.0, 0.25), "q": (-1.5, 0.2, -1.0), "r": (0.8, -0.3, 2.0)}
+    ring = [("p", "q"), ("q", "r"), ("r", "p")]
+    comps = [MockComponent(k, a=a, b=b, input_start=u0) for k, (a, b, u0) in gains.items()]
+    conns = [Connection(s, "y", d, "u", EffectConfig(delay_steps=1)) for s, d in ring]
+    opts = MasterOptions(stop=0.01, step=1e-3,
+                         recording=RecordOptions(signals=("p.y", "q.y", "r.y")))
+    r = Master(comps, conns, opts).run()
+    u = {k: u0 for k, (_, _, u0) in gains.items()}
+    rows = []
+    for _ in range(11):
+        y = {k: gains[k][0] * u[k] + gains[k][1] for k in gains}
+        rows.append([y["p"], y["q"], y["r"]])
+        u = {d: y[s] for s, d in ring}
+    np.testing.assert_array_equal(np.column_stack([r["p.y"], r["q.y"], r["r.y"]]), rows)
+
+
+def test_jacobi_multirate_delivers_the_latest_held_outputs():
+    """Under Jacobi a component due at n gets the outputs at t_n, a source not due then
+    delivering its held value: src (y = t, every 2 H) into b (y = u, every 3 H)."""
+    from cosim.results.recording import RecordOptions
+
+    H = 1e-3
+    src = Expression("src", expression="t", sample_period=2 * H)
+    b = MockComponent("b", a=1.0, b=0.0, sample_period=3 * H)
+    opts = MasterOptions(stop=12 * H, step=H, ordering="jacobi",
+                         recording=RecordOptions(signals=("src.y", "b.u", "b.y")))
+    r = Master([src, b], [Connection("src", "y", "b", "u")], opts).run()
+    src_y = [(n - n % 2) * H for n in range(13)]               # held between its instants
+    b_u, b_y, u_held = [], [], 0.0
+    for n in range(13):
+        if n % 3 == 0:
+            y_now = src_y[n] if n == 0 else u_held              # t0: the start rounds
+            u_held = src_y[n]                                    # delivered for the step
+        b_u.append(u_held)
+        b_y.append(y_now)
+    np.testing.assert_array_equal(r["src.y"], src_y)
+    np.testing.assert_array_equal(r["b.u"], b_u)
+    np.testing.assert_array_equal(r["b.y"], b_y)
 
 
 @pytest.mark.parametrize("step,stop", [(1e-3, 1.0), (0.0037, 0.0037 * 271)])
@@ -92,7 +141,7 @@ def test_computation_delay_one_sample():
 
 
 def effect_run(effects, stop=0.02, expression="sin(100*t)", start=0.0):
-    from cosim.effects import EffectConfig
+    from cosim.master.effects import EffectConfig
 
     src = Expression("src", expression=expression)
     b = MockComponent("b", a=1.0, b=0.0, input_start=start)
@@ -117,8 +166,8 @@ def test_delay_in_steps():
     ("saturation", (1.0, -1.0), "[lo, hi] with lo <= hi"),
 ])
 def test_invalid_effects_are_rejected_in_the_python_api(field, value, expected):
-    from cosim.effects import EffectConfig
     from cosim.errors import ConfigError
+    from cosim.master.effects import EffectConfig
 
     with pytest.raises(ConfigError) as info:
         EffectConfig(**{field: value})
@@ -147,7 +196,7 @@ def test_noise_is_seeded_and_deterministic():
 
 # -------------------------------------------------------------------------- recording
 def test_recording_every_and_inputs():
-    from cosim.recording import RecordOptions
+    from cosim.results.recording import RecordOptions
 
     src = Expression("src", expression="3*t")
     b = MockComponent("b", a=2.0, b=0.0)
@@ -177,7 +226,7 @@ step = 0.001
 source = "expression"
 expression = "t"
 [components.c]
-class = "cosim.mock:MockComponent"
+class = "cosim.components.mock:MockComponent"
 sample_period = 0.005
 jitter = 0.002
 jitter_seed = 3

@@ -1,7 +1,8 @@
 """Expressions and scenario numbers cannot hang or crash the loader (issue 12): bounded
 size and depth, floating-point evaluation with overflow checked when the scenario
 loads, huge integer literals a one-line error.  Each case runs ``cosim run`` in a child
-process with a timeout, so a hang is a failure, not a hung suite."""
+process with a timeout (forked from pytest: ``cli_in_fork``; one of them as a command of
+its own), so a hang is a failure, not a hung suite."""
 
 import math
 import subprocess
@@ -10,7 +11,7 @@ import sys
 import pytest
 
 from cosim.errors import ConfigError
-from cosim.expression import compile_expression
+from cosim.expressions.expression import compile_expression
 
 SCENARIO = """connections = ["src.y -> m.u"]
 [simulation]
@@ -20,17 +21,21 @@ step = 0.001
 source = "expression"
 expression = "{expression}"
 [components.m]
-class = "cosim.mock:MockComponent"
+class = "cosim.components.mock:MockComponent"
 parameters = {{ a = 2.0 }}
 """
 
 
-def _cosim_run(tmp_path, expression="t", *extra):
+def _cosim_run(tmp_path, expression="t", *extra, cli=None):
+    """``cosim run`` of the scenario with ``expression``: in a fork of this process
+    (``cli``, the ``cli_in_fork`` fixture), else as a command of its own."""
     path = tmp_path / "s.toml"
     path.write_text(SCENARIO.format(expression=expression))
-    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(path), "--out",
-                           str(tmp_path / "out"), *extra], capture_output=True, text=True,
-                          timeout=60)
+    argv = ["run", str(path), "--out", str(tmp_path / "out"), *extra]
+    if cli is not None:
+        return cli(argv, timeout=60), path
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", *argv], capture_output=True,
+                          text=True, timeout=60)
     return proc, path
 
 
@@ -43,8 +48,9 @@ def _cosim_run(tmp_path, expression="t", *extra):
 ], ids=["power-tower-9", "power-tower-10", "deep-nesting", "long-sum", "exp-overflow"])
 # explicit ids: pytest puts the test id in the environment (PYTEST_CURRENT_TEST), and a
 # 400 kB id makes every subprocess fail with E2BIG ("Argument list too long")
-def test_hostile_expression_is_a_one_line_error_at_load(tmp_path, expression, words):
-    proc, path = _cosim_run(tmp_path, expression)
+def test_hostile_expression_is_a_one_line_error_at_load(tmp_path, cli_in_fork, expression,
+                                                       words):
+    proc, path = _cosim_run(tmp_path, expression, cli=cli_in_fork)
     assert proc.returncode == 2, proc.stderr[-500:]
     err = proc.stderr
     assert err.startswith(f"cosim: error: {path}: components.src.expression: expression ")
@@ -69,17 +75,17 @@ def test_constant_part_not_a_number_is_refused():
 
 
 @pytest.mark.parametrize("how", ["set", "toml"])
-def test_huge_integer_is_a_one_line_error(tmp_path, how):
+def test_huge_integer_is_a_one_line_error(tmp_path, cli_in_fork, how):
     digits = "1" * 4400
     if how == "set":
-        proc, path = _cosim_run(tmp_path, "t", "--set", f"simulation.stop={digits}")
+        proc, path = _cosim_run(tmp_path, "t", "--set", f"simulation.stop={digits}",
+                                cli=cli_in_fork)
         prefix = "cosim: error: --set: "
     else:
         path = tmp_path / "s.toml"
         path.write_text(SCENARIO.format(expression="t").replace("stop = 0.01",
                                                                 f"stop = {digits}"))
-        proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(path)],
-                              capture_output=True, text=True, timeout=60)
+        proc = cli_in_fork(["run", str(path)], timeout=60)
         prefix = f"cosim: error: {path}: "
     err = proc.stderr
     assert proc.returncode == 2, err[-500:]
@@ -97,7 +103,7 @@ def _sum(n, term="t"):
 def _grid_matches(expression):
     import numpy as np
 
-    from cosim.expression import evaluate_on_grid
+    from cosim.expressions.expression import evaluate_on_grid
     times = np.linspace(0.0, 2.0, 9)
     f = compile_expression(expression)
     expected = np.array([f(x) for x in times])
@@ -115,7 +121,7 @@ def test_2000_terms_and_100_levels_at_once_are_accepted():
     syntax tree 2,100 nodes deep, beyond Python's own recursive tools)."""
     import ast
 
-    from cosim.expression_limits import measure
+    from cosim.expressions.limits import measure
     expression = "sin(" * 98 + _sum(1000, "t") + "-" + _sum(1000, "0.5") + ")" * 98
     assert measure(ast.parse(expression, mode="eval")) == (2000, 100)
     f = compile_expression(expression)
@@ -164,7 +170,7 @@ def _alternating(k):
 def test_nesting_at_100_levels_is_accepted_and_at_101_refused(nest):
     import ast
 
-    from cosim.expression_limits import measure
+    from cosim.expressions.limits import measure
     at_limit, over = nest(99), nest(100)
     assert measure(ast.parse(at_limit, mode="eval"))[1] == 100
     assert measure(ast.parse(over, mode="eval"))[1] == 101
@@ -177,7 +183,7 @@ def test_nesting_at_100_levels_is_accepted_and_at_101_refused(nest):
 def test_the_documented_example_of_levels():
     import ast
 
-    from cosim.expression_limits import measure
+    from cosim.expressions.limits import measure
     assert measure(ast.parse("-(t*(t+1))", mode="eval")) == (3, 4)
     assert measure(ast.parse("t", mode="eval")) == (1, 1)
     assert measure(ast.parse("t - 1 + t*2/3 - sin(t)", mode="eval")) == (6, 3)
@@ -186,7 +192,7 @@ def test_the_documented_example_of_levels():
 def test_a_parenthesized_left_chain_is_one_level():
     import ast
 
-    from cosim.expression_limits import measure
+    from cosim.expressions.limits import measure
     expression = "(" * 150 + "t" + "*t)" * 150       # ((t*t)*t)...: the same tree as t*t*t
     assert measure(ast.parse(expression, mode="eval")) == (151, 2)
     assert compile_expression(expression)(1.0) == 1.0
@@ -200,12 +206,12 @@ def test_10000_characters_are_accepted_and_10001_refused():
     assert str(info.value).endswith("': 10001 characters, at most 10000 are accepted")
 
 
-def test_limits_are_refused_on_the_command_line_in_one_line(tmp_path):
+def test_limits_are_refused_on_the_command_line_in_one_line(tmp_path, cli_in_fork):
     proc, path = _cosim_run(tmp_path, _sum(2001))
     err = proc.stderr
     assert proc.returncode == 2, err[-500:]
     assert err.startswith(f"cosim: error: {path}: components.src.expression: expression ")
     assert err.endswith(": 2001 terms (numbers, t, pi, e, inf), at most 2000 are "
                         "accepted\n") and "Traceback" not in err
-    proc, _ = _cosim_run(tmp_path, _sum(2000))
+    proc, _ = _cosim_run(tmp_path, _sum(2000), cli=cli_in_fork)
     assert proc.returncode == 0, proc.stderr[-500:]

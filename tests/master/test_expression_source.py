@@ -1,4 +1,4 @@
-"""cosim.expression_source.unparse: the text of an expression tree written without
+"""cosim.expressions.source.unparse: the text of an expression tree written without
 recursion is the text Python's own ast.unparse writes, and parses back to the same tree
 (floats=True: to the floating-point tree the expression is evaluated as)."""
 
@@ -7,8 +7,8 @@ import random
 
 import pytest
 
-from cosim.expression import compile_expression
-from cosim.expression_source import unparse
+from cosim.expressions.expression import compile_expression
+from cosim.expressions.source import unparse
 
 _BINARY = ["+", "-", "*", "/", "//", "%", "**"]
 _COMPARE = ["<", "<=", ">", ">=", "==", "!="]
@@ -61,8 +61,8 @@ def test_unparse_is_ast_unparse_and_round_trips():
 def test_compiled_from_text_equals_the_tree_compiled_directly():
     """compile_expression compiles the text: the same values, bit for bit, as compile()
     of the floating-point tree (the way before), at times where they are finite."""
-    from cosim.expression import ALLOWED_CONSTANTS, ALLOWED_FUNCTIONS
-    from cosim.expression_limits import float_pow
+    from cosim.expressions.expression import ALLOWED_CONSTANTS, ALLOWED_FUNCTIONS
+    from cosim.expressions.limits import float_pow
     rng = random.Random(7)
     namespace = {"__builtins__": {}, "_pow": float_pow, **ALLOWED_FUNCTIONS,
                  **ALLOWED_CONSTANTS}

@@ -10,11 +10,11 @@ import pytest
 from fmpy.util import read_csv
 
 from cosim.cli import main
+from cosim.components.mock import MockComponent
+from cosim.components.sources import Constant
 from cosim.errors import FMULoadError, SignalNotFinite, StepFailed
-from cosim.fmu_component import FMUComponent
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.mock import MockComponent
-from cosim.sources import Constant
 
 H = 1e-3
 
@@ -88,21 +88,23 @@ def test_corrupt_fmu(tmp_path, build_test_fmu):
         FMUComponent("plant", garbage)
 
 
-def without_binaries(src, dst):
+def without_binaries_or_sources(src, dst):
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
         for item in zin.infolist():
-            if not item.filename.startswith("binaries/"):
+            if not item.filename.startswith(("binaries/", "sources/")):
                 zout.writestr(item, zin.read(item.filename))
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])
 def test_fmu_without_binary_for_this_platform(tmp_path, build_test_fmu, fmi_version):
+    """Neither a binary for this platform nor C sources to build one (an FMU with
+    sources is built: tests/conformance/test_conformance_sources.py)."""
     fmu = tmp_path / "nobin.fmu"
-    without_binaries(build_test_fmu("LinearODE", fmi_version), fmu)
+    without_binaries_or_sources(build_test_fmu("LinearODE", fmi_version), fmu)
     with pytest.raises(FMULoadError) as exc:
         FMUComponent("plant", fmu)
-    assert "nobin.fmu: the FMU has no binary for this platform (linux64)" in str(exc.value)
-    assert "it has: c-code" in str(exc.value)
+    assert ("nobin.fmu: the FMU has no binary for this platform (linux64) and no C sources "
+            "to build one from; it has: none") in str(exc.value)
 
 
 SCENARIO = """

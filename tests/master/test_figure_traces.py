@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.chatter import chatters, mean_window, moving_mean
 from cosim.cli import main
 from cosim.errors import ConfigError
-from cosim.plotting import signal_figure
-from cosim.results import RunResult
+from cosim.results.chatter import chatters, mean_window, moving_mean
+from cosim.results.plotting import signal_figure
+from cosim.results.run_result import RunResult
 
 ROOT = pathlib.Path(__file__).parents[2]
 T = np.linspace(0.0, 10.0, 2001)
@@ -130,7 +130,7 @@ def test_plot_options_are_checked_and_presentation_only():
 def figures(monkeypatch):
     """The figures `cosim run` saves, read back in this process: the run is not
     supervised (a forked child's figures would be saved in the child)."""
-    monkeypatch.setattr("cosim.supervisor.ENABLED", False)
+    monkeypatch.setattr("cosim.runtime.supervisor.ENABLED", False)
     saved = []
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
                         lambda self, path, **kw: saved.append((pathlib.Path(path).name, self)))

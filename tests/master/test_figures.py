@@ -15,7 +15,7 @@ import pytest
 
 import cosim
 from cosim.cli import main
-from cosim.signals import SignalInfo, component_signal_info
+from cosim.components.signals import SignalInfo, component_signal_info
 
 ROOT = pathlib.Path(__file__).parents[2]
 
@@ -41,7 +41,7 @@ SCENARIOS = {
 def figures(monkeypatch):
     """Figures passed to savefig, with the file name (nothing is written); `cosim run`
     in this process (not in a supervised child) so that they are seen here."""
-    monkeypatch.setattr("cosim.supervisor.ENABLED", False)
+    monkeypatch.setattr("cosim.runtime.supervisor.ENABLED", False)
     saved = []
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
                         lambda self, path, **kw: saved.append((pathlib.Path(path).name, self)))
@@ -78,7 +78,7 @@ def test_open_loop_panel_with_two_signals_has_a_legend_of_symbols(figures, tmp_p
 
 
 def test_plant_signal_info_comes_from_the_model_description(two_mass_fmu):
-    from cosim.fmu_component import FMUComponent
+    from cosim.fmi.fmu_component import FMUComponent
 
     plant = FMUComponent("plant", two_mass_fmu[2])
     info = component_signal_info(plant)
@@ -89,7 +89,7 @@ def test_plant_signal_info_comes_from_the_model_description(two_mass_fmu):
 def test_controller_and_source_declarations():
     from controllers.smc import SlidingModeController
     from controllers.smc_hinf import SMCHinfController
-    from cosim.sources import Sine
+    from cosim.components.sources import Sine
 
     smc = component_signal_info(SlidingModeController("ctrl"))
     assert {p: smc[p].label() for p in ("q6", "q7", "s", "u", "zeta", "q5", "x1")} == {
@@ -123,8 +123,8 @@ def test_plot_table_overrides_declarations(figures, tmp_path):
 
 
 def test_figure_formats(tmp_path):
-    from cosim.plotting import plot_signals
-    from cosim.results import RunResult
+    from cosim.results.plotting import plot_signals
+    from cosim.results.run_result import RunResult
 
     data = np.zeros(5, dtype=[("time", float), ("a.y", float)])
     data["time"] = np.arange(5.0)
@@ -134,8 +134,8 @@ def test_figure_formats(tmp_path):
 
 
 def test_time_window(figures, tmp_path):
-    from cosim.plotting import plot_signals
-    from cosim.results import RunResult
+    from cosim.results.plotting import plot_signals
+    from cosim.results.run_result import RunResult
 
     data = np.zeros(11, dtype=[("time", float), ("a.y", float)])
     data["time"] = np.linspace(0.0, 1.0, 11)

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
+from cosim.components.sources import Constant
 from cosim.errors import ConfigError, RollbackNotSupported
-from cosim.fmu_component import FMUComponent
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.sources import Constant
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])
@@ -86,7 +86,7 @@ def test_rollback_reproduces_bit_for_bit(build_test_fmu, fmi_version):
 
 
 def test_rollback_not_supported_is_typed():
-    from cosim.component import Component
+    from cosim.components.component import Component
 
     class Plain(Component):
         name = "plain"
@@ -231,7 +231,7 @@ step = 0.001
 fmu = "{fmu}"
 {extra}
 [components.ctrl]
-class = "cosim.mock:MockComponent"
+class = "cosim.components.mock:MockComponent"
 sample_period = 0.002
 parameters = {{a = -1.0}}
 """

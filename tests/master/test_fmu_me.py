@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import cosim
+from cosim.components.sources import Step
 from cosim.errors import ConfigError, StepFailed
-from cosim.fmu_me import MEComponent
+from cosim.fmi.fmu_me import MEComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.sources import Step
 
 A, B, X0 = 2.0, 0.7, 0.5
 
@@ -91,23 +91,29 @@ def test_event_indicators_are_accepted():
     assert plant._nz == 2
 
 
-def test_non_finite_derivatives_stop_the_run(build_test_fmu):
-    plant = MEComponent("plant", build_test_fmu("StepError", 2), parameters={"t_fail": 0.0105})
+@pytest.mark.parametrize("method,call", [("RK45", "solve_ivp (RK45)"), ("CVode", "CVode")])
+def test_non_finite_derivatives_stop_the_run(build_test_fmu, method, call):
+    """Derivatives NaN from t_fail = 0.0105 on (GetDerivatives returns Discard): the
+    integrator shrinks its steps towards t_fail and gives up (CVode after its 5000
+    steps of one call); the step from 0.01 fails, the points before are kept."""
+    plant = MEComponent("plant", build_test_fmu("StepError", 2), parameters={"t_fail": 0.0105},
+                        integrator={"method": method})
     src = Step("src", final=1.0)
     with pytest.raises(StepFailed) as exc:
         Master([src, plant], [Connection("src", "y", "plant", "u")],
                MasterOptions(stop=0.02, step=1e-3)).run()
     e = exc.value
     assert (e.component, e.time, e.status) == ("plant", 0.01, "integration failed")
-    assert e.call == "solve_ivp (RK45)"
+    assert e.call == call
     np.testing.assert_array_equal(e.result["time"], np.arange(11) * 1e-3)
 
 
 def test_bad_integrator_option(build_test_fmu):
     with pytest.raises(ConfigError) as info:
         MEComponent("p", build_test_fmu("LinearODE", 2), integrator={"method": "Euler"})
-    assert str(info.value) == ('components.p.integrator.method: expected one of "RK45", '
-                               '"DOP853", "Radau", "BDF", "LSODA", "RK23" (got \'Euler\')')
+    assert str(info.value) == ('components.p.integrator.method: expected one of "CVode", '
+                               '"BDF", "Radau", "LSODA", "RK45", "DOP853", "RK23" '
+                               '(got \'Euler\')')
     with pytest.raises(ConfigError) as info:
         MEComponent("p", build_test_fmu("LinearODE", 2), integrator={"order": 2})
     assert str(info.value) == ("components.p.integrator.order: unknown key 'order'; expected "

@@ -7,9 +7,9 @@ import pytest
 from fmpy import simulate_fmu
 from scipy.integrate import solve_ivp
 
-from cosim.fmu_component import FMUComponent
+from cosim.components.sources import Table
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.sources import Table
 
 # input table shared by both simulators: linear pieces and a step change at t = 0.3
 T_TAB = [0.0, 0.3, 0.3, 1.0, 2.0]

@@ -1,4 +1,4 @@
-"""Process isolation (cosim.isolation.ProcessIsolated): the same results as the
+"""Process isolation (cosim.fmi.isolation.ProcessIsolated): the same results as the
 component in process, and an FMU that crashes in doStep (SIGSEGV, abort, exit) becomes
 a StepFailed with a one-line message and the partial result, not a dead master."""
 
@@ -8,11 +8,11 @@ import time
 import numpy as np
 import pytest
 
+from cosim.components.sources import Constant, Expression
 from cosim.errors import CallTimedOut, StepFailed
-from cosim.fmu_component import FMUComponent
-from cosim.isolation import ProcessIsolated
+from cosim.fmi.fmu_component import FMUComponent
+from cosim.fmi.isolation import ProcessIsolated
 from cosim.master import Connection, Master, MasterOptions
-from cosim.sources import Constant, Expression
 
 H = 1e-3
 
@@ -92,19 +92,21 @@ def test_run_deadline_stops_a_hanging_isolated_fmu_at_once(build_test_fmu):
     """Without a call limit, the run's own wall-clock limit still ends the wait for
     the hung child within a poll slice (not after the watchdog's grace), and the
     busy child is killed by terminate."""
-    from cosim.isolation import POLL_SLICE
-    from cosim.watchdog import GRACE, Deadline, RunTimeout
+    from cosim.fmi.isolation import POLL_SLICE
+    from cosim.runtime.watchdog import GRACE, Deadline, RunTimeout
 
     plant = ProcessIsolated(FMUComponent("plant", build_test_fmu("Crash", 2),
                                          parameters={"t_crash": 0.0105, "how": 4}),
                             call_timeout=None)
-    began = time.monotonic()
+    hangs: list[str] = []   # the watchdog's on_hang: called if the wait outlived GRACE
     with pytest.raises(RunTimeout, match="timeout after 0.5 s"):
-        with Deadline(0.5):
+        with Deadline(0.5, on_hang=hangs.append):
             Master([Constant("src", value=1.0), plant],
                    [Connection("src", "y", "plant", "u")],
                    MasterOptions(stop=0.02, step=H)).run()
-    assert time.monotonic() - began < 0.5 + POLL_SLICE + GRACE
+    # the wait ended within a poll slice of the limit (POLL_SLICE), long before the
+    # watchdog's GRACE: the block had ended when the watchdog looked again
+    assert POLL_SLICE < GRACE and hangs == []
     assert plant._process is None
 
 
@@ -272,7 +274,7 @@ def test_fmu_writing_garbage_to_every_descriptor_leaves_result_csv_clean(
         tmp_path, build_test_fmu, capfd):
     """An FMU that writes bytes to the descriptors 0-20 and printf's at every step:
     the child inherits none of the master's descriptors (result.csv is closed there)
-    and its stdout/stderr go to a pipe relayed to the log (logger cosim.isolation,
+    and its stdout/stderr go to a pipe relayed to the log (logger cosim.fmi.isolation,
     INFO), so the run completes, result.csv is what the master wrote and the terminal
     shows the bytes only as log lines (with -v)."""
     from fmpy.util import read_csv
@@ -283,7 +285,7 @@ def test_fmu_writing_garbage_to_every_descriptor_leaves_result_csv_clean(
     out = tmp_path / "out"
     assert main(["-v", "run", str(path), "--out", str(out), "--no-report"]) == 0
     captured = capfd.readouterr()
-    relayed = "INFO cosim.isolation: plant (isolated process) printed: "
+    relayed = "INFO cosim.fmi.isolation: plant (isolated process) printed: "
     lines = (captured.out + captured.err).splitlines()
     stray = [line[:80] for line in lines if "garbage" in line.replace(
         str(tmp_path), "") and not line.startswith(relayed)]
@@ -383,8 +385,8 @@ def test_fmu_log_records_reach_the_master_log(build_test_fmu, caplog):
     re-logged in the master under their logger and level."""
     import logging
 
-    from cosim.isolation_child import LOG_MARK
-    from cosim.isolation_process import ChildOutput
+    from cosim.fmi.isolation_child import LOG_MARK
+    from cosim.fmi.isolation_process import ChildOutput
 
     r, w = os.pipe()
     relay = ChildOutput(r, "plant")
@@ -392,20 +394,20 @@ def test_fmu_log_records_reach_the_master_log(build_test_fmu, caplog):
                 f"plain output\n".encode())
     os.close(w)
     with caplog.at_level(logging.DEBUG, logger="cosim.fmu.plant"), \
-            caplog.at_level(logging.DEBUG, logger="cosim.isolation"):
+            caplog.at_level(logging.DEBUG, logger="cosim.fmi.isolation"):
         assert relay.drain() is False     # the writer closed: the end of the output
     relay.close()
     got = [(rec.name, rec.levelno, rec.getMessage()) for rec in caplog.records]
     assert got == [("cosim.fmu.plant", 30, "fmi2DoStep: step size too large"),
-                   ("cosim.isolation", 20, "plant (isolated process) printed: plain output")]
+                   ("cosim.fmi.isolation", 20, "plant (isolated process) printed: plain output")]
 
 
 # ---------------------------------------------------------------- the spin policy
-# cosim.isolation_spin: the adaptive policy is a state machine fed with the outcome of
+# cosim.fmi.isolation_spin: the adaptive policy is a state machine fed with the outcome of
 # each wait (it reads no clock), so these tests drive it by hand.
 
 def _adaptive(**kw):
-    from cosim.isolation_spin import AdaptiveSpin
+    from cosim.fmi.isolation_spin import AdaptiveSpin
 
     return AdaptiveSpin(**kw)
 
@@ -505,8 +507,8 @@ def test_adaptive_spin_parameters_are_checked():
 
 
 def test_spin_settings_make_their_policies(monkeypatch):
-    from cosim import isolation_spin
-    from cosim.isolation_spin import AdaptiveSpin, FixedSpin, NeverSpin, make_spin_policy
+    from cosim.fmi import isolation_spin
+    from cosim.fmi.isolation_spin import AdaptiveSpin, FixedSpin, NeverSpin, make_spin_policy
 
     monkeypatch.setattr(isolation_spin, "cores_available", lambda: 2)
     assert isinstance(make_spin_policy(None), AdaptiveSpin)
@@ -543,7 +545,7 @@ class _Clock:
                                               (None, 30, "PREEMPTED"), (50, 30, "PREEMPTED"),
                                               (50, 51, "PREEMPTED")])
 def test_spin_until_changed_outcomes(flip, at, expected):
-    from cosim import isolation_spin
+    from cosim.fmi import isolation_spin
 
     control = [0]
     clock = _Clock(control, flip=flip, at=at, jump=1e-3)   # ticks of 60 ns, exact

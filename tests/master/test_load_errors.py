@@ -10,7 +10,7 @@ import pytest
 from cosim import load_scenario
 from cosim.cli import main
 from cosim.errors import ConfigError, FMULoadError
-from cosim.fmu_component import FMUComponent
+from cosim.fmi.fmu_component import FMUComponent
 
 SCENARIO = """connections = []
 [simulation]

@@ -91,7 +91,7 @@ def test_package_beside_with_relative_import(tmp_path):
 
 def test_installed_module_when_nothing_beside(tmp_path):
     path = tmp_path / "s.toml"
-    path.write_text(SCENARIO.format(cls="cosim.mock:MockComponent").replace(
+    path.write_text(SCENARIO.format(cls="cosim.components.mock:MockComponent").replace(
         "src.y -> ctrl.e", "src.y -> ctrl.u"))
     assert cosim.load_scenario(path).spec.components[1].base_dir == ""
 
@@ -204,7 +204,7 @@ def test_the_bundles_own_packages_are_never_shadowed(tmp_path):
     (tmp_path / "controllers").mkdir()
     (tmp_path / "controllers" / "__init__.py").write_text("raise RuntimeError('shadow')\n")
     path = tmp_path / "s.toml"
-    path.write_text(SCENARIO.format(cls="cosim.mock:MockComponent").replace(
+    path.write_text(SCENARIO.format(cls="cosim.components.mock:MockComponent").replace(
         "src.y -> ctrl.e", "src.y -> ctrl.u"))
     assert cosim.load_scenario(path).run().ok
     path.write_text(SCENARIO.format(cls="controllers.smc:SlidingModeController").replace(
@@ -239,7 +239,7 @@ def _call(blob: bytes, arg):
 
 
 def test_local_runner_function_is_re_resolved_in_a_spawned_worker(tmp_path):
-    from cosim.references import LocalFunction
+    from cosim.code.references import LocalFunction
 
     (tmp_path / "points.py").write_text(POINT_FN)
     fn = LocalFunction("points:point", str(tmp_path))
@@ -281,7 +281,7 @@ def test_result_json_names_a_class_beside_the_scenario_as_written(tmp_path, ref,
     meta = json.loads((tmp_path / "out" / "result.json").read_text())
     assert meta["components"]["ctrl"]["type"] == ref
     assert meta["components"]["ctrl"]["source"] == str(tmp_path / "gains.py")
-    assert meta["components"]["src"]["type"] == "cosim.sources.Ramp"
+    assert meta["components"]["src"]["type"] == "cosim.components.sources.Ramp"
     for name in ("result.json", "report.html"):   # the private module name nowhere
         assert "_cosim_local_" not in (tmp_path / "out" / name).read_text()
 
@@ -298,9 +298,9 @@ def test_an_installed_class_is_named_as_written_too():
 
 
 def test_a_master_built_in_python_names_a_local_class_by_its_file(tmp_path):
+    from cosim.code.references import resolve
+    from cosim.components.sources import Ramp
     from cosim.master import Connection, Master, MasterOptions
-    from cosim.references import resolve
-    from cosim.sources import Ramp
 
     make(tmp_path)
     cls = resolve("gains:Gain", tmp_path, "components.ctrl.class").obj

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
+from cosim.components.mock import MockComponent
+from cosim.components.sources import Expression
 from cosim.errors import AlgebraicLoopError, LoopNotConverged
-from cosim.fmu_component import FMUComponent
-from cosim.loops import LoopSolverOptions
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.mock import MockComponent
-from cosim.sources import Expression
+from cosim.master.loops import LoopSolverOptions
 
 RING = [Connection("p", "y", "q", "u"), Connection("q", "y", "p", "u")]
 
@@ -85,7 +85,7 @@ def test_loop_failure_in_diverged_mode_returns_result():
 
 
 def test_delay_breaks_the_loop():
-    from cosim.effects import EffectConfig
+    from cosim.master.effects import EffectConfig
 
     p = MockComponent("p", a=0.5, b=1.0)
     q = MockComponent("q", a=1.0, b=0.0)

@@ -5,14 +5,14 @@ component."""
 import numpy as np
 import pytest
 
-from cosim.effects import EffectChain, EffectConfig
+from cosim.components.mock import MockComponent
+from cosim.components.sources import Expression
 from cosim.errors import StepFailed
-from cosim.loops import LoopSolverOptions
 from cosim.master import Connection, Master, MasterOptions
+from cosim.master.effects import EffectChain, EffectConfig
+from cosim.master.loops import LoopSolverOptions
 from cosim.master.plan import make_plan
-from cosim.mock import MockComponent
-from cosim.recording import Recorder, RecordOptions
-from cosim.sources import Expression
+from cosim.results.recording import Recorder, RecordOptions
 
 H = 1e-3
 SOURCE = "0.3 - 100*t"          # 0.3, 0.2, 0.1, ... at t_n = n*H
@@ -34,17 +34,16 @@ def saturated_run(ordering, effects, start=0.26, stop=5 * H):
 @pytest.mark.parametrize("ordering", ["gauss-seidel", "jacobi"])
 def test_effects_apply_at_the_first_point_under_both_orderings(ordering):
     """With saturation [-0.2, 0.2] and a start value 0.26, both orderings deliver 0.2 at
-    t0: Gauss-Seidel from the source's 0.3, Jacobi from the start value (the
-    previous exchange at t0); Jacobi used to skip the effects there and deliver 0.26."""
+    t0, from the source's 0.3 (under Jacobi the inputs over [t_n, t_n+1] are the
+    outputs at t_n too; the start value 0.26 is replaced by the start rounds)."""
     r = saturated_run(ordering, {"saturation": (-0.2, 0.2)})
-    n = np.arange(6)
-    raw = source(n) if ordering == "gauss-seidel" else np.r_[0.26, source(n[:-1])]
+    raw = source(np.arange(6))                # the same under both orderings
     np.testing.assert_array_equal(r["b.u"], np.clip(raw, -0.2, 0.2))
     assert r["b.u"][0] == 0.2
 
 
 def test_jacobi_effects_at_the_first_point_quantization_and_delay():
-    # quantization 0.25 of the start value 0.26 -> 0.25 (was delivered unquantized)
+    # quantization 0.25 of the source's 0.3 at t0 -> 0.25
     r = saturated_run("jacobi", {"quantization": 0.25})
     assert r["b.u"][0] == 0.25
     # a delayed connection delivers the start value through the other effects too
@@ -61,7 +60,8 @@ def test_jacobi_noise_is_drawn_at_every_point_from_the_first():
     noise = 0.1 * np.random.default_rng(4).standard_normal(6)
     n = np.arange(6)
     np.testing.assert_array_equal(gs["b.u"], source(n) + noise)
-    np.testing.assert_array_equal(ja["b.u"], np.r_[0.0, source(n[:-1])] + noise)
+    # under Jacobi too the inputs over [t_n, t_n+1] are the source's values at t_n
+    np.testing.assert_array_equal(ja["b.u"], source(n) + noise)
 
 
 # --------------------------------------------------------------- late delivery rule
@@ -102,11 +102,12 @@ def two_components():
     return [src, b], [Connection("src", "y", "b", "u")]
 
 
-@pytest.mark.parametrize("target", [(Recorder, "sample"), (EffectChain, "commit")],
+@pytest.mark.parametrize("target", [(Recorder, "sample_block"), (EffectChain, "get_state")],
                          ids=["recorder", "effect-chain"])
 def test_a_failure_outside_component_calls_propagates_as_itself(monkeypatch, target):
-    """A failure of the recorder or of the master's own code is not reported as the
-    last component's failure (it was: "StepFailed: b: evaluate returned ...")."""
+    """A failure of the recorder (the engine hands it each stretch's rows) or of the
+    master's own code (the engine reads the connections' effect chains) is not reported
+    as the last component's failure (it was: "StepFailed: b: evaluate returned ...")."""
     comps, conns = two_components()
     conns = [Connection("src", "y", "b", "u", EffectConfig(saturation=(-1.0, 1.0)))]
     monkeypatch.setattr(*target, _raise)

@@ -5,7 +5,7 @@ import pytest
 
 import cosim
 from controllers.smc import SlidingModeController
-from cosim.component import Component
+from cosim.components.component import Component
 
 SCENARIO = """
 connections = ["plant.x1 -> ctrl.x1", "plant.v1 -> ctrl.v1", "plant.Fd1 -> ctrl.Fd1",

@@ -16,13 +16,13 @@ SCRIPT = r"""
 import json, pathlib, sys
 import matplotlib
 matplotlib.use("svg")                         # the user's choice, before cosim is imported
-import cosim, cosim.plotting, cosim.report, cosim.cli, cosim.study.plots, cosim.study.sweep
+import cosim, cosim.results.plotting, cosim.results.report, cosim.cli, cosim.study.plots, cosim.study.sweep
 out = pathlib.Path(sys.argv[1])
 scenario = cosim.load_scenario(sys.argv[2], {"simulation.stop": 0.05})
 results = scenario.run_all(out)
-fig = cosim.plotting.signal_figure({"base": results["base"]}, [["ctrl.q6"]])
+fig = cosim.results.plotting.signal_figure({"base": results["base"]}, [["ctrl.q6"]])
 for suffix in (".png", ".pdf", ".svg"):
-    cosim.plotting.save_figure(fig, out / ("q6" + suffix))
+    cosim.results.plotting.save_figure(fig, out / ("q6" + suffix))
 results["base"].plot("ctrl.q6")._repr_png_()
 print(json.dumps({"backend": matplotlib.get_backend(),
                   "pyplot": "matplotlib.pyplot" in sys.modules}))
@@ -65,7 +65,7 @@ def test_cosim_figures_display_inline_through_ipython(tmp_path):
     from IPython.core.interactiveshell import InteractiveShell
 
     import cosim
-    from cosim.plotting import signal_figure
+    from cosim.results.plotting import signal_figure
 
     scenario = cosim.load_scenario(ROOT / "scenarios" / "rascon2012_fig4.toml",
                                    {"simulation.stop": 0.02})

@@ -11,7 +11,7 @@ from IPython.core.formatters import DisplayFormatter
 
 import cosim
 from cosim.errors import MissingDependency
-from cosim.results import RunResult
+from cosim.results.run_result import RunResult
 
 ROOT = pathlib.Path(__file__).parents[2]
 

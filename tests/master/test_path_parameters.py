@@ -6,8 +6,8 @@ import pathlib
 import pytest
 
 import cosim
-from cosim.component import Component
-from cosim.sources import Table
+from cosim.components.component import Component
+from cosim.components.sources import Table
 
 SCENARIO = """
 connections = ["plant.x1 -> ctrl.x1", "plant.v1 -> ctrl.v1", "plant.Fd1 -> ctrl.Fd1",
@@ -61,7 +61,7 @@ def test_table_file_through_class_and_source(tmp_path, monkeypatch):
     (tmp_path / "data" / "u.csv").write_text("time,u\n0,1\n1,2\n")
     monkeypatch.chdir(tmp_path / "data")
     doc = {"simulation": {"stop": 0.002, "step": 1e-3},
-           "components": {"a": {"class": "cosim.sources:Table", "parameters": {
+           "components": {"a": {"class": "cosim.components.sources:Table", "parameters": {
                               "file": "data/u.csv"}},
                           "b": {"source": "table", "file": "data/u.csv"},
                           "c": {"source": "table", "file": str(tmp_path / "data/u.csv")}}}

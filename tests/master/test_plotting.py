@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from cosim.errors import ConfigError
-from cosim.plotting import plot_signals
-from cosim.results import RunResult
+from cosim.results.plotting import plot_signals
+from cosim.results.run_result import RunResult
 
 
 def result(scale):

@@ -10,7 +10,7 @@ SCENARIO = {
     "connections": ["src.y -> m.u"],
     "simulation": {"stop": 0.1, "step": 0.01},
     "components": {"src": {"source": "ramp", "slope": 2.0},
-                   "m": {"class": "cosim.mock:MockComponent", "parameters": {"a": 3.0}}},
+                   "m": {"class": "cosim.components.mock:MockComponent", "parameters": {"a": 3.0}}},
 }
 
 

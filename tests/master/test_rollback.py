@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.component import Component
+from cosim.components.component import Component
+from cosim.components.mock import MockComponent
 from cosim.errors import RollbackNotSupported
 from cosim.master import Connection, Master, MasterOptions
-from cosim.mock import MockComponent
 
 N = 400  # points 0..N, H = 1 ms
 
@@ -170,7 +170,7 @@ def test_fmu_evaluate_into_writes_what_evaluate_returns():
 def test_copy_free_outputs_change_nothing(monkeypatch):
     """The master writes FMU outputs through evaluate_into; with it disabled (the
     master then copies evaluate()'s array), the run is bit-identical."""
-    from cosim.fmu_component import FMUComponent
+    from cosim.fmi.fmu_component import FMUComponent
 
     fast = closed_loop().run().data
     monkeypatch.setattr(FMUComponent, "evaluate_into", Component.evaluate_into)
@@ -213,9 +213,9 @@ def test_restore_after_an_fmu_error(build_test_fmu, fmi_version):
     """doStep returns Error at t = 0.01 (StepError, t_fail = 0.0105); a snapshot taken
     before restores the run (FMI: SetFMUstate is allowed after Error), which steps on
     to the same points, x = integral of u = t (1e-12)."""
+    from cosim.components.sources import Constant
     from cosim.errors import StepFailed
-    from cosim.fmu_component import FMUComponent
-    from cosim.sources import Constant
+    from cosim.fmi.fmu_component import FMUComponent
 
     plant = FMUComponent("plant", build_test_fmu("StepError", fmi_version),
                          parameters={"t_fail": 0.0105})

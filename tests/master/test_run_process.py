@@ -3,7 +3,7 @@ dereference, abort(), exit(3), exit(0), _exit(0), stack overflow), SIGINT and SI
 a wall-clock limit, an FMU call that never returns.  In every case the rows computed
 before are in result.csv, on the exact time grid and equal to the analytic solution
 x = 2 t, and result.json says how the run ended.  The run is supervised
-(cosim.supervisor): a crash ends it with exit code 1, one line naming the component,
+(cosim.runtime.supervisor): a crash ends it with exit code 1, one line naming the component,
 the call and the time, status "crashed", and every row computed before the crash."""
 
 import json
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 
-from cosim.watchdog import TIMEOUT_EXIT
+from cosim.runtime.watchdog import TIMEOUT_EXIT
 
 H = 1e-3
 T_FAIL = 0.5
@@ -39,15 +39,41 @@ CRASHES = {1: "SIGSEGV", 2: "SIGABRT", 3: "exit code 3", 5: "exit code 0 before 
 HANG = 4
 
 
+def _scenario(tmp_path, fmu, mode, stop):
+    sc = tmp_path / f"s{mode}.toml"
+    sc.write_text(SCENARIO.format(fmu=fmu, mode=mode, stop=stop, t_fail=T_FAIL))
+    return sc, tmp_path / f"out{mode}"
+
+
+@pytest.fixture
+def run_here(build_test_fmu, tmp_path, capsys, monkeypatch):
+    """``run_here(mode, stop, *args) -> (exit code, stdout, stderr, out)``: ``cosim run``
+    of StepCrash through :func:`cosim.cli.main` in this process (the run is supervised
+    all the same: its child, forked from here, crashes; no interpreter start-up, and
+    the compiled loop loaded once here, inherited by every child as a sweep's are)."""
+    import cosim.master.compiled_points  # noqa: F401 - inherited by the forked children
+    from cosim.cli import main
+
+    fmu = build_test_fmu("StepCrash", 2)
+    monkeypatch.delenv("PYTHONFAULTHANDLER", raising=False)
+
+    def run(mode, stop=1.0, *args):
+        sc, out = _scenario(tmp_path, fmu, mode, stop)
+        capsys.readouterr()
+        code = main(["run", str(sc), "--out", str(out), "--no-plots", *args])
+        stdout, err = capsys.readouterr()
+        return code, stdout, err, out
+
+    return run
+
+
 @pytest.fixture
 def start_run(build_test_fmu, tmp_path):
     """``start_run(mode, stop, *args) -> (Popen, out)``: ``cosim run`` of StepCrash."""
     fmu = build_test_fmu("StepCrash", 2)
 
     def start(mode, stop=1.0, *args):
-        sc = tmp_path / f"s{mode}.toml"
-        sc.write_text(SCENARIO.format(fmu=fmu, mode=mode, stop=stop, t_fail=T_FAIL))
-        out = tmp_path / f"out{mode}"
+        sc, out = _scenario(tmp_path, fmu, mode, stop)
         env = {**os.environ, "PYTHONFAULTHANDLER": "",
                "STEPCRASH_HANG_FILE": str(tmp_path / f"hanging{mode}")}
         proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out",
@@ -95,15 +121,10 @@ def wait_for_rows(proc, out, rows, limit=120.0):
     raise AssertionError(f"no {rows} rows in {csv} after {limit} s")
 
 
-@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
-@pytest.mark.parametrize("mode", sorted(CRASHES))
-def test_fmu_crash_in_dostep_is_a_crashed_run_with_every_row(start_run, mode, compiled):
-    """doStep from t = 0.499 evaluates the model at 0.5 = t_fail and dies there: exit
-    code 1, one line naming plant's fmi2DoStep at t = 0.499, status "crashed", and
-    the 500 rows t = 0, 0.001, ..., 0.499 (all of them: none lost in a buffer)."""
-    proc, out = start_run(mode, 1.0, "--set", f"simulation.compiled={str(compiled).lower()}")
-    stdout, err = proc.communicate(timeout=120)
-    assert proc.returncode == 1, err
+def check_crashed(code, stdout, err, out, mode):
+    """Exit code 1, one line naming plant's fmi2DoStep at t = 0.499, status "crashed",
+    and the 500 rows t = 0, 0.001, ..., 0.499 (all of them: none lost in a buffer)."""
+    assert code == 1, err
     message = f"plant: fmi2DoStep crashed ({CRASHES[mode]}) at t = 0.499"
     assert err == f"cosim: {message}; 500 rows kept in {out / 'result.csv'}\n"
     assert stdout == ""
@@ -117,12 +138,28 @@ def test_fmu_crash_in_dostep_is_a_crashed_run_with_every_row(start_run, mode, co
     assert meta["failure_time"] == 0.499 and "pid" not in meta
 
 
-def test_crash_during_initialization_names_the_call(start_run):
+@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
+@pytest.mark.parametrize("mode", sorted(CRASHES))
+def test_fmu_crash_in_dostep_is_a_crashed_run_with_every_row(run_here, mode, compiled):
+    """doStep from t = 0.499 evaluates the model at 0.5 = t_fail and dies there (each
+    way of dying, in the Python and the compiled loop): see :func:`check_crashed`."""
+    code, stdout, err, out = run_here(mode, 1.0, "--set",
+                                      f"simulation.compiled={str(compiled).lower()}")
+    check_crashed(code, stdout, err, out, mode)
+
+
+def test_fmu_crash_in_dostep_from_the_command_line(start_run):
+    """The same through the ``cosim`` command in a process of its own (SIGSEGV)."""
+    proc, out = start_run(1, 1.0)
+    stdout, err = proc.communicate(timeout=120)
+    check_crashed(proc.returncode, stdout, err, out, 1)
+
+
+def test_crash_during_initialization_names_the_call(run_here):
     """t_fail = 0: the model's first evaluation, in fmi2ExitInitializationMode, dies:
     the line names that call; the CSV holds its header and no row."""
-    proc, out = start_run(2, 1.0, "--set", "components.plant.parameters.t_fail=0")
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 1
+    code, _, err, out = run_here(2, 1.0, "--set", "components.plant.parameters.t_fail=0")
+    assert code == 1
     assert err == (f"cosim: plant: fmi2ExitInitializationMode crashed (SIGABRT) at t = 0; "
                    f"0 rows kept in {out / 'result.csv'}\n")
     assert (out / "result.csv").read_text() == '"time","src.y","plant.x"\n'
@@ -147,8 +184,9 @@ def test_signal_writes_the_partial_result(start_run, sig, code):
 
 
 def test_timeout_of_a_long_run(start_run):
-    # the Python loop: inside the limit there is then only the FMU's initialization, so
-    # that the 2 s leave many rows on a loaded machine too (the compiled loop's limit:
+    # the interpreted engine: inside the limit there is then no numba to load, only the
+    # FMU's initialization, so that the 2 s leave many rows on a loaded machine too (the
+    # compiled engine's limit:
     # tests/master/test_compiled_loop.py)
     proc, out = start_run(0, 1e4, "--timeout", "2", "--set", "simulation.compiled=false")
     _, err = proc.communicate(timeout=60)
@@ -204,7 +242,7 @@ def test_huge_run_streams_in_bounded_memory(build_test_fmu, tmp_path, stop):
                                   t_fail=1e300))
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-c", WRAPPER, sys.executable, "-m", "cosim.cli",
-                           "run", str(sc), "--out", str(out), "--no-plots", "--timeout", "2",
+                           "run", str(sc), "--out", str(out), "--no-plots", "--timeout", "1",
                            "--set", "simulation.compiled=false"],  # no numba load in the 2 s
                           capture_output=True, text=True, timeout=60)
     rc, maxrss_kb = map(int, proc.stdout.split()[-2:])
@@ -213,7 +251,7 @@ def test_huge_run_streams_in_bounded_memory(build_test_fmu, tmp_path, stop):
     rows = int(stop / H) + 1
     assert f"{rows} points x 3 columns) is streamed to {out / 'result.csv'} and not kept " \
            f"in memory" in proc.stderr
-    assert proc.stderr.splitlines()[-1].startswith("cosim: timeout after 2 s at t = ")
+    assert proc.stderr.splitlines()[-1].startswith("cosim: timeout after 1 s at t = ")
     data = check_rows(out)
     assert len(data) > 10 and json.loads((out / "result.json").read_text())["rows"] == len(data)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim import run_progress
+from cosim.results import run_progress
 
 DOC = {"simulation": {"stop": 2.0, "step": 1e-3},
        "components": {"src": {"source": "sine", "amplitude": 2.0, "frequency": 1.5}}}

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from cosim.fmu_component import FMUComponent
+from cosim.components.mock import MockComponent
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.mock import MockComponent
-from cosim.recording import RecordOptions
+from cosim.results.recording import RecordOptions
 
 A, B, X0, K = 1.5, 2.0, 1.0, 0.8
 H = 1e-3
@@ -60,7 +60,7 @@ def test_sampled_controller_zero_order_hold(build_test_fmu, period, delay):
 def test_delayed_controller_output_reaches_feedthrough_plant_at_once(build_test_fmu):
     """The output a delayed controller publishes at t_k is what a feedthrough consumer
     sees at t_k (y = g*u evaluated from the current input, not the previous one)."""
-    from cosim.sources import Expression
+    from cosim.components.sources import Expression
 
     plant = FMUComponent("plant", build_test_fmu("Feedthrough", 2), parameters={"g": 3.0})
     src = Expression("src", expression="1 + t")

@@ -31,7 +31,7 @@ fmu = "{fmu}"
 parameters = {{ a = 3.0, x0 = 0.25 }}
 
 [components.ctrl]
-class = "cosim.mock:MockComponent"
+class = "cosim.components.mock:MockComponent"
 sample_period = 0.0074
 parameters = {{ a = -1.0, b = 0.5 }}
 

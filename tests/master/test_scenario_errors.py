@@ -11,7 +11,7 @@ BASE = {
     "connections": '["src.y -> m.u"]',
     "simulation": "stop = 0.01\nstep = 0.001",
     "src": 'source = "constant"\nvalue = 2.0',
-    "m": 'class = "cosim.mock:MockComponent"\nparameters = { a = 2.0 }',
+    "m": 'class = "cosim.components.mock:MockComponent"\nparameters = { a = 2.0 }',
     "extra": "",
 }
 
@@ -28,7 +28,7 @@ CASES = [
     ("unknown top-level key", {"extra": "colour = 3"}, "colour", "3", ["unknown key 'colour'"]),
     ("unknown simulation key", {"simulation": "stop = 0.01\nstep = 0.001\nstpe = 1"},
      "simulation.stpe", "1", ["unknown key 'stpe'", "expected one of"]),
-    ("unknown component key", {"m": 'class = "cosim.mock:MockComponent"\nperiod = 0.1'},
+    ("unknown component key", {"m": 'class = "cosim.components.mock:MockComponent"\nperiod = 0.1'},
      "components.m.period", "0.1", ["unknown key 'period'"]),
     ("wrong type", {"simulation": 'stop = "ten"\nstep = 0.001'}, "simulation.stop", "'ten'",
      ["expected a number"]),
@@ -41,13 +41,13 @@ CASES = [
     ("input connected twice", {"connections": '["src.y -> m.u", "m.y -> m.u"]'},
      "connections[1]", "'m.y -> m.u'", ["connected twice"]),
     ("non-divisible period",
-     {"m": 'class = "cosim.mock:MockComponent"\nsample_period = 0.0025'},
+     {"m": 'class = "cosim.components.mock:MockComponent"\nsample_period = 0.0025'},
      "components.m.sample_period", "0.0025", ["not a whole multiple", "0.001"]),
     ("stop <= start", {"simulation": "start = 1.0\nstop = 1.0\nstep = 0.001"},
      "simulation.stop", "1.0", ["stop must be greater than start"]),
     ("bad expression", {"src": 'source = "expression"\nexpression = "__import__(\'os\')"'},
      "components.src.expression", None, ["not allowed"]),
-    ("unknown parameter", {"m": 'class = "cosim.mock:MockComponent"\nparameters = {gain=1}'},
+    ("unknown parameter", {"m": 'class = "cosim.components.mock:MockComponent"\nparameters = {gain=1}'},
      "components.m.parameters", None, ["unexpected keyword argument 'gain'"]),
     ("unknown class", {"m": 'class = "nowhere.module:Thing"'}, "components.m.class",
      "'nowhere.module:Thing'", ["cannot import module 'nowhere.module'"]),
@@ -88,7 +88,7 @@ def test_unconnected_input_without_start_value(tmp_path):
                              m='class = "tests_master_nostart:NoStartMock"'))
     # a component whose input has no start value: defined in a module written here
     (tmp_path / "tests_master_nostart.py").write_text(
-        "from cosim.mock import MockComponent\n"
+        "from cosim.components.mock import MockComponent\n"
         "class NoStartMock(MockComponent):\n"
         "    def __init__(self, name, **kw):\n"
         "        super().__init__(name, **kw)\n"

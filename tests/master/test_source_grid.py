@@ -1,4 +1,4 @@
-"""Sources on the whole communication grid (cosim.expression.evaluate_on_grid,
+"""Sources on the whole communication grid (cosim.expressions.expression.evaluate_on_grid,
 Source.outputs_on_grid, cosim.master.tables): bit for bit the values of the
 evaluation at each point, and the master's results unchanged by the tabulation."""
 
@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from cosim.components.mock import MockComponent
+from cosim.components.sources import Constant, Expression, Ramp, Sine, Source, Step, Table
 from cosim.errors import StepFailed
-from cosim.expression import compile_expression, evaluate_on_grid
+from cosim.expressions.expression import compile_expression, evaluate_on_grid
 from cosim.master import Connection, Master, MasterOptions
-from cosim.mock import MockComponent
-from cosim.sources import Constant, Expression, Ramp, Sine, Source, Step, Table
 
 H = 1e-3
 N = 4000

@@ -6,11 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from cosim import expression, sources
+from cosim.components import sources
+from cosim.components.sources import Constant, Expression, Ramp, Sine, Step, Table
 from cosim.errors import ConfigError
-from cosim.expression import compile_expression
+from cosim.expressions import expression
+from cosim.expressions.expression import compile_expression
 from cosim.scenario import overrides, schema
-from cosim.sources import Constant, Expression, Ramp, Sine, Step, Table
 
 
 def values(src, times):
@@ -125,8 +126,8 @@ def test_docstring_examples(module):
 
 def test_a_source_signal_info_follows_its_options_and_an_assigned_one_replaces_it():
     """signal_info is derived from unit / quantity; assigned (as on any Component) it
-    is the one the figures use (cosim.signals)."""
-    from cosim.signals import SignalInfo, component_signal_info
+    is the one the figures use (cosim.components.signals)."""
+    from cosim.components.signals import SignalInfo, component_signal_info
 
     src = Ramp("r", slope=2.0, unit="m", quantity="position")
     assert dict(src.signal_info) == {"y": {"quantity": "position", "symbol": "y", "unit": "m"}}

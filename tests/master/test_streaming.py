@@ -12,16 +12,16 @@ import pytest
 from fmpy.util import read_csv
 
 import cosim
-from cosim import recording, streaming
 from cosim.cli import main
+from cosim.components.sources import Constant, Expression
 from cosim.errors import ConfigError
-from cosim.fmu_component import FMUComponent
+from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
-from cosim.recording import RecordingTooLarge
-from cosim.results import write_csv
-from cosim.sources import Constant, Expression
-from cosim.streaming import ResultStream
-from cosim.watchdog import RunTimeout
+from cosim.results import recording, streaming
+from cosim.results.recording import RecordingTooLarge
+from cosim.results.run_result import write_csv
+from cosim.results.streaming import ResultStream
+from cosim.runtime.watchdog import RunTimeout
 
 H = 1e-3
 

@@ -1,4 +1,4 @@
-"""The supervisor (cosim.supervisor) and the breadcrumbs it reads (cosim.breadcrumbs):
+"""The supervisor (cosim.runtime.supervisor) and the breadcrumbs it reads (cosim.process.breadcrumbs):
 a value or an exception comes back from the child; a child ending without reporting
 (``os._exit(0)``) crashed; the rows of a streamed run in a crashing child reach the
 CSV whatever the recorder's mode (kept in memory, a ring of chunks, decimated);
@@ -18,7 +18,9 @@ import pytest
 from fmpy.util import read_csv
 
 import cosim
-from cosim import breadcrumbs, recording, streaming, supervisor
+from cosim.process import breadcrumbs
+from cosim.results import recording, streaming
+from cosim.runtime import supervisor
 
 H = 1e-3
 
@@ -129,7 +131,7 @@ def test_verbose_log_through_the_supervisor(build_test_fmu, tmp_path):
     assert lines[-1].startswith("cosim: plant: fmi2DoStep crashed (SIGABRT) at t = 0.499; ")
 
 
-CHILD_TTY = ("import os, sys; from cosim import supervisor; "
+CHILD_TTY = ("import os, sys; from cosim.runtime import supervisor; "
              "out = supervisor.run(lambda: (sys.stderr.isatty(), os.getpgrp() != os.getpid()));"
              "print(out.value)")
 
@@ -176,16 +178,28 @@ def test_ctrl_c_reaches_the_run_once(build_test_fmu, tmp_path):
     assert len(read_csv(out / "result.csv")) == meta["rows"] > 100
 
 
-PRELOAD = ("import sys; from cosim import supervisor; "
-           "before = 'cosim.master.compiled_points' in sys.modules; "
-           "supervisor.run(lambda: __import__('cosim.master.compiled_points') and None); "
-           "print(before, 'cosim.master.compiled_points' in sys.modules)")
+def _import(name):
+    __import__(name)
+    return 0
 
 
-def test_the_compiled_loop_loaded_by_a_child_is_loaded_for_the_next(tmp_path):
+def _command_importing(name):
+    return lambda args: _import(name)
+
+
+def test_the_compiled_loop_loaded_by_a_child_is_loaded_for_the_next(tmp_path, monkeypatch):
     """A sweep point's child that loaded numba and the compiled loop: the parent loads
-    them too, so that the next point's child inherits them (not 0.5 s of CPU each)."""
-    proc = subprocess.run([sys.executable, "-c", PRELOAD], capture_output=True, text=True,
-                          timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout == "False True\n"
+    them too, so that the next point's child inherits them (not 0.5 s of CPU each);
+    ``cosim run`` (:func:`supervisor.run_command`, no child follows) does not.  A module
+    of tmp_path stands for the compiled loop (this process may have loaded that one)."""
+    assert supervisor.PRELOAD == ("cosim.master.compiled_points",)
+    for name in ("preloaded_by_run", "not_preloaded_by_command"):
+        (tmp_path / f"{name}.py").write_text("VALUE = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(supervisor, "PRELOAD", ("preloaded_by_run", "not_preloaded_by_command"))
+    for name in supervisor.PRELOAD:
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    out = supervisor.run(_import, "preloaded_by_run")
+    assert out.returned and "preloaded_by_run" in sys.modules
+    code = supervisor.run_command(_command_importing("not_preloaded_by_command"), None)
+    assert code == 0 and "not_preloaded_by_command" not in sys.modules

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 
 import pytest
 
@@ -82,16 +80,17 @@ def scenario(tmp_path, how):
     return path
 
 
-def cosim_run(path, out, *args, timeout=300):
-    env = {**os.environ, "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    return subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(path), "--trust",
-                           "--out", str(out), "--no-plots", "--no-report", *args],
-                          capture_output=True, text=True, env=env, timeout=timeout)
+def cosim_run(cli, path, out, *args, timeout=300):
+    """``cosim run`` of ``path`` through ``cli`` (the ``cli_in_fork`` fixture: what the
+    command prints; the signal and timeout handling of a real ``cosim`` process:
+    tests/master/test_run_process.py)."""
+    return cli(["run", str(path), "--trust", "--out", str(out), "--no-plots", "--no-report",
+                *args], timeout=timeout)
 
 
-def test_interrupted_message(tmp_path):
+def test_interrupted_message(tmp_path, cli_in_fork):
     out = tmp_path / "out"
-    proc = cosim_run(scenario(tmp_path, "signal"), out)
+    proc = cosim_run(cli_in_fork, scenario(tmp_path, "signal"), out)
     assert proc.returncode == 130, proc.stderr
     assert proc.stderr == (f"cosim: interrupted by SIGINT at t = 1000.499 s; partial result "
                            f"(500 points) written to {out}\n")        # :g said 1000.5
@@ -99,9 +98,9 @@ def test_interrupted_message(tmp_path):
         "interrupted by SIGINT at t = 1000.499 s")
 
 
-def test_timeout_message(tmp_path):
+def test_timeout_message(tmp_path, cli_in_fork):
     out = tmp_path / "out"
-    proc = cosim_run(scenario(tmp_path, "hang"), out, "--timeout", "3")
+    proc = cosim_run(cli_in_fork, scenario(tmp_path, "hang"), out, "--timeout", "3")
     assert proc.returncode == 124, proc.stderr
     assert proc.stderr.startswith("cosim: timeout after 3 s at t = 1000.499 s; ")
 

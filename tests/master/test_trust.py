@@ -17,9 +17,9 @@ import pytest
 
 import cosim
 from cosim.cli import main
-from cosim.code_entries import scan
+from cosim.code.entries import scan
+from cosim.code.trust import Approval, require_trusted, store_path
 from cosim.errors import UntrustedCode
-from cosim.trust import Approval, require_trusted, store_path
 
 #: A controller whose import leaves a mark: refused means "never imported".
 EVIL = '''
@@ -201,7 +201,7 @@ def test_list_marks_changed_files(tmp_path, store, capsys):
 
 
 @pytest.mark.parametrize("cls", ["controllers.smc:SlidingModeController",
-                                 "cosim.mock:MockComponent"])
+                                 "cosim.components.mock:MockComponent"])
 def test_installed_module_classes_need_no_trust(tmp_path, store, cls):
     path = tmp_path / "s.toml"
     path.write_text(PLAIN.format(cls=cls).replace('connections = ["src.y -> ctrl.e"]', ""))
@@ -216,7 +216,7 @@ def test_installed_module_classes_need_no_trust(tmp_path, store, cls):
 
 def test_trust_of_a_file_without_code_or_not_toml(tmp_path, store, capsys):
     path = tmp_path / "s.toml"
-    path.write_text(PLAIN.format(cls="cosim.mock:MockComponent"))
+    path.write_text(PLAIN.format(cls="cosim.components.mock:MockComponent"))
     assert main(["trust", str(path)]) == 0
     assert capsys.readouterr().out == f"{path} loads no Python code from files: nothing to trust\n"
     path.write_text("[simulation\n")
@@ -239,7 +239,7 @@ def test_fmu_files_are_not_code_entries(tmp_path):
 
 def test_installed_module_class_runs_without_trust(tmp_path, store, capsys):
     path = tmp_path / "s.toml"
-    path.write_text(PLAIN.format(cls="cosim.mock:MockComponent").replace(
+    path.write_text(PLAIN.format(cls="cosim.components.mock:MockComponent").replace(
         '"src.y -> ctrl.e"', '"src.y -> ctrl.u"'))
     code, out = run(path, capsys)
     assert code == 0, out.err
@@ -297,7 +297,7 @@ def test_guard_refuses_code_not_checked(tmp_path):
 
 def test_set_on_the_command_line_is_the_users_own(tmp_path, store, capsys):
     path = tmp_path / "s.toml"
-    path.write_text(PLAIN.format(cls="cosim.mock:MockComponent").replace(
+    path.write_text(PLAIN.format(cls="cosim.components.mock:MockComponent").replace(
         '"src.y -> ctrl.e"', '"src.y -> ctrl.u"'))
     (tmp_path / "evil.py").write_text(EVIL)
     code, out = run(path, capsys, "--set", "components.ctrl.class=evil:X",
@@ -327,7 +327,7 @@ def test_store_location(monkeypatch, tmp_path):
 
 # ---------------------------------------------------------------------- sweeps
 def test_sweep_set_naming_code_is_refused(tmp_path, store, capsys):
-    scenario(tmp_path, PLAIN.format(cls="cosim.mock:MockComponent").replace(
+    scenario(tmp_path, PLAIN.format(cls="cosim.components.mock:MockComponent").replace(
         '"src.y -> ctrl.e"', '"src.y -> ctrl.u"'))
     sweep = tmp_path / "sw.toml"
     sweep.write_text(SWEEP.format(extra='set = { "components.ctrl.class" = "./evil.py:X", '
@@ -398,7 +398,8 @@ def test_pickled_scenario_runs_in_a_process_with_an_empty_store(tmp_path, store)
 
 
 def test_doctests():
-    from cosim import code_entries, references
+    from cosim.code import entries as code_entries
+    from cosim.code import references
 
     for module in (code_entries, references):
         result = doctest.testmod(module)

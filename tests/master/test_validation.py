@@ -10,16 +10,16 @@ import pytest
 
 import cosim.validation
 from cosim import load_scenario
-from cosim.effects import EffectConfig
 from cosim.errors import ConfigError
-from cosim.loops import LoopSolverOptions
 from cosim.master import Connection, MasterOptions, decimation_factor
-from cosim.recording import RecordOptions
+from cosim.master.effects import EffectConfig
+from cosim.master.loops import LoopSolverOptions
+from cosim.results.recording import RecordOptions
 from cosim.study.config import read_sweep_config
 from cosim.validation import Checker, closest, whole_multiple
 
 BASE = {"connections": '["src.y -> m.u"]', "simulation": "stop = 0.01\nstep = 0.001",
-        "src": 'source = "constant"\nvalue = 2.0', "m": 'class = "cosim.mock:MockComponent"',
+        "src": 'source = "constant"\nvalue = 2.0', "m": 'class = "cosim.components.mock:MockComponent"',
         "extra": ""}
 
 
@@ -62,22 +62,22 @@ SCENARIO_CASES = [
     ({"connections": '[{from = "src.y", to = "m.u", delay = 0.0015}]'},
      "connections[0].delay: the delay must be a whole multiple of the communication step "
      "(0.001) (got 0.0015)"),
-    ({"m": 'class = "cosim.mock:MockComponent"\nsample_period = 0.002\n'
+    ({"m": 'class = "cosim.components.mock:MockComponent"\nsample_period = 0.002\n'
            'computation_delay = true'},
      "components.m.computation_delay: expected an integer >= 0 (got True)"),
-    ({"m": 'class = "cosim.mock:MockComponent"\nsample_perod = 0.002'},
+    ({"m": 'class = "cosim.components.mock:MockComponent"\nsample_perod = 0.002'},
      "components.m.sample_perod: unknown key 'sample_perod'; expected one of: class, "
-     "parameters, sample_period, computation_delay, start, jitter, jitter_seed; did you "
-     "mean 'sample_period'? (got 0.002)"),
+     "parameters, sample_period, computation_delay, start, jitter, jitter_seed, timing; did "
+     "you mean 'sample_period'? (got 0.002)"),
     ({"m": 'fmu = "TwoMassContact"\nfmi_version = 4'},
-     "components.m.fmi_version: expected 2 or 3 (got 4)"),
+     "components.m.fmi_version: expected one of 1, 2, 3 (got 4)"),
     ({"m": 'fmu = "TwoMassContact"\nisolation = "thread"'},
      "components.m.isolation: expected \"none\" or \"process\" (got 'thread')"),
     ({"src": 'source = "sine"\nsample_period = 0'},
      "components.src.sample_period: expected a number > 0 (got 0)"),
     ({"src": 'source = "cosine"'},
      "components.src.source: expected one of \"constant\", \"step\", \"ramp\", \"sine\", "
-     "\"table\", \"expression\" (got 'cosine')"),
+     "\"table\", \"expression\", \"white_noise\" (got 'cosine')"),
 ]
 
 
@@ -98,7 +98,8 @@ METRIC = '[[metric]]\nname = "iae"\nkind = "iae"\nsignal = "plant.x"\n'
 SWEEP_CASES = [
     ("colour = 1\n" + HEAD + AXIS,
      "colour: unknown key 'colour'; expected one of: name, description, base, runner, "
-     "combine, save_runs, set, axis, derived, variant, metric, critical, plot (got 1)"),
+     "combine, save_runs, set, axis, derived, variant, metric, critical, plot, "
+     "replicates (got 1)"),
     (HEAD + '[[axis]]\nkey = "h"\nlgo = { start = 1, stop = 2, num = 3 }\n',
      "axis[0].lgo: unknown key 'lgo'; expected one of: key, values, log, linspace, group, "
      "name, labels; did you mean 'log'? (got {'start': 1, 'stop': 2, 'num': 3})"),

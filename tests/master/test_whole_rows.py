@@ -1,5 +1,5 @@
-"""Whole rows after kill -9 (cosim.whole_rows, re-exported by cosim.streaming): a torn
-last row is cut by the next reader (cosim plot, cosim.results.read_csv, a resumed sweep,
+"""Whole rows after kill -9 (cosim.results.whole_rows, re-exported by cosim.results.streaming): a torn
+last row is cut by the next reader (cosim plot, cosim.results.run_result.read_csv, a resumed sweep,
 a new run in the folder), result.json "running" of a dead run becomes "killed", and a
 file still being written is never changed."""
 
@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv as fmpy_read_csv
 
-import cosim.whole_rows
-from cosim import results, streaming
+import cosim.results.whole_rows
 from cosim.cli import main
-from cosim.streaming import ResultInUse, ResultStream, repair_csv, repair_run
+from cosim.results import run_result as results
+from cosim.results import streaming
+from cosim.results.streaming import ResultInUse, ResultStream, repair_csv, repair_run
 from cosim.study.points import saved_run_whole
 
 H = 1e-3
@@ -29,7 +30,7 @@ PAGE = 4096
 TORN_WRITER = """
 import os, signal, sys
 import numpy as np
-from cosim import streaming
+from cosim.results import streaming
 stream = streaming.ResultStream(sys.argv[1], metadata={"scenario": "torn"})
 stream.open(["a.x", "a.y"])
 t = np.arange(2000) * 1e-3
@@ -47,7 +48,7 @@ stream.append(1000, block[1000:])
 LIVE_WRITER = """
 import os, sys
 import numpy as np
-from cosim import streaming
+from cosim.results import streaming
 stream = streaming.ResultStream(sys.argv[1], metadata={"scenario": "live"})
 stream.open(["a.x"])
 t = np.arange(10) * 1e-3
@@ -82,7 +83,7 @@ def torn_folder(tmp_path):
 
 
 def test_docstring_example():
-    r = doctest.testmod(cosim.whole_rows)
+    r = doctest.testmod(cosim.results.whole_rows)
     assert r.attempted > 0 and r.failed == 0
 
 
@@ -109,7 +110,7 @@ def test_a_write_cut_by_sigkill_is_torn_and_cosim_plot_repairs_it(torn_folder, c
             f"({len(raw) - len(whole)} bytes) cut from result.csv") in err
     # the line docs/master.md quotes, with this run's numbers
     docs = (pathlib.Path(__file__).parents[2] / "docs" / "master.md").read_text()
-    quoted = re.search(r"`(WARNING cosim\.whole_rows: .*?)`", docs).group(1)
+    quoted = re.search(r"`(WARNING cosim\.results\.whole_rows: .*?)`", docs).group(1)
     pattern = re.sub(r"\\ out:", r"\\ .*:", re.sub(r"\d+(\\\.\d+)?", r"[0-9.]+",
                                                     re.escape(quoted)))
     assert re.fullmatch(pattern, err.strip()), (quoted, err)

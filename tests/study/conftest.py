@@ -1,4 +1,8 @@
-"""Fixtures of the study tests: sweep files over the analytic point function."""
+"""Fixtures of the study tests: sweep files over the analytic point function.
+
+The sweeps of ``loop_sweep`` and ``scenario_sweep`` have a ``[[plot]]`` (a PNG drawn at
+every run, about 0.5 s of CPU) unless the test module sets ``SWEEP_PLOTS = False`` (no
+test of it looks at the figures) or the test passes ``plot=False``."""
 
 import os
 import sys
@@ -56,15 +60,27 @@ def _importable_pointfns(monkeypatch):
     monkeypatch.setenv("CI", "1")  # no progress bar in tests
 
 
+def _plots_wanted(request) -> bool:
+    return getattr(request.module, "SWEEP_PLOTS", True)
+
+
+def _without_plots(text: str) -> str:
+    """The sweep file without its ``[[plot]]`` table (the last one of the templates)."""
+    return text[:text.index("[[plot]]")]
+
+
 @pytest.fixture
-def loop_sweep(tmp_path):
+def loop_sweep(tmp_path, request):
     """Write a sweep file of the integrator loop; returns its path."""
 
     def make(num=8, gains="[2.0, -1.0]", extra="", crit_metric="max_e_last5", crit_below=1e-3,
-             name="loop.toml"):
+             name="loop.toml", plot=None):
         path = tmp_path / name
-        path.write_text(textwrap.dedent(LOOP_SWEEP.format(
-            num=num, gains=gains, extra=extra, crit_metric=crit_metric, crit_below=crit_below)))
+        text = textwrap.dedent(LOOP_SWEEP.format(
+            num=num, gains=gains, extra=extra, crit_metric=crit_metric, crit_below=crit_below))
+        if not (_plots_wanted(request) if plot is None else plot):
+            text = _without_plots(text)
+        path.write_text(text)
         return path
 
     return make
@@ -110,16 +126,19 @@ metric = "max_e_last5"
 
 
 @pytest.fixture
-def scenario_sweep(tmp_path):
+def scenario_sweep(tmp_path, request):
     """Write a sweep over the Python-component scenario loop_scenario.toml; returns its path."""
 
     def make(periods="[0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.25]", bad=True, set="",
-             name="scenario_sweep.toml"):
+             name="scenario_sweep.toml", plot=None):
         (tmp_path / "loop_scenario.toml").write_text((HERE / "loop_scenario.toml").read_text())
         bad_variant = ('[[variant]]\nname = "bad"\n'
                        'set = { "components.ctrl.parameters.gain" = -1.0 }') if bad else ""
         path = tmp_path / name
-        path.write_text(SCENARIO_SWEEP.format(periods=periods, bad=bad_variant, set=set))
+        text = SCENARIO_SWEEP.format(periods=periods, bad=bad_variant, set=set)
+        if not (_plots_wanted(request) if plot is None else plot):
+            text = _without_plots(text)
+        path.write_text(text)
         return path
 
     return make

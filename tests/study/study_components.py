@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from cosim.component import Component
+from cosim.components.component import Component
 from cosim.errors import ConfigError
 
 

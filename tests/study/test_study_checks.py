@@ -18,6 +18,9 @@ from cosim.study.adapter import ScenarioRunner, load_base_scenario
 from cosim.study.check import check_sweep
 from cosim.study.reasons import MAX_CHARS, failure_text, frequent_reasons
 
+#: no test here looks at the sweeps' figures (tests/study/conftest.py)
+SWEEP_PLOTS = False
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 STEP_ERROR = HERE.parent / "master" / "models" / "StepError"
@@ -85,7 +88,7 @@ def test_typo_in_an_axis_key(sweep_file, capsys, tmp_path):
         f"cosim: error: {path}: axis[1].key: rejected by the base scenario "
         "loop_scenario.toml: components.ctrl.computation_dely: unknown key "
         "'computation_dely'; expected one of: class, parameters, sample_period, "
-        "computation_delay, start, jitter, jitter_seed; did you mean 'computation_delay'? "
+        "computation_delay, start, jitter, jitter_seed, timing; did you mean 'computation_delay'? "
         "(got 'components.ctrl.computation_dely')")
 
 

@@ -6,7 +6,7 @@ import importlib
 import pytest
 
 from cosim.cli import main as cosim_main
-from cosim.study import cli
+from cosim.cli import sweep as cli
 
 
 def _main(argv):

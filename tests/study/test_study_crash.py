@@ -1,6 +1,6 @@
 """Sweep points whose FMU crashes the process running them (a NULL dereference, an
 ``exit(0)`` inside doStep): serial and in a pool, each is a failed row whose reason
-names the call and the time (the point ran supervised, cosim.supervisor), stored like
+names the call and the time (the point ran supervised, cosim.runtime.supervisor), stored like
 other failures (a rerun reuses it and crashes nothing), and the other points are
 computed."""
 
@@ -14,6 +14,9 @@ from fmpy.util import read_csv
 
 from cosim.cli import main
 from fmus.build import build_fmu
+
+#: no test here looks at the sweeps' figures (tests/study/conftest.py)
+SWEEP_PLOTS = False
 
 MODELS = Path(__file__).resolve().parents[1] / "master" / "models"
 

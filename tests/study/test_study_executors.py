@@ -10,6 +10,9 @@ import pytest
 from cosim.study import load_sweep
 from cosim.study.executors import ProcessExecutor, SerialExecutor, make_executor
 
+#: no test here looks at the sweeps' figures (tests/study/conftest.py)
+SWEEP_PLOTS = False
+
 HERE = Path(__file__).resolve().parent
 
 OUTPUTS = ("summary.csv", "refinement.csv", "critical.json", "critical.csv")
@@ -17,13 +20,17 @@ OUTPUTS = ("summary.csv", "refinement.csv", "critical.json", "critical.csv")
 
 @pytest.fixture(scope="module")
 def dask_client():
-    """A real dask.distributed LocalCluster: 2 worker processes, 1 thread each."""
+    """A real dask.distributed LocalCluster: 2 worker processes, 1 thread each, forked
+    from this process (``distributed.worker.multiprocessing-method = "fork"``: a spawned
+    worker imports dask, numpy and cosim anew, about 2 s of CPU each)."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
     old = os.environ.get("PYTHONPATH")
     os.environ["PYTHONPATH"] = os.pathsep.join([str(HERE)] + sys.path)  # workers import helpers
     try:
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+        with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}), \
+                LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cluster, Client(cluster) as client:
             yield client
     finally:

@@ -1,8 +1,8 @@
-"""python -m cosim.gallery regenerates exactly the figures the docs embed.
+"""python -m cosim.cli.gallery regenerates exactly the figures the docs embed.
 
 - The gallery's entries write the figures that README.md and docs/*.md embed
   (``![...](figures/NAME)``), and docs/figures holds exactly those (no stale image).
-- A shortened gallery (0.05 s runs; the two studies on two sample periods, 7 s runs)
+- A shortened gallery (0.05 s runs; the studies on two sample periods, 7 s runs)
   writes every figure into the docs folder, removes a stale image there, and each figure
   has the axis labels and units the docs state (read from the matplotlib objects as they
   are saved).  The expected labels are written here from the documented units
@@ -18,7 +18,7 @@ import re
 import pytest
 from matplotlib.figure import Figure
 
-from cosim import gallery
+from cosim.cli import gallery
 
 ROOT = pathlib.Path(gallery.ROOT)
 DOCS_FIGURES = ROOT / "docs" / "figures"
@@ -49,6 +49,14 @@ LABELS = {
     "lian1998_study_max_e_q2.png": (H, ["max |e_q2|, last 6.28 s [m]"]),
     "lian1998_study_rms_e_lambda.png": (H, ["RMS of e_lambda, last 6.28 s [N/m]"]),
     "lian1998_study_rms_e_q2.png": (H, ["RMS of e_q2 [m]"]),
+    "robustness_two_loops.png": (TIME, ["q6 (SMC) [m]", "q6 (SMC + H-inf) [m]",
+                                        "u (SMC) [N]", "u (SMC + H-inf) [N]"]),
+    "robustness_jitter_max_q6_undisturbed.png": (H, ["max |q6|, last 5 s [m]"]),
+    "robustness_jitter_iae_disturbed.png": (H, ["IAE of q6 [m s]"]),
+    "robustness_dropouts_max_q6_undisturbed.png": (H, ["max |q6|, last 5 s [m]"]),
+    "robustness_dropouts_iae_disturbed.png": (H, ["IAE of q6 [m s]"]),
+    "robustness_cpu_max_q6_smc.png": (H, ["SMC loop: max |q6|, last 5 s [m]"]),
+    "robustness_cpu_max_q6_hinf.png": (H, ["SMC + H-inf loop: max |q6|, last 5 s [m]"]),
 }
 
 
@@ -188,3 +196,19 @@ def test_whole_gallery_produces_every_embedded_figure(drawn, tmp_path, capsys):
     for name in embedded:
         assert (docs / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     check_labels(embedded, drawn)
+
+
+def test_gallery_takes_sigint_even_when_it_was_ignored_at_start():
+    """A gallery started as ``cmd &`` (SIGINT ignored) still stops on Ctrl-C."""
+    import signal
+
+    from cosim.cli import gallery
+
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        assert gallery.main(["--list"]) == 0
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, before)

@@ -29,3 +29,47 @@ def test_sweep_result_in_a_notebook(loop_sweep, tmp_path):
         result.plot("nope")
     frame = result.to_pandas()
     assert list(frame.columns) == result.columns and len(frame) == 16
+
+
+def test_sweep_result_to_xarray(loop_sweep, tmp_path):
+    """The summary over the grid: dimensions variant x sample period x gain, the axes'
+    values as coordinates, each metric at its grid point (the table's numbers)."""
+    pytest.importorskip("xarray")
+    import math
+
+    from cosim.study.sweep import load_sweep
+
+    result = load_sweep(loop_sweep()).run(tmp_path / "out", workers=1, progress=False)
+    ds = result.to_xarray()
+    assert dict(ds.sizes) == {"variant": 1, "ctrl.sample_period": 8, "ctrl.gain": 2}
+    assert list(ds["ctrl.gain"].values) == [2.0, -1.0]
+    for row in result.rows:
+        point = ds.sel({"ctrl.sample_period": row["ctrl.sample_period"],
+                        "ctrl.gain": row["ctrl.gain"], "variant": row["variant"]})
+        assert str(point["status"].values) == row["status"]
+        for metric in ("iae", "max_e_last5"):
+            value = float(point[metric])
+            assert (math.isnan(value) if row[metric] is None or math.isnan(row[metric])
+                    else value == row[metric])
+    assert ds["diverged_time"].attrs["units"] == "s"
+    meets = [c for c in result.columns if c.startswith("meets_")]
+    assert meets and all(ds[c].dtype == bool for c in meets)
+    row = result.rows[0]
+    assert bool(ds[meets[0]].values.ravel()[0]) == bool(row[meets[0]])
+
+
+def test_zipped_axes_share_one_dimension(loop_sweep, tmp_path):
+    pytest.importorskip("xarray")
+    from cosim.study.sweep import load_sweep
+
+    path = loop_sweep(num=2, gains="[2.0, 1.0]")
+    text = path.read_text()
+    text = text[:text.index("[critical]")] + text[text.index("[[plot]]"):]   # no search
+    path.write_text(text.replace('key = "ctrl.gain"',
+                                             'key = "ctrl.gain"\ngroup = "g"').replace(
+        'key = "ctrl.sample_period"', 'key = "ctrl.sample_period"\ngroup = "g"'))
+    result = load_sweep(path).run(tmp_path / "out", workers=1, progress=False)
+    ds = result.to_xarray()
+    assert dict(ds.sizes) == {"variant": 1, "group:g": 2}
+    assert list(ds["ctrl.gain"].values) == [2.0, 1.0]
+    assert [float(v) for v in ds["iae"].values[0]] == [r["iae"] for r in result.rows]

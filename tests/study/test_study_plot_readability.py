@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim.plotting import figure_style, new_figure
-from cosim.signals import SignalInfo
+from cosim.components.signals import SignalInfo
+from cosim.results.plotting import figure_style, new_figure
 from cosim.study.config import MetricSpec
 from cosim.study.labels import metric_axis_label
 from cosim.study.plots import (
@@ -120,3 +120,36 @@ def test_title_is_the_sweeps_not_its_file_name(scenario_sweep, tmp_path):
     path.write_text('description = "P loop against its sample period"\n' + text)
     _, ax, _ = figure_of(path, tmp_path)
     assert ax.get_title() == "P loop against its sample period"
+
+
+def test_long_legend_entries_take_one_column_and_the_figure_keeps_its_width(tmp_path):
+    from PIL import Image
+
+    from cosim.results.plotting import save_figure
+    from cosim.study.plots import legend_columns
+
+    long = ["threshold smc_q6_1mm: max_q6_last5_smc < 0.001 with probability >= 0.9 "
+            "(95 % confidence)",
+            "critical h (smc_q6_1mm: max_q6_last5_smc < 0.001 with probability >= 0.9 "
+            "(95 % confidence))"]
+    short = ["critical h (q6_1mm: max_q6_last5 < 0.001)", "threshold q6_1mm"]
+    assert legend_columns(["smc", "hinf"] + short) == 2
+    assert legend_columns(["smc", "hinf"] + long) == 1
+
+    def saved_width(ncol):
+        """Width in inches of the PNG as saved (bbox "tight" grows it around the legend)."""
+        with figure_style():
+            fig = new_figure(6.5, 4.8)
+            ax = fig.subplots()
+            # five entries: the columns hold 3 and 2, a long one in each
+            for i, label in enumerate(["smc_first", "hinf_first"] + long
+                                      + ["95 % confidence interval of the mean (8 replicates)"]):
+                ax.plot([1, 2], [i, i + 1], label=label)
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=ncol,
+                      fontsize=7.5)
+            fig.tight_layout()
+        path = save_figure(fig, tmp_path / f"legend_{ncol}.png")
+        return Image.open(path).size[0] / 200.0       # savefig.dpi of cosim's style
+
+    assert saved_width(2) > 8.0                       # two columns: the legend is wider
+    assert saved_width(legend_columns(long)) < 6.6    # one column: the figure's own width

@@ -38,5 +38,5 @@ def test_sweep_plot_axes(scenario_sweep, tmp_path):
              + ax.get_xminorticklabels() + ax.get_yminorticklabels()]
     assert ticks and not any("10^" in t or "times" in t for t in ticks), ticks
     metric = next(m for m in result.config.metrics if m.name == "iae")
-    from cosim.signals import SignalInfo
+    from cosim.components.signals import SignalInfo
     assert metric_axis_label(metric, {"plant.x": SignalInfo("", "x", "m")}) == "IAE of (x - 1) [m s]"

@@ -5,6 +5,9 @@ import numpy as np
 from cosim.study import load_sweep, provenance
 from cosim.study import sweep as sweep_module
 
+#: no test here looks at the sweeps' figures (tests/study/conftest.py)
+SWEEP_PLOTS = False
+
 
 def test_fingerprint_hashes_the_sources(tmp_path, monkeypatch):
     pkg = tmp_path / "fakepkg"

@@ -15,6 +15,9 @@ from cosim.cli import main
 from cosim.errors import ConfigError
 from cosim.study import OutputLocked, load_sweep
 
+#: no test here looks at the sweeps' figures (tests/study/conftest.py)
+SWEEP_PLOTS = False
+
 
 def _run(sweep_file, out, workers=1):
     return load_sweep(sweep_file).run(out, workers=workers, progress=False)

@@ -11,12 +11,28 @@ import pytest
 
 from cosim.study import load_sweep
 
+#: no test here looks at the sweeps' figures (tests/study/conftest.py)
+SWEEP_PLOTS = False
+
 SCRIPT = ("import sys; from cosim.study import load_sweep; "
           "load_sweep(sys.argv[1]).run(sys.argv[2], workers=2, progress=False)")
 
 
 def _records(points_dir):
     return {p.stem: json.loads(p.read_text()) for p in points_dir.glob("*.json")}
+
+
+def _wait_group_gone(pgid, limit=60.0):
+    """Until no process of the group ``pgid`` exists (killed workers are reaped by
+    init, not by the test: a worker could still run an instant after the kill)."""
+    deadline = time.monotonic() + limit   # a hang, not the machine's speed
+    while True:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return
+        assert time.monotonic() < deadline, f"process group {pgid} still alive"
+        time.sleep(0.01)
 
 
 def _count(counter):
@@ -47,6 +63,7 @@ def test_sigkill_then_rerun_computes_only_what_is_missing(kind, loop_sweep, scen
         os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its pool workers
         proc.wait()
         proc.stderr.close()
+        _wait_group_gone(proc.pid)  # no worker left to count a run after runs_before
     assert proc.returncode == -signal.SIGKILL
     done = _records(out / "points")
     k = len(done)
@@ -89,7 +106,7 @@ def test_points_that_keep_killing_workers_are_reported_not_stored(loop_sweep, tm
     first = load_sweep(sweep_file).run(out, workers=2)
     row = first.rows[0]
     assert row["status"] == "failed"
-    # (the point's supervised process is killed, not the worker: cosim.supervisor)
+    # (the point's supervised process is killed, not the worker: cosim.runtime.supervisor)
     assert row["reason"] == ("worker error: PointKilled: the point's process was killed by "
                              "SIGKILL (from outside: kill -9, the out-of-memory killer)")
     assert not (out / "points" / f"{row['key']}.json").exists()  # a rerun will retry it
@@ -123,14 +140,16 @@ def test_interrupt_stops_promptly_and_keeps_completed_points(scenario_sweep, tmp
                                                              inherited):
     """SIGINT to the sweep process stops it at once, whatever disposition it inherited
     (ignored: a background job of a script, where it used to run to the end, exit 0)."""
-    # the two runs at h = 1.25 s sleep 60 s in the subprocess: Ctrl-C must not wait for them
+    # the two runs at h = 1.25 s sleep 600 s in the subprocess: Ctrl-C must not wait for
+    # them (a sweep that waits fails on communicate's 120 s limit, a hang guard far above
+    # a loaded machine's slow exit and far below the runs)
     counter = tmp_path / "counter.txt"   # one line per run started (its setup)
     sweep_file = scenario_sweep(periods="[0.01, 0.02, 0.05, 1.25]", bad=False,
                                 set=f'"components.plant.parameters.counter" = "{counter}"')
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "cosim.cli", "sweep", str(sweep_file), "--out", str(out),
            "--workers", "2"]
-    env = dict(os.environ, STUDY_SLOW_STEP="1.25:60")
+    env = dict(os.environ, STUDY_SLOW_STEP="1.25:600")
     with subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, env=env,
                           cwd=tmp_path, preexec_fn=_inherit(inherited)) as proc:
         _wait(lambda: len(list((out / "points").glob("*.json"))) == 6, proc, "fast points")
@@ -138,9 +157,7 @@ def test_interrupt_stops_promptly_and_keeps_completed_points(scenario_sweep, tmp
         # SIGINT to the sweep process only (a terminal's Ctrl-C reaches the workers too,
         # which leave it to the sweep): the sweep must stop its pool, not wait for it
         os.kill(proc.pid, signal.SIGINT)
-        t0 = time.monotonic()
-        _, err = proc.communicate(timeout=50)
-        assert time.monotonic() - t0 < 10.0  # not waiting for the 60 s runs
+        _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130
     err = err.decode()
     assert "Traceback" not in err

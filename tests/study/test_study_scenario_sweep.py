@@ -11,6 +11,9 @@ import pytest
 
 from cosim.study import load_sweep
 
+#: no test here looks at the sweeps' figures (tests/study/conftest.py)
+SWEEP_PLOTS = False
+
 LIMIT = 10.0  # divergence_limit of loop_scenario.toml
 
 

@@ -15,7 +15,11 @@ import pytest
 
 from cosim.study import load_sweep
 
+#: no test here looks at the sweeps' figures (tests/study/conftest.py)
+SWEEP_PLOTS = False
+
 LIMIT = 120.0   # a hang, not the machine's speed
+SLOW_RUN = 600   # seconds the slow runs sleep: a sweep that waits for them exceeds LIMIT
 
 
 def _ignore_sigint():
@@ -25,7 +29,8 @@ def _ignore_sigint():
 @pytest.fixture
 def start_sweep(scenario_sweep, tmp_path):
     """``start_sweep(inherit_ignored) -> (Popen, out, sweep_file)``: a sweep whose two
-    runs at h = 1.25 s sleep 60 s, with --workers 2."""
+    runs at h = 1.25 s sleep 600 s (far beyond :data:`LIMIT`: a sweep that waited for
+    them fails on the limit, whatever the machine's speed), with --workers 2."""
     sweep_file = scenario_sweep(periods="[0.01, 0.02, 0.05, 1.25]", bad=False)
     procs = []
 
@@ -35,7 +40,7 @@ def start_sweep(scenario_sweep, tmp_path):
                "--workers", "2", "--no-report"]
         proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE,
                                 stdout=subprocess.PIPE, text=True, cwd=tmp_path,
-                                env=dict(os.environ, STUDY_SLOW_STEP="1.25:60"),
+                                env=dict(os.environ, STUDY_SLOW_STEP=f"1.25:{SLOW_RUN}"),
                                 preexec_fn=_ignore_sigint if inherit_ignored else None)
         procs.append(proc)
         return proc, out, sweep_file
@@ -100,9 +105,7 @@ def test_a_second_sigint_ends_the_sweep_quietly(start_sweep, inherit_ignored):
     wait_until(lambda: stored(out)() == 6, proc, "the fast points stored")
     proc.send_signal(signal.SIGINT)
     proc.send_signal(signal.SIGINT)
-    t0 = time.monotonic()
-    _, err = proc.communicate(timeout=LIMIT)
-    assert time.monotonic() - t0 < 30.0   # not the 60 s runs
+    _, err = proc.communicate(timeout=LIMIT)   # not the SLOW_RUN s runs (> LIMIT)
     check_quiet_130(proc, err, max_lines=2)
     assert stored(out)() == 6
     again = load_sweep(sweep_file).run(out, workers=2, progress=False)  # the lock is free

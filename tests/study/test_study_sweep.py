@@ -9,6 +9,9 @@ import pytest
 
 from cosim.study import load_sweep
 
+#: the tests here look at no figure but one (plot=True; tests/study/conftest.py)
+SWEEP_PLOTS = False
+
 
 def _read(path):
     with open(path) as f:
@@ -64,7 +67,7 @@ def test_failing_and_diverging_points_are_recorded_and_others_complete(loop_swee
 
 def test_critical_period_on_known_threshold(loop_sweep, tmp_path):
     # metric "period" is h itself: the critical value is the threshold 0.05
-    result = load_sweep(loop_sweep(crit_metric="period", crit_below=0.05)).run(
+    result = load_sweep(loop_sweep(crit_metric="period", crit_below=0.05, plot=True)).run(
         tmp_path / "out", workers=1)
     good, bad = result.critical
     assert good["variant"] == "base" and good["others"] == {"ctrl.gain": 2.0}

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim import watchdog
 from cosim.cli import main
+from cosim.runtime import watchdog
 from fmus.build import build_cached
 
 MODELS = Path(__file__).resolve().parents[1] / "master" / "models"
@@ -19,7 +19,7 @@ connections = ["src.y -> plant.u"]
 [simulation]
 stop = 0.2
 step = 0.001
-compiled = false   # the Python loop: no numba load inside a point's limit
+compiled = false   # the interpreted engine: no numba load inside a point's limit
 [components.src]
 source = "constant"
 value = 2.0

@@ -106,6 +106,7 @@ class Tutorial:
         self.done = 0
         self.port = _free_port()
         self.background: list[subprocess.Popen] = []
+        self.stderr: dict[int, str] = {}  # block number -> what it wrote on stderr
         path = f"{self.venv / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}"
         self.env = {k: v for k, v in os.environ.items()
                     if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
@@ -156,6 +157,7 @@ class Tutorial:
                                  capture_output=True, text=True, timeout=300)
             assert res.returncode == 0, f"{line}\n{res.stdout}\n{res.stderr}"
             out.append(res.stdout)
+            self.stderr[self.done - 1] = self.stderr.get(self.done - 1, "") + res.stderr
         return "".join(out)
 
     def run_python(self, body: str, n: int) -> str:
@@ -165,6 +167,7 @@ class Tutorial:
                              env=self.env, capture_output=True, text=True, timeout=600)
         script.unlink()
         assert res.returncode == 0, f"{body}\n{res.stdout}\n{res.stderr}"
+        self.stderr[n] = self.stderr.get(n, "") + res.stderr
         return res.stdout
 
     def write_file(self, name: str, body: str) -> None:
@@ -288,3 +291,29 @@ def test_tutorial_dask_section(tutorial):
     local = (work / "out/pd_sweep/summary.csv").read_text()
     assert (work / "out/pd_sweep_dask/summary.csv").read_text() == local
     assert (work / "out/pd_sweep_local/summary.csv").read_text() == local
+    # the section stops what it starts: the scheduler and the workers have exited (the
+    # timeout only catches a hang) ...
+    for p in tutorial.background:
+        assert p.wait(timeout=120) == 0, p.args
+    # ... so no cluster of the page finds its port taken, also when the LocalCluster
+    # block runs a second time in the same folder
+    n = max(i for i, b in enumerate(tutorial.blocks) if "LocalCluster" in b["body"])
+    block = tutorial.blocks[n]
+    assert matches(block["expected"], tutorial.run_python(block["body"], n))
+    assert "already in use" not in "".join(tutorial.stderr.values()), tutorial.stderr
+
+
+def test_the_dask_section_stops_the_cluster_it_starts():
+    """Section 8 as written (cheap; the slow test above runs it): the scheduler and the
+    workers started in the background are shut down by the block's last line, through
+    the scheduler they were started on; the LocalCluster is closed by its `with`."""
+    section = [b for b in blocks() if b["section"] == 8]
+    sh = next(b["body"] for b in section if b["lang"] == "sh")
+    started = [line for line in sh.splitlines() if line.rstrip().endswith("&")]
+    assert [line.split()[:2] for line in started] == [["dask", "scheduler"], ["dask", "worker"]]
+    address = re.search(r"--port (\d+)", started[0]).group(1)
+    last = sh.strip().splitlines()[-1]
+    assert last == (f'python -c "from dask.distributed import Client; '
+                    f"Client('tcp://127.0.0.1:{address}').shutdown()\"")
+    code = next(b["body"] for b in section if b["lang"] == "python")
+    assert "with LocalCluster(" in code and "as cluster, Client(cluster) as client:" in code

@@ -1,0 +1,43 @@
+"""The child's side of a ``cosim`` command run in a fork of the test process
+(``tests/conftest.py``'s :func:`run_cli_in_fork`, ``test_progress_pty``'s pty runs):
+``cosim.cli.main(argv)`` as the ``cosim`` entry point runs it, then ``os._exit`` with
+its exit code, never returning into pytest's code."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from collections.abc import Callable
+from typing import NoReturn
+
+
+def exit_with_cli(argv: list[str], prepare: Callable[[], None]) -> NoReturn:
+    """Run ``cosim ARGV`` in this (forked) process on file descriptors 1 and 2 and end
+    the process with its exit code: an argparse exit keeps its code, an exception is
+    printed as Python prints it and gives 1, the streams are flushed first.
+    ``prepare()`` runs first (the child's descriptors, session, environment), under the
+    same guard: whatever it raises ends the child too."""
+    code = 70
+    try:
+        prepare()
+        sys.stdout = open(1, "w", closefd=False)
+        sys.stderr = open(2, "w", closefd=False)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        from cosim.cli import main
+
+        code = main(argv)
+    except SystemExit as exc:  # argparse: --help, usage errors
+        code = exc.code if isinstance(exc.code, int) else 1
+    except BaseException:  # noqa: BLE001 - a traceback, as Python prints it
+        import traceback
+
+        traceback.print_exc()
+        code = 1
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:  # noqa: BLE001
+                pass
+        os._exit(code)
