@@ -336,7 +336,7 @@ def _draw_trace(ax, t, y, style: str, name: str, look: dict, symbol: str) -> str
     return f"{symbol}: {what}, line = moving mean over {span:.2g} s"
 
 
-def save_figure(fig: Figure, path: str | pathlib.Path) -> pathlib.Path:
+def save_figure(fig: Figure, path: str | pathlib.Path, *, trim: bool = True) -> pathlib.Path:
     """Write ``fig`` to ``path`` (format from the suffix: PNG, PDF or SVG) in cosim's style.
 
     Parameters
@@ -345,6 +345,10 @@ def save_figure(fig: Figure, path: str | pathlib.Path) -> pathlib.Path:
         The figure.
     path : str or pathlib.Path
         Output file.
+    trim : bool
+        Crop the image to what is drawn (matplotlib's "tight" bounding box, one more
+        layout pass); ``False`` for a figure already laid out to fill its canvas (as
+        :func:`signal_figure` lays out its figures), saved at its own size.
 
     Returns
     -------
@@ -355,7 +359,7 @@ def save_figure(fig: Figure, path: str | pathlib.Path) -> pathlib.Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.is_symlink():  # replaced, not followed: its target is left as it was
         path.unlink()
-    with figure_style():
+    with figure_style(), matplotlib.rc_context({"savefig.bbox": "tight" if trim else None}):
         fig.savefig(path)
     return path
 
@@ -399,7 +403,7 @@ def plot_signals(results: Mapping[str, RunResult], panels: Sequence[Sequence[str
     """
     fig = signal_figure(results, panels, title=title, info=info, window=window,
                         styles=styles, runs=runs)
-    return save_figure(fig, path)
+    return save_figure(fig, path, trim=False)  # laid out by signal_figure
 
 
 def plot_scenario(plots, results: Mapping[str, RunResult], out_dir: str | pathlib.Path, *,
