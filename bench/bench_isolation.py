@@ -15,8 +15,9 @@ through the master (``Master.run``) five ways, side by side in this one process:
 - ``spin 100us``: the same with ``spin=1e-4`` (a fixed spin-then-block window);
 - ``old REV``: ``ProcessIsolated`` of git revision ``REV`` (default ``115ea41``, a
   pickled ``multiprocessing`` pipe), its ``cosim/fmi/isolation.py`` exported with
-  ``git archive`` (``bench/old_code.py``) and imported as ``cosim._isolation_old`` (its
-  relative imports are this tree's modules).
+  ``git archive`` (``bench/old_code.py``, ``import_module_at``) and imported as
+  ``cosim._isolation_old`` (its relative imports are this tree's modules, by their
+  current names).
 
 The repeats alternate between the five, best of ``--repeat``; set-up (fork, load,
 instantiate) is timed apart.  Printed per contender: microseconds per step (wall, and
@@ -34,7 +35,6 @@ are taken.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import pathlib
 import subprocess
@@ -51,20 +51,15 @@ from cosim.master import Connection, Master, MasterOptions
 from fmus.build import locate
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from old_code import export_revision  # noqa: E402
+from old_code import import_module_at  # noqa: E402
 
 OLD_REVISION = "115ea41"
 
 
 def load_old_isolation(rev: str, tmp: pathlib.Path):
     """``ProcessIsolated`` of revision ``rev``, imported as ``cosim._isolation_old``."""
-    export_revision(rev, tmp, ("cosim/fmi/isolation.py",))
-    spec = importlib.util.spec_from_file_location("cosim._isolation_old",
-                                                  tmp / "cosim" / "isolation.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module.ProcessIsolated
+    return import_module_at(rev, "cosim.fmi.isolation", "cosim._isolation_old",
+                            tmp).ProcessIsolated
 
 
 def _master(plant, stop: float, step: float) -> Master:

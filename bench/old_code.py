@@ -12,12 +12,14 @@ import importlib
 import importlib.util
 import io
 import pathlib
+import re
 import subprocess
 import sys
 import tarfile
 from types import ModuleType
 
-__all__ = ["ROOT", "resolve_revision", "export_revision", "import_package_as"]
+__all__ = ["ROOT", "resolve_revision", "export_revision", "import_package_as",
+           "import_module_at"]
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -91,3 +93,55 @@ def import_package_as(root: pathlib.Path, package: str, alias: str) -> ModuleTyp
     sys.modules[alias] = module
     spec.loader.exec_module(module)
     return module
+
+
+def import_module_at(rev: str, module: str, alias: str, dest: pathlib.Path) -> ModuleType:
+    """Import module ``module`` as it was at ``rev``, under the name ``alias``.
+
+    The module is looked up by its current dotted name and, for a module that moved into
+    a package since (``tools/relayout.py``'s table: ``cosim.isolation`` is
+    ``cosim.fmi.isolation`` now), by its former names; its relative imports are
+    rewritten to the current names of the modules they named, so that they resolve to
+    this tree's code.
+
+    Parameters
+    ----------
+    rev : str
+        The revision.
+    module : str
+        The module's current dotted name (``"cosim.fmi.isolation"``).
+    alias : str
+        Name to register it under in ``sys.modules``.
+    dest : pathlib.Path
+        Directory the file is exported into.
+
+    Returns
+    -------
+    types.ModuleType
+        The imported module.
+    """
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        from relayout import MOVES, map_module
+    finally:
+        sys.path.pop(0)
+    commit = resolve_revision(rev)
+    for name in [module, *(old for old, new in MOVES.items() if new == module)]:
+        path = name.replace(".", "/") + ".py"
+        known = subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{commit}:{path}"],
+                               capture_output=True)
+        if known.returncode == 0:
+            break
+    else:
+        raise SystemExit(f"{module} is not in revision {rev}")
+    export_revision(commit, dest, (path,))
+    package = name.rpartition(".")[0]
+    source = re.sub(r"^(\s*)from \.(\w+) import",
+                    lambda m: f"{m.group(1)}from {map_module(package + '.' + m.group(2))} import",
+                    (dest / path).read_text(), flags=re.MULTILINE)
+    spec = importlib.util.spec_from_loader(alias, loader=None, origin=str(dest / path))
+    imported = importlib.util.module_from_spec(spec)
+    imported.__file__ = str(dest / path)
+    sys.modules[alias] = imported
+    exec(compile(source, str(dest / path), "exec"), imported.__dict__)
+    return imported
