@@ -80,15 +80,11 @@ class Constant(Distribution):
         return self.value
 
 
-@dataclass(frozen=True)
-class Uniform(Distribution):
-    """Uniform on ``[low, high)`` (``Generator.uniform``)."""
+class _Interval(Distribution):
+    """A distribution whose bounds are its ``lo`` and ``hi`` fields (base class)."""
 
     lo: float
     hi: float
-
-    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        return rng.uniform(self.lo, self.hi, n)
 
     @property
     def low(self) -> float:
@@ -97,6 +93,17 @@ class Uniform(Distribution):
     @property
     def high(self) -> float:
         return self.hi
+
+
+@dataclass(frozen=True)
+class Uniform(_Interval):
+    """Uniform on ``[low, high)`` (``Generator.uniform``)."""
+
+    lo: float
+    hi: float
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        return rng.uniform(self.lo, self.hi, n)
 
 
 @dataclass(frozen=True)
@@ -120,7 +127,7 @@ class Pmf(Distribution):
 
 
 @dataclass(frozen=True)
-class TruncatedNormal(Distribution):
+class TruncatedNormal(_Interval):
     """A normal distribution ``N(mean, std^2)`` truncated to ``[lo, hi]``."""
 
     mean: float
@@ -134,14 +141,6 @@ class TruncatedNormal(Distribution):
         a, b = (self.lo - self.mean) / self.std, (self.hi - self.mean) / self.std
         return np.asarray(stats.truncnorm.rvs(a, b, loc=self.mean, scale=self.std, size=n,
                                               random_state=rng), dtype=float)
-
-    @property
-    def low(self) -> float:
-        return self.lo
-
-    @property
-    def high(self) -> float:
-        return self.hi
 
 
 @dataclass(frozen=True)
