@@ -5,7 +5,6 @@ and the exact analytic solution of a delay inside the communication step."""
 
 from __future__ import annotations
 
-import math
 import pathlib
 
 import numpy as np
@@ -27,6 +26,7 @@ from cosim.timing import (
 from cosim.timing.distributions import Constant, Uniform
 from fmus.build import build_cached
 from python_loop_reference import python_loop_result
+from timing_components import analytic_delayed_loop
 
 numba = pytest.importorskip("numba")
 
@@ -124,22 +124,6 @@ def assert_same(a, b):
         np.testing.assert_array_equal(a.data[name], b.data[name], err_msg=name)
 
 
-def analytic_delayed_loop(T, d, n, a=1.0, b=1.0, x0=1.0):
-    """``x(t_k)`` of ``dx/dt = -a x + b u``, ``u = -K x(t_k)`` acting over
-    ``[t_k + d, t_{k+1} + d)`` (``u = 0`` before ``d``), exactly."""
-    def free(x, u, h):
-        e = math.exp(-a * h)
-        return e * x + b / a * (1 - e) * u
-
-    x, u_old, out = x0, 0.0, [x0]
-    for _ in range(n):
-        u_new = -K * x
-        x = free(free(x, u_old, d), u_new, T - d)
-        u_old = u_new
-        out.append(x)
-    return np.array(out)
-
-
 @pytest.mark.parametrize("fmi_version", [2, 3])
 def test_delay_inside_the_step_compiled_is_exact(linear_ode_fmu, linear_ode_fmu3,
                                                  fmi_version):
@@ -150,7 +134,7 @@ def test_delay_inside_the_step_compiled_is_exact(linear_ode_fmu, linear_ode_fmu3
     timing = TimingConfig({"ctrl0": TimingOptions(delay=Constant(0.0037))})
     a, b = run_both(lambda: loops(fmu), timing, step=0.01)
     assert_same(a, b)
-    np.testing.assert_allclose(a.data["plant0.x"], analytic_delayed_loop(0.01, 0.0037, 100),
+    np.testing.assert_allclose(a.data["plant0.x"], analytic_delayed_loop(0.01, 0.0037, 100, k=K),
                                rtol=1e-7, atol=1e-9)
 
 

@@ -6,7 +6,6 @@ the seed, rollback, the Python loop's reason, the scenario keys and the command 
 from __future__ import annotations
 
 import logging
-import math
 import os
 import subprocess
 import sys
@@ -20,7 +19,12 @@ from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, MasterOptions
 from cosim.timing import LossModel, TimingConfig, TimingOptions
 from cosim.timing.distributions import Constant, Pmf, Uniform
-from timing_components import FirstOrderPlant, Proportional, scenario_text
+from timing_components import (
+    FirstOrderPlant,
+    Proportional,
+    analytic_delayed_loop,
+    scenario_text,
+)
 
 CONNS = [Connection("plant", "x", "ctrl", "x"), Connection("ctrl", "u", "plant", "u")]
 K = 2.0   # u = -K x
@@ -33,23 +37,6 @@ def fmu_loop(fmu, *, period, step, stop, timing=None, computation_delay=None):
                      timing=None if timing is None else TimingConfig({"ctrl": timing}),
                      computation_delay=computation_delay)
     return m
-
-
-def analytic_delayed_loop(T: float, d: float, n: int, a=1.0, b=1.0, x0=1.0) -> np.ndarray:
-    """``x(t_k)`` of ``dx/dt = -a x + b u`` with ``u = -K x(t_k)`` acting over
-    ``[t_k + d, t_{k+1} + d)`` (``0 <= d < T``; ``u = 0`` before ``d``), exactly."""
-
-    def free(x, u, h):
-        e = math.exp(-a * h)
-        return e * x + b / a * (1 - e) * u
-
-    x, u_old, out = x0, 0.0, [x0]
-    for _ in range(n):
-        u_new = -K * x
-        x = free(free(x, u_old, d), u_new, T - d)
-        u_old = u_new
-        out.append(x)
-    return np.array(out)
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])
@@ -66,11 +53,11 @@ def test_delay_inside_the_step_splits_a_variable_step_fmu_exactly(linear_ode_fmu
         "ctrl: the steps of plant are split at its actuation instants between "
         "communication points"]
     x = m.run().data["plant.x"]
-    ref = analytic_delayed_loop(T, d, 100)
+    ref = analytic_delayed_loop(T, d, 100, k=K)
     # the FMU's own solver: rel_tol 1e-8, abs_tol 1e-10
     np.testing.assert_allclose(x, ref, rtol=1e-7, atol=1e-9)
     # a delay of a whole step (the rounded one) is a different answer, far outside that
-    assert np.abs(analytic_delayed_loop(T, 0.0, 100)[1:] - ref[1:]).max() > 1e-3
+    assert np.abs(analytic_delayed_loop(T, 0.0, 100, k=K)[1:] - ref[1:]).max() > 1e-3
 
 
 @pytest.mark.parametrize("rule, d, rounded", [("next", 0.0032, 0.004),
@@ -91,7 +78,7 @@ def test_delay_rounded_on_a_plant_without_variable_steps(caplog, rule, d, rounde
     assert "'plant' cannot take variable communication steps" in msgs[0]
     x = m.run().data["plant.x"]
     assert all(h == pytest.approx(H, abs=1e-15) for _, h, _ in plant.steps)   # never split
-    np.testing.assert_allclose(x[::10], analytic_delayed_loop(T, rounded, 50), rtol=1e-12,
+    np.testing.assert_allclose(x[::10], analytic_delayed_loop(T, rounded, 50, k=K), rtol=1e-12,
                                atol=1e-14)
     s = m.timing_schedules["ctrl"]
     np.testing.assert_allclose(s.applied_time - s.sample_time, rounded, atol=1e-12)
@@ -287,9 +274,9 @@ def test_fmu_without_variable_steps_gets_rounded_actuation_instants(linear_ode_f
         "communication steps (canHandleVariableCommunicationStepSize is false)"]
     assert caplog.records[0].levelno == logging.WARNING
     x = m.run().data["plant.x"]
-    np.testing.assert_allclose(x[::5], analytic_delayed_loop(T, 0.004, 50), rtol=1e-7,
+    np.testing.assert_allclose(x[::5], analytic_delayed_loop(T, 0.004, 50, k=K), rtol=1e-7,
                                atol=1e-9)
-    assert np.abs(x[::5] - analytic_delayed_loop(T, d, 50)).max() > 1e-4   # not the exact one
+    assert np.abs(x[::5] - analytic_delayed_loop(T, d, 50, k=K)).max() > 1e-4   # not the exact one
 
 
 def test_jacobi_ordering_rounds_the_instants_and_says_why(caplog):

@@ -91,6 +91,26 @@ class Proportional(Component):
         del self.instants[n:], self.received[n:]
 
 
+def analytic_delayed_loop(T: float, d: float, n: int, a: float = 1.0, b: float = 1.0,
+                          x0: float = 1.0, *, k: float) -> np.ndarray:
+    """``x(t_k)`` of ``dx/dt = -a x + b u`` with ``u = -k x(t_k)`` acting over
+    ``[t_k + d, t_{k+1} + d)`` (``0 <= d < T``; ``u = 0`` before ``d``), exactly: the
+    reference of the loop of :class:`FirstOrderPlant` (or the LinearODE FMU) and a
+    proportional controller of gain ``k`` sampling every ``T`` with a delay ``d``."""
+
+    def free(x, u, h):
+        e = math.exp(-a * h)
+        return e * x + b / a * (1 - e) * u
+
+    x, u_old, out = x0, 0.0, [x0]
+    for _ in range(n):
+        u_new = -k * x
+        x = free(free(x, u_old, d), u_new, T - d)
+        u_old = u_new
+        out.append(x)
+    return np.array(out)
+
+
 HERE = __import__("pathlib").Path(__file__).parent
 
 
