@@ -212,6 +212,47 @@ class Checker:
             if name not in table:
                 raise self.error(f"missing key {name!r}", f"{where}.{name}" if where else name)
 
+    def tagged_table(self, value: Any, key: str, tag: str,
+                     kinds: Mapping[str, tuple[tuple[str, ...], tuple[str, ...]]],
+                     *, excluded: Iterable[str] = ()) -> tuple[dict, str]:
+        """A table whose key ``tag`` names its kind (``{distribution = "uniform", ...}``),
+        with the keys of that kind: none unknown, the required ones given.
+
+        Parameters
+        ----------
+        value : object
+            The table as written.
+        key : str
+            Its dotted key.
+        tag : str
+            The key that names the kind (``"distribution"``, ``"model"``).
+        kinds : mapping
+            Kind -> (required keys, optional keys), in the order the messages list them.
+        excluded : iterable of str, optional
+            Optional keys this table may not have.
+
+        Returns
+        -------
+        tuple of (dict, str)
+            The table and its kind.
+
+        Raises
+        ------
+        ConfigError
+            Not a table, no ``tag`` (``missing key 'model' (one of: ...)``), an unknown
+            kind, an unknown key or a missing required one.
+        """
+        t = self.table(value, key)
+        if tag not in t:
+            raise self.error(f"missing key {tag!r} (one of: {', '.join(kinds)})",
+                             f"{key}.{tag}")
+        kind = self.choice(t[tag], f"{key}.{tag}", tuple(kinds))
+        required, optional = kinds[kind]
+        excluded = tuple(excluded)
+        self.keys(t, (tag, *required, *(k for k in optional if k not in excluded)), key)
+        self.require(t, required, key)
+        return t, kind
+
     def fields(self, table: Mapping, specs: Mapping[str, Any], where: str,
                required: Iterable[str] = ()) -> dict[str, Any]:
         """Check a table against field specs: no unknown key, the required ones given,
@@ -258,6 +299,13 @@ class Checker:
         if minimum is not None and not x >= minimum:
             raise self.error(f"expected a number >= {minimum:g}", key, value)
         return x
+
+    def probability(self, value: Any, key: str) -> float:
+        """A number in ``[0, 1]``."""
+        p = self.number(value, key)
+        if not 0.0 <= p <= 1.0:
+            raise self.error("expected a probability in [0, 1]", key, value)
+        return p
 
     def integer(self, value: Any, key: str, *, minimum: int) -> int:
         """An integer ``>= minimum`` (``true``/``false`` are not integers)."""

@@ -262,14 +262,7 @@ def parse_distribution(c: Checker, value: Any, key: str, base_dir: pathlib.Path 
         missing or unknown key, a value below ``minimum``, probabilities that are not in
         [0, 1] or do not sum to 1, ``low > high``, a missing empirical file.
     """
-    t = c.table(value, key)
-    if "distribution" not in t:
-        raise c.error(f"missing key 'distribution' (one of: {', '.join(DISTRIBUTIONS)})",
-                      f"{key}.distribution")
-    kind = c.choice(t["distribution"], f"{key}.distribution", tuple(DISTRIBUTIONS))
-    required, optional = DISTRIBUTIONS[kind]
-    c.keys(t, ("distribution", *required, *optional), key)
-    c.require(t, required, key)
+    t, kind = c.tagged_table(value, key, "distribution", DISTRIBUTIONS)
     at_least = (lambda x, k: _at_least(c, x, k, minimum))
     if kind == "constant":
         return Constant(at_least(t["value"], f"{key}.value"))
@@ -284,9 +277,7 @@ def parse_distribution(c: Checker, value: Any, key: str, base_dir: pathlib.Path 
         for j, v in enumerate(values):
             at_least(v, f"{key}.values[{j}]")
         for j, p in enumerate(probs):
-            if not 0.0 <= p <= 1.0:
-                raise c.error("expected a probability in [0, 1]", f"{key}.probabilities[{j}]",
-                              p)
+            c.probability(p, f"{key}.probabilities[{j}]")
         if len(values) != len(probs) or not values:
             raise c.error(f"expected as many probabilities as values ({len(values)})",
                           f"{key}.probabilities", t["probabilities"])

@@ -220,17 +220,9 @@ def parse_loss(c: Checker, value: Any, key: str, *, on_loss: bool = True) -> Los
         An unknown model or key, a probability outside [0, 1], ``mean_burst < 1``, both
         ``p_bg`` and ``mean_burst`` or neither, a chain that never leaves the bad state.
     """
-    t = c.table(value, key)
-    if "model" not in t:
-        raise c.error(f"missing key 'model' (one of: {', '.join(LOSS_MODELS)})",
-                      f"{key}.model")
-    model = c.choice(t["model"], f"{key}.model", tuple(LOSS_MODELS))
-    required, optional = LOSS_MODELS[model]
-    if not on_loss:
-        optional = tuple(k for k in optional if k != "on_loss")
-    c.keys(t, ("model", *required, *optional), key)
-    c.require(t, required, key)
-    prob = {k: _probability(c, t[k], f"{key}.{k}") for k in
+    t, model = c.tagged_table(value, key, "model", LOSS_MODELS,
+                              excluded=() if on_loss else ("on_loss",))
+    prob = {k: c.probability(t[k], f"{key}.{k}") for k in
             ("p", "p_gb", "p_bg", "loss_good", "loss_bad") if k in t}
     on_loss = c.choice(t.get("on_loss", "hold"), f"{key}.on_loss", ON_LOSS)
     if model == "bernoulli":
@@ -247,13 +239,6 @@ def parse_loss(c: Checker, value: Any, key: str, *, on_loss: bool = True) -> Los
     return LossModel("gilbert-elliott", p_gb=prob["p_gb"], p_bg=prob["p_bg"],
                      loss_good=prob.get("loss_good", 0.0), loss_bad=prob.get("loss_bad", 1.0),
                      on_loss=on_loss)
-
-
-def _probability(c: Checker, x: Any, key: str) -> float:
-    p = c.number(x, key)
-    if not 0.0 <= p <= 1.0:
-        raise c.error("expected a probability in [0, 1]", key, x)
-    return p
 
 
 def parse_timing(c: Checker, value: Any, key: str,

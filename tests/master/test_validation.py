@@ -239,5 +239,41 @@ def test_checker_fields_names_the_file_and_the_key():
     assert str(info.value) == "f.toml: t.n: expected an integer >= 1 (got 0)"
 
 
+KINDS = {"uniform": (("low", "high"), ()), "bernoulli": (("p",), ("on_loss",))}
+
+
+@pytest.mark.parametrize("table, excluded, message", [
+    ({"low": 0}, (), "f.toml: t.kind: missing key 'kind' (one of: uniform, bernoulli)"),
+    ({"kind": "normal"}, (), "f.toml: t.kind: expected \"uniform\" or \"bernoulli\" (got 'normal')"),
+    ({"kind": "uniform", "low": 0, "hihg": 1}, (),
+     "f.toml: t.hihg: unknown key 'hihg'; expected one of: kind, low, high; did you mean "
+     "'high'? (got 1)"),
+    ({"kind": "uniform", "low": 0}, (), "f.toml: t.high: missing key 'high'"),
+    ({"kind": "bernoulli", "p": 0.1, "on_loss": "hold"}, ("on_loss",),
+     "f.toml: t.on_loss: unknown key 'on_loss'; expected one of: kind, p (got 'hold')"),
+])
+def test_checker_tagged_table_names_the_kinds_and_the_keys(table, excluded, message):
+    with pytest.raises(ConfigError) as info:
+        Checker("f.toml").tagged_table(table, "t", "kind", KINDS, excluded=excluded)
+    assert str(info.value) == message
+
+
+def test_checker_tagged_table_returns_the_table_and_its_kind():
+    t = {"kind": "bernoulli", "p": 0.1, "on_loss": "hold"}
+    assert Checker().tagged_table(t, "t", "kind", KINDS) == (t, "bernoulli")
+
+
+@pytest.mark.parametrize("value, message", [
+    (1.5, "t.p: expected a probability in [0, 1] (got 1.5)"),
+    (-0.0001, "t.p: expected a probability in [0, 1] (got -0.0001)"),
+    ("0.5", "t.p: expected a number (got '0.5')"),
+])
+def test_checker_probability(value, message):
+    assert Checker().probability(0, "t.p") == 0.0 and Checker().probability(1, "t.p") == 1.0
+    with pytest.raises(ConfigError) as info:
+        Checker().probability(value, "t.p")
+    assert str(info.value) == message
+
+
 def test_module_examples():
     assert doctest.testmod(cosim.validation).failed == 0
