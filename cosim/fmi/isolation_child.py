@@ -273,6 +273,13 @@ def serve(component, shared, wake_in: int, wake_out: int, spin=ADAPTIVE) -> None
             wake(wake_out)
         replied = clock()
 
+    def write_outputs() -> None:
+        """The component's outputs into the shared block."""
+        if into is not None:
+            into(outputs)
+        else:
+            outputs[:] = component.evaluate()
+
     replied = clock()
     while True:
         hit = _await_request(control, seen, wake_in, window)
@@ -287,18 +294,12 @@ def serve(component, shared, wake_in: int, wake_out: int, spin=ADAPTIVE) -> None
                 component.set_inputs(inputs)
                 component.step(time, float(header[1]))
                 if op == STEP_AND_OUTPUTS:
-                    if into is not None:
-                        into(outputs)
-                    else:
-                        outputs[:] = component.evaluate()
+                    write_outputs()
                 answer(OK)
                 continue
             if op == EVALUATE:
                 component.set_inputs(inputs)
-                if into is not None:
-                    into(outputs)
-                else:
-                    outputs[:] = component.evaluate()
+                write_outputs()
                 answer(OK)
                 continue
             if op != MESSAGE:  # pragma: no cover - a bug of the parent
