@@ -1,10 +1,9 @@
 """Public API of cosim (master part): explicit __all__, docstrings present, numpydoc
-Parameters on every public function that takes any."""
-
-import importlib
-import inspect
+Parameters on every public function that takes any (the rules of tests/api_docs.py)."""
 
 import pytest
+
+from api_docs import assert_public_names_documented
 
 MODULES = [
     "cosim", "cosim.errors", "cosim.validation", "cosim.atomic",
@@ -35,18 +34,4 @@ MODULES = [
 
 @pytest.mark.parametrize("name", MODULES)
 def test_public_names_documented(name):
-    module = importlib.import_module(name)
-    assert module.__doc__ and module.__doc__.strip()
-    assert isinstance(module.__all__, list)
-    for attr in module.__all__:
-        obj = getattr(module, attr)
-        if inspect.isclass(obj) or inspect.isfunction(obj):
-            assert obj.__doc__ and obj.__doc__.strip(), f"{name}.{attr} has no docstring"
-            if inspect.isfunction(obj) and inspect.signature(obj).parameters:
-                assert "Parameters\n----------" in inspect.getdoc(obj), \
-                    f"{name}.{attr}: no numpydoc Parameters section"
-            if inspect.isclass(obj):
-                for meth_name, meth in vars(obj).items():
-                    if inspect.isfunction(meth) and not meth_name.startswith("_"):
-                        doc = inspect.getdoc(getattr(obj, meth_name))
-                        assert doc, f"{name}.{attr}.{meth_name} has no docstring"
+    assert_public_names_documented(name)

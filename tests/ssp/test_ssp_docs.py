@@ -5,13 +5,12 @@ raises, and the examples of docs/ssp.md are the commands and functions that exis
 from __future__ import annotations
 
 import ast
-import importlib
-import inspect
 import pathlib
 import re
 
 import pytest
 
+from api_docs import assert_public_names_documented
 from cosim.cli import build_parser
 from ssp_systems import pack, write_loop
 
@@ -89,19 +88,5 @@ SSP_MODULES = ["cosim.ssp", "cosim.ssp.read", "cosim.scenario.ssp_export", "cosi
 
 @pytest.mark.parametrize("name", SSP_MODULES)
 def test_public_names_documented(name):
-    """As tests/master/test_api_docs.py: ``__all__``, docstrings, numpydoc Parameters."""
-    module = importlib.import_module(name)
-    assert module.__doc__ and module.__doc__.strip()
-    assert isinstance(module.__all__, list)
-    for attr in module.__all__:
-        obj = getattr(module, attr)
-        if inspect.isclass(obj) or inspect.isfunction(obj):
-            assert obj.__doc__ and obj.__doc__.strip(), f"{name}.{attr} has no docstring"
-            if inspect.isfunction(obj) and inspect.signature(obj).parameters:
-                assert "Parameters\n----------" in inspect.getdoc(obj), \
-                    f"{name}.{attr}: no numpydoc Parameters section"
-            if inspect.isclass(obj):
-                for meth_name, meth in vars(obj).items():
-                    if inspect.isfunction(meth) and not meth_name.startswith("_"):
-                        assert inspect.getdoc(getattr(obj, meth_name)), \
-                            f"{name}.{attr}.{meth_name} has no docstring"
+    """The rules of tests/api_docs.py: ``__all__``, docstrings, numpydoc Parameters."""
+    assert_public_names_documented(name)
