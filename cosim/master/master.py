@@ -165,14 +165,12 @@ class Master:
         self._stream = stream
 
     def recorded_signals(self) -> tuple[str, ...]:
-        """The recorded columns after ``time``.
+        """The recorded columns after ``time``
+        (:func:`~cosim.master.columns.recorded_signals` of this master's plan).
 
         Returns
         -------
         tuple of str
-            ``recording.signals`` (an FMI 3 array's name alone stands for its elements
-            ``name[i,j]``, row-major), else every output but the String and Binary ones
-            (recorded when named: they make the CSV unreadable by ``fmpy.util.read_csv``).
         """
         return recorded_signals(self.components, self._plan, self.options)
 
