@@ -8,7 +8,6 @@ from __future__ import annotations
 import logging
 import re
 import tomllib
-import zipfile
 
 import fmpy
 import numpy as np
@@ -21,23 +20,12 @@ from cosim.fmi.fmu_component import FMUComponent
 from cosim.fmi.fmu_description import load_fmu_info
 from cosim.fmi.fmu_me import MEComponent
 from cosim.master import Connection, Master, MasterOptions
+from fmu_edits import edit_description
 
 #: ArrayState's equations, written again here: der(x) = A x + B u, x(0) = x0
 A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-6.0, -11.0, -6.0]])
 B = np.array([0.0, 0.0, 1.0])
 X0 = np.array([1.0, 0.0, 0.0])
-
-
-def _edit_description(src, dst, edit):
-    """Copy the FMU ``src`` to ``dst`` with ``edit(text) -> text`` applied to its model
-    description (the binary unchanged)."""
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = edit(data.decode()).encode()
-            zout.writestr(item, data)
-    return dst
 
 
 def test_array_state_model_exchange_matches_fmpy_solve_ivp_and_the_exact_solution(
@@ -122,7 +110,7 @@ def test_a_structural_parameter_takes_its_start_value_only(conformance_fmu, tmp_
                             'causality="structuralParameter" variability="fixed" start="2"')
         return text.replace('start="1 0 0"', 'start="1 0"')
 
-    p = FMUComponent("p", _edit_description(path, tmp_path / "two.fmu", two))
+    p = FMUComponent("p", edit_description(path, tmp_path / "two.fmu", two))
     assert p.input_names == ("u[1]", "u[2]")
     with pytest.raises(FMULoadError) as err:
         p.setup(0.0)
@@ -139,7 +127,7 @@ def test_variables_left_out_of_the_ports_are_named_in_a_warning(conformance_fmu,
         return re.sub(r'(<String name="s_out"[^>]*?)\s*/>', r'\1><Dimension start="2"/>'
                       r'</String>', text, count=1)
 
-    path = _edit_description(conformance_fmu("Texts", 3), tmp_path / "texts.fmu",
+    path = edit_description(conformance_fmu("Texts", 3), tmp_path / "texts.fmu",
                              array_of_strings)
     with caplog.at_level(logging.WARNING, logger="cosim.fmi.fmu_description"):
         info = load_fmu_info(path)

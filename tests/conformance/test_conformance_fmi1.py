@@ -28,6 +28,7 @@ from cosim.fmi.fmu_component import FMUComponent
 from cosim.fmi.fmu_me import MEComponent
 from cosim.fmi.isolation import ProcessIsolated
 from cosim.master import Connection, Master, MasterOptions
+from fmu_edits import replace_in_description
 
 TIGHT = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-12}
 CS, ME = "co-simulation", "model-exchange"
@@ -378,12 +379,7 @@ def test_fmi1_refused_instantiation_is_one_line_with_the_fmus_reason(fmi1_fmu, t
 
     src = fmi1_fmu("TwoMassContact", CS)
     dst = tmp_path / "TwoMassContact.fmu"
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = data.replace(b'guid="{', b'guid="{0')
-            zout.writestr(item, data)
+    replace_in_description(src, dst, 'guid="{', 'guid="{0')
     comp = FMUComponent("p", dst)
     with pytest.raises(StepFailed) as exc:
         comp.setup(0.0)

@@ -7,12 +7,12 @@ from __future__ import annotations
 import ast
 import pathlib
 import re
-import zipfile
 
 import pytest
 
 from cosim.errors import FMULoadError
 from cosim.fmi.fmu_component import FMUComponent
+from fmu_edits import edit_description
 
 ROOT = pathlib.Path(__file__).parents[2]
 HERE = pathlib.Path(__file__).parent
@@ -60,26 +60,16 @@ def test_every_refusal_message_is_in_the_code():
             assert message in code, f"{feature}: {message!r} not raised anywhere"
 
 
-def _edit(src, dst, edit):
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = edit(data.decode()).encode()
-            zout.writestr(item, data)
-    return dst
-
-
 def test_clocks_and_scheduled_execution_are_refused_in_one_line(conformance_fmu, tmp_path):
     src = conformance_fmu("AllTypes", 3)
-    clocked = _edit(src, tmp_path / "clock.fmu", lambda t: t.replace(
+    clocked = edit_description(src, tmp_path / "clock.fmu", lambda t: t.replace(
         "</ModelVariables>", '<Clock name="tick" valueReference="70" causality="input" '
         'intervalVariability="triggered"/></ModelVariables>'))
     with pytest.raises(FMULoadError) as exc:
         FMUComponent("c", clocked)
     assert str(exc.value) == (f"{clocked}: the FMU has clocks (tick); FMI 3 clocks are not "
                               f"supported (FMUs without clocks are)")
-    scheduled = _edit(src, tmp_path / "se.fmu", lambda t: re.sub(
+    scheduled = edit_description(src, tmp_path / "se.fmu", lambda t: re.sub(
         r"<ModelExchange [^>]*/>\s*<CoSimulation ([^>]*)/>",
         r"<ScheduledExecution \1/>", t))
     with pytest.raises(FMULoadError) as exc:

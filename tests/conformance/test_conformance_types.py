@@ -5,7 +5,6 @@ parameters, FMI 3 arrays, Float32 ports, FMU-requested termination."""
 from __future__ import annotations
 
 import re
-import zipfile
 
 import numpy as np
 import pytest
@@ -16,18 +15,7 @@ from cosim.fmi.fmu_component import FMUComponent
 from cosim.fmi.fmu_me import MEComponent
 from cosim.fmi.fmu_signals import port_refusal
 from cosim.master import Connection, Master, MasterOptions
-
-
-def _edit_description(src, dst, edit):
-    """Copy the FMU ``src`` to ``dst`` with ``edit(text) -> text`` applied to its model
-    description (the binary is unchanged: what it refuses shows which calls were made)."""
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = edit(data.decode()).encode()
-            zout.writestr(item, data)
-    return dst
+from fmu_edits import edit_description
 
 
 @pytest.mark.parametrize("interface", [FMUComponent, MEComponent])
@@ -309,7 +297,7 @@ def test_array_sized_by_a_structural_parameter_in_the_description_is_a_port(conf
                             'causality="structuralParameter" variability="fixed" start="3"/>'
                             '</ModelVariables>')
 
-    fmu = _edit_description(conformance_fmu("Arrays", 3), tmp_path / "sp.fmu", edit)
+    fmu = edit_description(conformance_fmu("Arrays", 3), tmp_path / "sp.fmu", edit)
     plant = FMUComponent("p", fmu)
     assert plant.input_names[:3] == ("u[1]", "u[2]", "u[3]")
     assert [plant.input_start[f"u[{i}]"] for i in (1, 2, 3)] == [1.0, 2.0, 3.0]

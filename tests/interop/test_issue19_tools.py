@@ -36,6 +36,7 @@ import pytest
 
 from cosim import Scenario
 from cosim.fmi import cvode
+from fmu_edits import without_members
 from fmus.build import build_cached, locate
 
 TESTS = pathlib.Path(__file__).parents[1]
@@ -45,18 +46,10 @@ EARLY_STOP = TESTS / "conformance" / "models" / "EarlyStop"
 ALL_TYPES = TESTS / "conformance" / "models" / "AllTypes"
 
 
-def sources_only(src: pathlib.Path, dst: pathlib.Path) -> pathlib.Path:
-    """``dst``: the FMU ``src`` without its ``binaries/`` (its ``sources/`` kept)."""
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            if not item.filename.startswith("binaries/"):
-                zout.writestr(item, zin.read(item.filename))
-    return dst
-
-
 @pytest.fixture
 def plant_sources_only(tmp_path) -> pathlib.Path:
-    fmu = sources_only(locate("TwoMassContact", 2), tmp_path / "TwoMassContact.fmu")
+    fmu = without_members(locate("TwoMassContact", 2), tmp_path / "TwoMassContact.fmu",
+                          ("binaries/",))
     with zipfile.ZipFile(fmu) as z:
         names = z.namelist()
     assert not any(n.startswith("binaries/") for n in names)

@@ -19,6 +19,7 @@ import fmus.build
 import fmus.source_fmu
 from cosim.errors import ConfigError, FMULoadError
 from cosim.fmi.fmu_component import FMUComponent
+from fmu_edits import without_members
 
 TEXT = """\
 connections = ["force.y -> plant.{port}"]
@@ -99,11 +100,7 @@ def test_fmu_shipping_sources_is_checked_without_building(tmp_path, no_compiler,
     """An FMU with C sources and no binary for this platform: loading reads its own
     model description (nothing compiled); its component cannot be set up."""
     fmu = tmp_path / "TwoMassContact.fmu"
-    with zipfile.ZipFile(two_mass_fmu[2]) as zin, \
-            zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            if not item.filename.startswith("binaries/"):
-                zout.writestr(item, zin.read(item.filename))
+    without_members(two_mass_fmu[2], fmu, ("binaries/",))
     path = tmp_path / "s.toml"
     path.write_text(TEXT.format(port="w9", fmu=fmu, version=2))
     with pytest.raises(ConfigError, match=r"has no input 'w9' in 'force.y -> plant.w9'"):

@@ -3,7 +3,6 @@ results."""
 
 import json
 import logging
-import zipfile
 
 import numpy as np
 import pytest
@@ -15,6 +14,7 @@ from cosim.components.sources import Constant
 from cosim.errors import FMULoadError, SignalNotFinite, StepFailed
 from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
+from fmu_edits import without_members
 
 H = 1e-3
 
@@ -88,19 +88,12 @@ def test_corrupt_fmu(tmp_path, build_test_fmu):
         FMUComponent("plant", garbage)
 
 
-def without_binaries_or_sources(src, dst):
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            if not item.filename.startswith(("binaries/", "sources/")):
-                zout.writestr(item, zin.read(item.filename))
-
-
 @pytest.mark.parametrize("fmi_version", [2, 3])
 def test_fmu_without_binary_for_this_platform(tmp_path, build_test_fmu, fmi_version):
     """Neither a binary for this platform nor C sources to build one (an FMU with
     sources is built: tests/conformance/test_conformance_sources.py)."""
     fmu = tmp_path / "nobin.fmu"
-    without_binaries_or_sources(build_test_fmu("LinearODE", fmi_version), fmu)
+    without_members(build_test_fmu("LinearODE", fmi_version), fmu, ("binaries/", "sources/"))
     with pytest.raises(FMULoadError) as exc:
         FMUComponent("plant", fmu)
     assert ("nobin.fmu: the FMU has no binary for this platform (linux64) and no C sources "

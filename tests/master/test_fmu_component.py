@@ -11,6 +11,7 @@ from cosim.components.sources import Constant
 from cosim.errors import ConfigError, RollbackNotSupported
 from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, Master, MasterOptions
+from fmu_edits import edit_description, replace_in_description
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])
@@ -167,18 +168,13 @@ def test_linear_extrapolation_passes_slopes(build_test_fmu, monkeypatch):
 
 def test_model_exchange_only_fmu_is_refused(tmp_path, build_test_fmu):
     import re
-    import zipfile
 
     from cosim.errors import FMULoadError
 
     src = build_test_fmu("LinearODE", 2)
     dst = tmp_path / "me_only.fmu"
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = re.sub(rb"<CoSimulation.*?</CoSimulation>", b"", data, flags=re.S)
-            zout.writestr(item, data)
+    edit_description(src, dst, lambda t: re.sub(r"<CoSimulation.*?</CoSimulation>", "", t,
+                                                flags=re.S))
     with pytest.raises(FMULoadError, match="me_only.fmu: LinearODE is a Model Exchange FMU only"):
         FMUComponent("p", dst)
 
@@ -249,20 +245,12 @@ def test_parameter_is_set_with_the_setter_of_its_declared_type(two_mass_fmu, tmp
     type are used; a model description declaring Int16 over the binary's Int32 makes the
     binary refuse it, which shows which setter was called); a fractional value for it is
     a ConfigError naming the key when the component is built."""
-    import zipfile
 
     from cosim.errors import InitializationRejected
 
     src, fmu = two_mass_fmu[3], tmp_path / "int16.fmu"
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(fmu, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                text = data.decode()
-                assert '<Int32 name="contact_model"' in text
-                data = text.replace('<Int32 name="contact_model"',
-                                    '<Int16 name="contact_model"').encode()
-            zout.writestr(item, data)
+    replace_in_description(src, fmu, '<Int32 name="contact_model"',
+                           '<Int16 name="contact_model"')
     with pytest.raises(ConfigError) as exc:
         FMUComponent("p", fmu, parameters={"contact_model": 2.5})
     assert exc.value.key == "components.p.parameters.contact_model"

@@ -19,6 +19,7 @@ from cosim.fmi.fmu_component import FMUComponent
 from cosim.master import Connection, MasterOptions
 from cosim.timing import LossModel, TimingConfig, TimingOptions
 from cosim.timing.distributions import Constant, Pmf, Uniform
+from fmu_edits import replace_in_description
 from timing_components import (
     FirstOrderPlant,
     Proportional,
@@ -248,18 +249,8 @@ def test_cosim_run_writes_timing_csv_beside_result_csv(tmp_path):
 def without_variable_steps(fmu, dst):
     """A copy of ``fmu`` whose model description says
     canHandleVariableCommunicationStepSize="false"."""
-    import zipfile
-
-    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                text = data.decode()
-                assert 'canHandleVariableCommunicationStepSize="true"' in text
-                data = text.replace('canHandleVariableCommunicationStepSize="true"',
-                                    'canHandleVariableCommunicationStepSize="false"').encode()
-            zout.writestr(item, data)
-    return dst
+    return replace_in_description(fmu, dst, 'canHandleVariableCommunicationStepSize="true"',
+                                  'canHandleVariableCommunicationStepSize="false"')
 
 
 def test_fmu_without_variable_steps_gets_rounded_actuation_instants(linear_ode_fmu, tmp_path,
