@@ -87,3 +87,22 @@ def python_loop_result() -> RunResult | Exception:
     RunResult or Exception
     """
     return python_loop_run()[0]
+
+
+def advance_with_rollback(master: Any, before: int, after: int) -> None:
+    """The rollback of the differential tests: advance ``before`` steps, snapshot,
+    advance ``after`` more, restore the snapshot, advance to the end (as the recorded
+    runs of the Python loop did).
+
+    Parameters
+    ----------
+    master : cosim.master.Master
+        An initialized master.
+    before, after : int
+        The steps before the snapshot and the steps then rolled back.
+    """
+    master.advance(before)
+    snap = master.snapshot()
+    master.advance(after)
+    master.restore(snap)
+    master.advance()

@@ -17,7 +17,7 @@ from cosim.master import Connection, Master, MasterOptions
 from cosim.master.compiled import CompiledStepper
 from cosim.timing import LossModel, TimingConfig, TimingOptions
 from cosim.timing.distributions import Uniform
-from python_loop_reference import python_loop_run
+from python_loop_reference import advance_with_rollback, python_loop_run
 from test_compiled_loop import H, assert_same
 
 pytest.importorskip("numba")
@@ -110,11 +110,7 @@ def test_with_timing_models_and_rollback(two_mass_fmu):
     m = Master(comps, conns, MasterOptions(stop=1.0, step=H), timing=timing)
     m.initialize()
     assert type(m._stepper) is CompiledStepper
-    m.advance(300)
-    snap = m.snapshot()
-    m.advance(300)
-    m.restore(snap)
-    m.advance()
+    advance_with_rollback(m, 300, 300)
     result, noted = m.result(), comps[2].calls
     m.terminate()
     python, calls = python_loop_run()

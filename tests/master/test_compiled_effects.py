@@ -12,7 +12,7 @@ from cosim.master import Master, MasterOptions
 from cosim.master.compiled import CompiledStepper
 from cosim.master.effects import EffectConfig
 from cosim.results.recording import RecordOptions
-from python_loop_reference import python_loop_result
+from python_loop_reference import advance_with_rollback, python_loop_result
 from test_compiled_loop import H, assert_same, kernel_loop, pd_fmu, pd_loop, run_both
 
 pytest.importorskip("numba")
@@ -47,11 +47,7 @@ def test_noise_through_snapshot_and_restore(two_mass_fmu):
     m = Master(comps, conns, MasterOptions(stop=1.0, step=H), **kwargs)
     m.initialize()
     assert type(m._stepper) is CompiledStepper
-    m.advance(300)
-    snap = m.snapshot()
-    m.advance(400)
-    m.restore(snap)
-    m.advance()
+    advance_with_rollback(m, 300, 400)
     result = m.result()
     m.terminate()
     assert_same(result, python_loop_result())

@@ -25,7 +25,7 @@ from cosim.master.options import LoopSolverOptions
 from cosim.results.recording import RecordOptions
 from cosim.timing import LossModel, TimingConfig, TimingOptions
 from cosim.timing.distributions import Uniform
-from python_loop_reference import python_loop_run
+from python_loop_reference import advance_with_rollback, python_loop_run
 from test_compiled_callback import loop as callback_loop
 from test_compiled_loop import H, assert_same, pd_fmu, pd_loop  # noqa: F401 (fixture)
 from test_compiled_loop import run_both as engine_and_recorded
@@ -138,11 +138,7 @@ def test_timing_models_split_steps(two_mass_fmu):
                                                  recording=rec), timing=timing)
     m.initialize()
     assert type(m._stepper) is CompiledStepper and m._stepper.interpreted
-    m.advance(200)
-    snap = m.snapshot()
-    m.advance(100)
-    m.restore(snap)
-    m.advance()
+    advance_with_rollback(m, 200, 100)
     a, calls_a = m.result(), comps[2].calls
     m.terminate()
     b, calls = python_loop_run()

@@ -25,7 +25,7 @@ from cosim.timing import (
 )
 from cosim.timing.distributions import Constant, Uniform
 from fmus.build import build_cached
-from python_loop_reference import python_loop_result
+from python_loop_reference import advance_with_rollback, python_loop_result
 from timing_components import analytic_delayed_loop
 
 numba = pytest.importorskip("numba")
@@ -107,11 +107,9 @@ def run_both(build, timing, *, stop=1.0, step=0.001, snapshot=False, **kwargs):
     m.initialize()
     assert type(m._stepper) is CompiledStepper and not m._stepper.interpreted
     if snapshot:
-        m.advance(300)
-        snap = m.snapshot()
-        m.advance(400)
-        m.restore(snap)
-    m.advance()
+        advance_with_rollback(m, 300, 400)
+    else:
+        m.advance()
     out = m.result()
     m.terminate()
     return out, python_loop_result()
