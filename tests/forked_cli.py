@@ -11,6 +11,8 @@ import sys
 from collections.abc import Callable
 from typing import NoReturn
 
+from cosim.runtime.supervisor import flush_standard_streams
+
 
 def exit_with_cli(argv: list[str], prepare: Callable[[], None]) -> NoReturn:
     """Run ``cosim ARGV`` in this (forked) process on file descriptors 1 and 2 and end
@@ -35,9 +37,5 @@ def exit_with_cli(argv: list[str], prepare: Callable[[], None]) -> NoReturn:
         traceback.print_exc()
         code = 1
     finally:
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except Exception:  # noqa: BLE001
-                pass
+        flush_standard_streams()
         os._exit(code)

@@ -51,7 +51,7 @@ from cosim.process.parent_death import die_with_parent
 from cosim.runtime import watchdog
 
 __all__ = ["ENABLED", "PRELOAD", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
-           "describe_end"]
+           "describe_end", "flush_standard_streams"]
 
 _FORWARDED = (signal.SIGINT, signal.SIGTERM)
 
@@ -202,11 +202,7 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
 def _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet,
                   preload) -> Supervised:
     old = _install(forward)
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
+    flush_standard_streams()
     parent = os.getpid()
     gc.freeze()  # the child's collections leave the inherited objects (and their pages) alone
     pid = os.fork()
@@ -344,13 +340,21 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
         except Exception:  # noqa: BLE001
             pass
     finally:
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except Exception:  # noqa: BLE001
-                pass
+        flush_standard_streams()
         region.report_exit(code)
         os._exit(code)
+
+
+def flush_standard_streams() -> None:
+    """Flush ``sys.stdout`` and ``sys.stderr``, whatever they are: before a fork (the
+    child would write the buffered text again) and before ``os._exit`` (which does not
+    flush); a stream that cannot be flushed (closed, its descriptor gone) is passed over.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - a closed or broken stream: nothing to save
+            pass
 
 
 def _preload(modules: list) -> None:
