@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import textwrap
 
 import fmpy
 import numpy as np
@@ -14,22 +15,27 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
 import cosim
+import cosim.components.controller
 from cosim.errors import ConfigError
 
 H, T, STOP = 1e-3, 5e-3, 2.0
 KP, KD, R = 40.0, 8.0, 0.3
 OUTPUTS = ("x1", "x2", "v1", "v2", "Fd1", "Fd2", "f", "delta")
 
-PD_SOURCE = '''
-import cosim
 
-@cosim.sampled_controller(inputs=["x2", "v2"], outputs=["u"],
-                          parameters={"kp": 40.0, "kd": 8.0, "r": 0.3},
-                          units={"x2": "m", "v2": "m/s", "u": "N",
-                                 "kp": "N/m", "kd": "N.s/m", "r": "m"})
-def PD(t, y, p):
-    return -p.kp * (y.x2 - p.r) - p.kd * y.v2
-'''
+def _docstring_example(doc: str) -> str:
+    """The first literal block (after ``::``) of a docstring, dedented."""
+    lines = doc.split("::\n", 1)[1].splitlines()
+    block = []
+    for line in lines[1:]:                    # the blank line after ``::``
+        if line and not line.startswith("    "):
+            break
+        block.append(line)
+    return textwrap.dedent("\n".join(block)).strip() + "\n"
+
+
+#: The PD of cosim.components.controller's docstring, tested as written there
+PD_SOURCE = _docstring_example(cosim.components.controller.__doc__)
 
 SCENARIO = '''
 connections = ["plant.x2 -> pd.x2", "plant.v2 -> pd.v2", "pd.u -> plant.u"]
