@@ -35,16 +35,19 @@ Examples
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import pathlib
 import re
 import tomllib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from .references import local_sources
 
-__all__ = ["CodeEntry", "ScannedFile", "scan", "toml_key", "toml_string", "file_sha256"]
+__all__ = ["CodeEntry", "ScannedFile", "scan", "toml_key", "toml_string", "toml_value",
+           "file_sha256"]
 
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 _ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
@@ -76,6 +79,41 @@ def toml_string(text: str) -> str:
         else:
             out.append(f"\\U{code:08x}")
     return '"' + "".join(out) + '"'
+
+
+def toml_value(value: Any) -> str:
+    """A value written as TOML: ``true`` / ``false``, an integer, a float (``inf``,
+    ``-inf``, ``nan`` too; ``repr``, so that it reads back exactly), an array of a list
+    or tuple, an inline table of a dict, else the value's ``str`` as :func:`toml_string`.
+
+    Parameters
+    ----------
+    value : object
+        The value.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> toml_value({"k": [1, 0.1, float("-inf")], "on": True, "s": "x"})
+    '{k = [1, 0.1, -inf], on = true, s = "x"}'
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return "nan" if math.isnan(value) else repr(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{toml_key([k])} = {toml_value(v)}"
+                               for k, v in value.items()) + "}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    return toml_string(str(value))
 
 
 def toml_key(parts: list[str | int]) -> str:

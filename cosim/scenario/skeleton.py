@@ -16,6 +16,7 @@ import math
 import os
 import pathlib
 
+from cosim.code.entries import toml_value
 from cosim.code.references import resolve
 from cosim.components.component import Component
 from cosim.fmi.fmu_description import REAL_TYPES, load_fmu_info
@@ -27,24 +28,11 @@ __all__ = ["scenario_skeleton", "write_skeleton"]
 
 
 def _toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        if math.isnan(value):
-            return "nan"
-        return repr(value)
-    if isinstance(value, int):
-        return str(value)
-    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def _toml_item(value) -> str:
-    """A TOML value: a list (an FMI 3 array's start values) or a scalar."""
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(x) for x in value) + "]"
-    return _toml_value(value)
+    """A value as TOML (:func:`~cosim.code.entries.toml_value`); a string as written,
+    only ``\\`` and ``"`` escaped (paths and titles stay readable)."""
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return toml_value(value)
 
 
 def _start(v):
@@ -172,7 +160,7 @@ def scenario_skeleton(fmu: str | os.PathLike, scenario_path: str | os.PathLike,
               "", "[components.plant.parameters]   # uncomment to change (FMU start values)"]
     for v in params:
         value = _start(v)
-        text = _toml_item(value) if value is not None else "0.0"
+        text = _toml_value(value) if value is not None else "0.0"
         note = ("  (a structural parameter: an array size, this value only)"
                 if v.causality == "structuralParameter" else "")
         lines.append(f"# {_key(v.name)} = {text}{_comment(v)}{note}")
@@ -180,7 +168,7 @@ def scenario_skeleton(fmu: str | os.PathLike, scenario_path: str | os.PathLike,
     for v in inputs:
         value = _start(v)
         prefix = "# " if value is not None else ""
-        lines.append(f"{prefix}{_key(v.name)} = {_toml_item(value if value is not None else 0.0)}"
+        lines.append(f"{prefix}{_key(v.name)} = {_toml_value(value if value is not None else 0.0)}"
                      f"{_comment(v)}")
     period = _toml_value(float(_nice(10 * step)))
     if ctrl is None:

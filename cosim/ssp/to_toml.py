@@ -10,33 +10,15 @@ Each component's table says which SSP element it came from.
 
 from __future__ import annotations
 
-import math
 import os
 import pathlib
 import shutil
-from typing import Any
 
-from cosim.code.entries import toml_key, toml_string
+from cosim.code.entries import toml_key, toml_value
 from cosim.errors import ConfigError
 from cosim.ssp.read import SSPImport, read_ssp
 
 __all__ = ["scenario_toml", "write_scenario_toml"]
-
-
-def _value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return "nan" if math.isnan(value) else repr(value)
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{toml_key([k])} = {_value(v)}" for k, v in value.items()) + "}"
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_value(v) for v in value) + "]"
-    return toml_string(str(value))
 
 
 def scenario_toml(imported: SSPImport, fmu_paths: dict[str, str], source: str) -> str:
@@ -61,16 +43,16 @@ def scenario_toml(imported: SSPImport, fmu_paths: dict[str, str], source: str) -
              "add controllers, effects, plots and variants below (docs/master.md).", ""]
     for key in ("title", "description"):
         if key in doc:
-            lines.append(f"{key} = {_value(doc[key])}")
+            lines.append(f"{key} = {toml_value(doc[key])}")
     lines.append("connections = [")
-    lines += [f"    {_value(c)}," for c in doc["connections"]]
+    lines += [f"    {toml_value(c)}," for c in doc["connections"]]
     lines += ["]", "", "[simulation]"]
-    lines += [f"{k} = {_value(v)}" for k, v in doc["simulation"].items()]
+    lines += [f"{k} = {toml_value(v)}" for k, v in doc["simulation"].items()]
     for name, table in doc["components"].items():
         lines += ["", f"[components.{toml_key([name])}]  # SSP: {imported.names[name]}"]
         for k, v in table.items():
             shown = fmu_paths[name] if k == "fmu" else v
-            lines.append(f"{toml_key([k])} = {_value(shown)}")
+            lines.append(f"{toml_key([k])} = {toml_value(shown)}")
     return "\n".join(lines) + "\n"
 
 

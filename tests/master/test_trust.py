@@ -404,3 +404,19 @@ def test_doctests():
     for module in (code_entries, references):
         result = doctest.testmod(module)
         assert result.failed == 0 and result.attempted > 0, module.__name__
+
+
+def test_toml_value_reads_back_exactly():
+    """What the SSP import and the scenario skeleton write: every value reads back as
+    TOML to itself (floats bit for bit, strings with quotes, escapes and non-ASCII)."""
+    import math
+    import tomllib
+
+    from cosim.code.entries import toml_value
+
+    value = {"x": [0.1, 1e-300, -0.0, 3, True, float("-inf")], "s": 'é "q" \\ \n\t',
+             "a.b": {"inner": (1, 2)}, "big": 2**62}
+    back = tomllib.loads(f"v = {toml_value(value)}")["v"]
+    assert back == {**value, "a.b": {"inner": [1, 2]}}
+    assert math.copysign(1.0, back["x"][2]) == -1.0
+    assert math.isnan(tomllib.loads(f"v = {toml_value(float('nan'))}")["v"])
