@@ -26,8 +26,6 @@ process's own state).  Longer end-to-end runs are marked ``slow`` (``python -m p
 from __future__ import annotations
 
 import os
-import select
-import signal
 import sys
 import tempfile
 from typing import NamedTuple
@@ -35,7 +33,7 @@ from typing import NamedTuple
 import pytest
 
 from fmus.build import list_models, locate, object_cache_dir
-from forked_cli import exit_with_cli
+from forked_cli import exit_with_cli, wait_or_kill
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -110,14 +108,7 @@ def run_cli_in_fork(argv: list[str], timeout: float = 120.0) -> ForkedCLI:
                 os.dup2(err.fileno(), 2)
 
             exit_with_cli(argv, prepare)
-        pidfd = os.pidfd_open(pid)
-        try:
-            ready, _, _ = select.select([pidfd], [], [], timeout)  # its end, or the limit
-            if not ready:
-                os.kill(pid, signal.SIGKILL)
-            _, status = os.waitpid(pid, 0)
-        finally:
-            os.close(pidfd)
+        ready, status = wait_or_kill(pid, timeout)
         assert ready, f"cosim {' '.join(argv)[:200]} did not end within {timeout} s"
         out.seek(0)
         err.seek(0)

@@ -1,11 +1,13 @@
 """The child's side of a ``cosim`` command run in a fork of the test process
 (``tests/conftest.py``'s :func:`run_cli_in_fork`, ``test_progress_pty``'s pty runs):
 ``cosim.cli.main(argv)`` as the ``cosim`` entry point runs it, then ``os._exit`` with
-its exit code, never returning into pytest's code."""
+its exit code, never returning into pytest's code; and the parent's wait for a forked
+child, bounded (:func:`wait_or_kill`)."""
 
 from __future__ import annotations
 
 import os
+import select
 import signal
 import sys
 from collections.abc import Callable
@@ -39,3 +41,30 @@ def exit_with_cli(argv: list[str], prepare: Callable[[], None]) -> NoReturn:
     finally:
         flush_standard_streams()
         os._exit(code)
+
+
+def wait_or_kill(pid: int, timeout: float) -> tuple[bool, int]:
+    """Wait for the forked child ``pid`` at most ``timeout`` seconds, then kill it
+    (SIGKILL) if it still runs, and reap it.
+
+    Parameters
+    ----------
+    pid : int
+        The child.
+    timeout : float
+        Seconds (only to catch a hang).
+
+    Returns
+    -------
+    tuple of (bool, int)
+        Whether it ended by itself within ``timeout``, and its wait status.
+    """
+    pidfd = os.pidfd_open(pid)
+    try:
+        ready, _, _ = select.select([pidfd], [], [], timeout)  # its end, or the limit
+        if not ready:
+            os.kill(pid, signal.SIGKILL)
+        _, status = os.waitpid(pid, 0)
+    finally:
+        os.close(pidfd)
+    return bool(ready), status

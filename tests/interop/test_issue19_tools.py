@@ -26,7 +26,6 @@ import faulthandler
 import json
 import os
 import pathlib
-import select
 import signal
 import zipfile
 
@@ -38,6 +37,7 @@ from cosim import Scenario
 from cosim.fmi import cvode
 from fmu_edits import without_members
 from fmus.build import build_cached, locate
+from forked_cli import wait_or_kill
 
 TESTS = pathlib.Path(__file__).parents[1]
 ROBERTSON = TESTS / "master" / "models" / "Robertson"
@@ -84,14 +84,7 @@ def in_fork(work, timeout: float = 60.0) -> tuple[int, object]:
         finally:
             os._exit(code)
     os.close(write_end)
-    pidfd = os.pidfd_open(pid)
-    try:
-        ready, _, _ = select.select([pidfd], [], [], timeout)
-        if not ready:
-            os.kill(pid, signal.SIGKILL)
-        _, status = os.waitpid(pid, 0)
-    finally:
-        os.close(pidfd)
+    ready, status = wait_or_kill(pid, timeout)
     assert ready, f"the forked child did not end within {timeout} s"
     with os.fdopen(read_end, "rb") as pipe:
         data = pipe.read()
