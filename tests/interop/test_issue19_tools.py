@@ -28,6 +28,7 @@ import os
 import pathlib
 import signal
 import zipfile
+from typing import Any
 
 import fmpy
 import numpy as np
@@ -210,26 +211,37 @@ def test_ecos_reads_no_elements_of_an_fmi3_array():
     assert abs(values["z"] - 1.0) < 1e-12
 
 
+def _libcosim_fmi1(model: pathlib.Path, name: str) -> tuple[Any, int, dict[str, int]]:
+    """libcosim (skipped if not installed) with the FMI 1.0 Co-Simulation build of the
+    test model ``model`` as its one slave ``name``, H = 0.1 s: the execution, the
+    slave's index and its variables' references by name."""
+    pytest.importorskip("libcosimpy.CosimExecution")
+    from libcosimpy._internal import get_last_error_message
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    fmu = build_cached(model, 1, "co-simulation")
+    execution = CosimExecution.from_step_size(100_000_000)
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name=name))
+    assert index >= 0, get_last_error_message()
+    return execution, index, {v.name.decode(): v.reference
+                              for v in execution.slave_variables(index)}
+
+
 def test_libcosim_ends_an_fmi1_discard_as_an_error():
     """EarlyStop (FMI 1.0 Co-Simulation: x = t until x = 0.35, then ``fmiDoStep``
     returns Discard, ``fmiLastSuccessfulTime`` 0.35) in libcosim, H = 0.1 s: three
     steps, then ``step()`` fails ("Step not complete") and the time stays at 0.3 s
     (the master ends the run normally at 0.35: test_conformance_fmi1.py)."""
-    pytest.importorskip("libcosimpy.CosimExecution")
+    execution, index, vr = _libcosim_fmi1(EARLY_STOP, "e")
     from libcosimpy._internal import get_last_error_message
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
 
-    log_output_level(CosimLogLevel.ERROR)
-    fmu = build_cached(EARLY_STOP, 1, "co-simulation")
-    execution = CosimExecution.from_step_size(100_000_000)
-    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="e"))
-    assert index >= 0, get_last_error_message()
     observer = CosimObserver.create_last_value()
     assert execution.add_observer(observer)
-    x = {v.name.decode(): v.reference for v in execution.slave_variables(index)}["x"]
+    x = vr["x"]
     for k in range(1, 4):
         assert execution.step()
         assert abs(observer.last_real_values(index, [x])[0] - 0.1 * k) < 1e-12
@@ -265,20 +277,11 @@ def test_libcosim_runs_fmi1_reals_integers_booleans_and_strings_but_no_enumerati
     one step, y_real = 2 u_real = 2.5, y_int = 21, y_count = u_int + 1 = 8, y_bool =
     false, label_out = "abcd" and label_length = 4, exactly; the Enumeration variables
     (u_level, floor_level, y_level) are not among libcosim's variables of the FMU."""
-    pytest.importorskip("libcosimpy.CosimExecution")
+    execution, i, vr = _libcosim_fmi1(ALL_TYPES, "f")
     from libcosimpy._internal import get_last_error_message
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
 
-    log_output_level(CosimLogLevel.ERROR)
-    fmu = build_cached(ALL_TYPES, 1, "co-simulation")
-    execution = CosimExecution.from_step_size(100_000_000)
-    i = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="f"))
-    assert i >= 0, get_last_error_message()
-    vr = {v.name.decode(): v.reference for v in execution.slave_variables(i)}
     assert not {"u_level", "floor_level", "y_level"} & set(vr)
     assert {"u_real", "u_int", "u_bool", "label", "label_out"} <= set(vr)
     assert execution.integer_initial_value(i, vr["k_int"], 3)
