@@ -18,13 +18,10 @@ exact, the master's ``k * H`` too.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
-try:
-    ecospy = pytest.importorskip("ecospy")
-except OSError as exc:  # the wheel's binary needs Debian's libtbb12 (.ci/run installs it)
-    pytest.skip(f"ecospy cannot load its library: {exc} (apt-get install libtbb12)",
-                allow_module_level=True)
+from optional_tools import import_ecospy
+
+ecospy = import_ecospy()
 
 from test_libcosim_orderings import (  # noqa: E402
     FEEDTHROUGH_RING,

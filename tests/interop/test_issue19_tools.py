@@ -39,6 +39,7 @@ from cosim.fmi import cvode
 from fmu_edits import without_members
 from fmus.build import build_cached, locate
 from forked_cli import wait_or_kill
+from optional_tools import import_ecospy
 
 TESTS = pathlib.Path(__file__).parents[1]
 ROBERTSON = TESTS / "master" / "models" / "Robertson"
@@ -56,13 +57,6 @@ def plant_sources_only(tmp_path) -> pathlib.Path:
     assert not any(n.startswith("binaries/") for n in names)
     assert any(n.startswith("sources/") and n.endswith(".c") for n in names)
     return fmu
-
-
-def _ecospy():
-    try:
-        return pytest.importorskip("ecospy")
-    except OSError as exc:  # the wheel's binary needs Debian's libtbb12 (.ci/run installs it)
-        pytest.skip(f"ecospy cannot load its library: {exc} (apt-get install libtbb12)")
 
 
 def in_fork(work, timeout: float = 60.0) -> tuple[int, object]:
@@ -150,7 +144,7 @@ def test_ecos_crashes_on_an_fmu_with_c_sources_only(plant_sources_only):
     """ecos (ecospy 0.7.2) accepts the model, then its process dies with SIGSEGV when
     the simulation is made (after "Loading shared object failed"); the same plant with
     its binary runs there (tests/interop/test_ecos.py)."""
-    ecospy = _ecospy()
+    ecospy = import_ecospy()
 
     def make_simulation():
         ecospy.EcosLib.set_log_level("off")
@@ -184,7 +178,7 @@ def test_ecos_reads_no_elements_of_an_fmi3_array():
     reads one number that is none of the elements ``g u + c = (2.5, 0.25, 0.125)`` (0.0
     alone, 0.2 after other ecos runs in the same process: not defined); the scalar output
     ``z = t sum(u)`` is 1.0 (to 1e-12), so the FMU did run."""
-    ecospy = _ecospy()
+    ecospy = import_ecospy()
     fmu = build_cached(SIZED_ARRAYS, 3)
 
     def run():
@@ -254,7 +248,7 @@ def test_ecos_steps_on_after_an_fmi1_discard():
     """EarlyStop in ecos, H = 0.1 s: the Discard of the step from 0.3 s passes
     unnoticed; ecos goes on stepping to 1 s and x stays at 0.35 (to 1e-12) from then
     on."""
-    ecospy = _ecospy()
+    ecospy = import_ecospy()
     ecospy.EcosLib.set_log_level("off")
     structure = ecospy.EcosSimulationStructure()
     structure.add_model("e", str(build_cached(EARLY_STOP, 1, "co-simulation")))
@@ -305,7 +299,7 @@ def test_ecos_runs_every_fmi1_variable_type():
     """AllTypes (FMI 1.0 Co-Simulation) in ecos with the parameters and inputs of the
     libcosim test and u_level = 3 (Enumeration, as an integer): the same outputs, and
     y_level = max(u_level, floor_level = 2) = 3."""
-    ecospy = _ecospy()
+    ecospy = import_ecospy()
     ecospy.EcosLib.set_log_level("off")
     structure = ecospy.EcosSimulationStructure()
     structure.add_model("f", str(build_cached(ALL_TYPES, 1, "co-simulation")))

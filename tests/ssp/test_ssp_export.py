@@ -32,6 +32,7 @@ from cosim.scenario.ssp_export import OSP_NS, PARAMETER_SET, export_ssp
 from cosim.ssp.read import read_ssp
 from cosim.ssp.transform import REFERENCE
 from cosim.ssp.xml import NS
+from optional_tools import import_ecospy
 
 N = round(S.STOP / S.STEP)
 K = 2.0
@@ -141,10 +142,7 @@ def test_a_slower_component_runs_in_libcosim_to_cosims_numbers(ssp_fmus, tmp_pat
 
 
 def test_export_runs_in_ecos_to_cosims_numbers(exported):
-    try:
-        ecospy = pytest.importorskip("ecospy")
-    except OSError as exc:  # the wheel's binary needs Debian's libtbb12
-        pytest.skip(f"ecospy cannot load its library: {exc}")
+    ecospy = import_ecospy()
     _, result, report = exported
     ecospy.EcosLib.set_log_level("warn")
     sim = ecospy.EcosSimulation(ssp_path=str(report.path), step_size=S.STEP)

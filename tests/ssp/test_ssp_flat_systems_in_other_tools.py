@@ -23,6 +23,7 @@ import pytest
 import cosim
 import ssp_systems as S
 from cosim.scenario.ssp_export import PARAMETER_SET, export_ssp
+from optional_tools import import_ecospy
 from test_ssp_export import loop_doc, run_libcosim
 
 UNITS = """  <ssd:Units>
@@ -82,10 +83,7 @@ def test_libcosim_runs_a_folder_and_converts_no_units(flat):
 
 
 def run_ecos(path):
-    try:
-        ecospy = pytest.importorskip("ecospy")
-    except OSError as exc:  # the wheel's binary needs Debian's libtbb12
-        pytest.skip(f"ecospy cannot load its library: {exc}")
+    ecospy = import_ecospy()
     ecospy.EcosLib.set_log_level("off")
     sim = ecospy.EcosSimulation(ssp_path=str(path), step_size=S.STEP)
     try:

@@ -9,6 +9,8 @@ import zipfile
 import pytest
 from fmpy.ssp.simulation import simulate_ssp
 
+from optional_tools import import_ecospy
+
 
 def test_libcosim_refuses_a_nested_system(loop_system):
     """libcosim's SSP parser takes every element of the system for an FMU component: a
@@ -25,10 +27,7 @@ def test_libcosim_refuses_a_nested_system(loop_system):
 
 
 def test_ecos_refuses_a_nested_system(loop_system):
-    try:
-        ecospy = pytest.importorskip("ecospy")
-    except OSError as exc:  # the wheel's binary needs Debian's libtbb12
-        pytest.skip(f"ecospy cannot load its library: {exc}")
+    ecospy = import_ecospy()
     ecospy.EcosLib.set_log_level("off")
     with pytest.raises(Exception, match="No element named: lag1"):
         ecospy.EcosSimulation(ssp_path=str(loop_system["ssp"]), step_size=0.01)
