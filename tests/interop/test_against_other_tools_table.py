@@ -137,7 +137,8 @@ def reference_problem(file: str, name: str) -> str | None:
 def runs_tool(file: str, name: str, package: str) -> bool:
     """Whether the test ``file::name`` imports ``package``: in its own body, or in a
     module-level function, fixture, import or assignment it reaches through names, also
-    one imported from a module beside it (``from test_ssp_export import run_libcosim``)."""
+    one imported from a module beside it (``from test_ssp_export import run_libcosim``)
+    or from a helper module of ``tests/`` (``from optional_tools import import_ecospy``)."""
     todo: list[tuple[pathlib.Path, str]] = [(ROOT / file, name)]
     seen: set[tuple[pathlib.Path, str]] = set()
     while todo:
@@ -149,10 +150,12 @@ def runs_tool(file: str, name: str, package: str) -> bool:
             if _imports(node, package):
                 return True
             if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                sibling = path.parent / f"{node.module}.py"
-                if sibling.is_file():
-                    todo += [(sibling, a.name) for a in node.names
-                             if (a.asname or a.name) == wanted]
+                for folder in (path.parent, ROOT / "tests"):   # both on the tests' path
+                    helper = folder / f"{node.module}.py"
+                    if helper.is_file():
+                        todo += [(helper, a.name) for a in node.names
+                                 if (a.asname or a.name) == wanted]
+                        break
                 continue
             used = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
             used |= {a.arg for n in ast.walk(node) if isinstance(n, ast.arguments)
