@@ -4,7 +4,6 @@ names a conformance test that exists, every *refused* row a message the code rai
 
 from __future__ import annotations
 
-import ast
 import pathlib
 import re
 
@@ -13,26 +12,15 @@ import pytest
 from cosim.errors import FMULoadError
 from cosim.fmi.fmu_component import FMUComponent
 from fmu_edits import edit_description
+from repo_files import defined_tests, table_rows
 
 ROOT = pathlib.Path(__file__).parents[2]
 HERE = pathlib.Path(__file__).parent
 
 
 def _rows() -> list[tuple[str, str, str]]:
-    text = (ROOT / "docs" / "master.md").read_text()
-    section = text.split("## FMI feature support", 1)[1].split("\n## ", 1)[0]
-    rows = []
-    for line in section.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) == 3 and cells[0] not in ("feature", "---"):
-            rows.append((cells[0], cells[1], cells[2].strip("`")))
-    return rows
-
-
-def _tests_of(path: pathlib.Path) -> set[str]:
-    tree = ast.parse(path.read_text())
-    return {n.name for n in tree.body if isinstance(n, ast.FunctionDef)
-            and n.name.startswith("test_")}
+    rows = table_rows((ROOT / "docs" / "master.md").read_text(), "## FMI feature support")
+    return [(c[0], c[1], c[2].strip("`")) for c in rows if len(c) == 3 and c[0] != "feature"]
 
 
 def test_every_supported_feature_names_an_existing_conformance_test():
@@ -42,7 +30,7 @@ def test_every_supported_feature_names_an_existing_conformance_test():
     assert len(supported) >= 10
     for feature, _, ref in supported:
         file, name = ref.split("::")
-        assert name in _tests_of(HERE / file), f"{feature}: no test {ref}"
+        assert name in defined_tests(HERE / file), f"{feature}: no test {ref}"
 
 
 def test_every_status_is_supported_refused_or_untested():

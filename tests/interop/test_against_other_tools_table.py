@@ -14,6 +14,8 @@ import functools
 import pathlib
 import re
 
+from repo_files import table_rows
+
 ROOT = pathlib.Path(__file__).parents[2]
 HEADING = "\n## Against other tools\n"
 COLUMNS = ("feature (issue 19)", "this master", "fmpy", "libcosim", "ecos", "OMSimulator")
@@ -52,10 +54,8 @@ ISSUE_19: dict[int, tuple[str, ...]] = {
 
 def table(text: str) -> tuple[list[str], list[list[str]]]:
     """The header and the rows (lists of cells) of the section's table."""
-    section = text.split(HEADING, 1)[1].split("\n## ", 1)[0]
-    lines = [ln.strip() for ln in section.splitlines() if ln.strip().startswith("|")]
-    cells = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines]
-    return cells[0], [row for row in cells[1:] if not set(row[0]) <= set("-: ")]
+    cells = table_rows(text, HEADING)
+    return cells[0], cells[1:]
 
 
 @functools.cache

@@ -4,18 +4,15 @@ old "target met" line compared the master's overhead with ecos's whole step)."""
 
 from __future__ import annotations
 
-import importlib.util
 import pathlib
+
+from repo_files import load_script
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_master_under_test",
-                                                  ROOT / "bench" / "bench_master.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(ROOT / "bench" / "bench_master.py", "bench_master_under_test")
 
 
 def _row(us: float) -> dict[str, float]:

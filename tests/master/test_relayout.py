@@ -15,6 +15,7 @@ import pytest
 
 from cosim.code.references import MOVED_MODULES, resolve
 from cosim.components.component import Component
+from repo_files import load_script
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -22,11 +23,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 def _relayout():
     """tools/relayout.py as a module (it is a script, not part of the package)."""
     if "relayout_tool" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("relayout_tool",
-                                                      ROOT / "tools" / "relayout.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["relayout_tool"] = module
-        spec.loader.exec_module(module)
+        load_script(ROOT / "tools" / "relayout.py", "relayout_tool")
     return sys.modules["relayout_tool"]
 
 

@@ -4,7 +4,6 @@ raises, and the examples of docs/ssp.md are the commands and functions that exis
 
 from __future__ import annotations
 
-import ast
 import pathlib
 import re
 
@@ -12,6 +11,7 @@ import pytest
 
 from api_docs import assert_public_names_documented
 from cosim.cli import build_parser
+from repo_files import defined_tests, table_rows
 from ssp_systems import pack, write_loop
 
 ROOT = pathlib.Path(__file__).parents[2]
@@ -19,20 +19,8 @@ HERE = pathlib.Path(__file__).parent
 
 
 def _table(text: str, heading: str, columns: int) -> list[list[str]]:
-    section = text.split(heading, 1)[1].split("\n## ", 1)[0]
-    rows = []
-    for line in section.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if line.startswith("|") and len(cells) == columns and cells[0] not in ("feature", "what") \
-                and not cells[0].startswith("---"):
-            rows.append(cells)
-    return rows
-
-
-def _tests_of(path: pathlib.Path) -> set[str]:
-    tree = ast.parse(path.read_text())
-    return {n.name for n in tree.body if isinstance(n, ast.FunctionDef)
-            and n.name.startswith("test_")}
+    return [cells for cells in table_rows(text, heading)
+            if len(cells) == columns and cells[0] not in ("feature", "what")]
 
 
 def test_every_row_of_the_ssp_table_names_an_existing_test():
@@ -43,7 +31,7 @@ def test_every_row_of_the_ssp_table_names_an_existing_test():
         assert refs, f"{row[0]}: no test named"
         for ref in refs:
             file, name = ref.split("::")
-            assert name in _tests_of(HERE / file), f"{row[0]}: no test {ref}"
+            assert name in defined_tests(HERE / file), f"{row[0]}: no test {ref}"
     tools = {c for row in rows for c in row[1:-1]}
     assert "not run" in tools  # OMSimulator, said why above the table
 

@@ -14,26 +14,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import pathlib
 import re
 
 import pytest
 
+from repo_files import load_script
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 DOC = (ROOT / "docs" / "robustness.md").read_text()
 
 
-def _tool():
-    spec = importlib.util.spec_from_file_location("robustness_tables",
-                                                  ROOT / "tools" / "robustness_tables.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-tables = _tool()
+tables = load_script(ROOT / "tools" / "robustness_tables.py", "robustness_tables")
 ROWS = tables.read_results()
 
 
