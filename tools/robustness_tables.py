@@ -36,6 +36,7 @@ import resource
 import sys
 import time
 from collections import defaultdict
+from collections.abc import Callable
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "robustness.md"
@@ -199,6 +200,19 @@ def _hs(rows) -> list[str]:
     return sorted({r["h"] for r in rows}, key=float)
 
 
+def _variant_by_h(sel: list[dict], cell: Callable[[dict], str]) -> str:
+    """A markdown table of the rows ``sel``: a row per variant (in their order), a
+    column per h (ascending), ``cell(row)`` in each."""
+    hs = _hs(sel)
+    variants = list(dict.fromkeys(r["variant"] for r in sel))
+    lines = ["| variant | " + " | ".join(f"h = {fmt(h)} s" for h in hs) + " |",
+             "|---" * (len(hs) + 1) + "|"]
+    for v in variants:
+        cells = {r["h"]: cell(r) for r in sel if r["variant"] == v}
+        lines.append(f"| {v} | " + " | ".join(cells[h] for h in hs) + " |")
+    return "\n".join(lines)
+
+
 def metric_table(rows: list[dict], study: str, metric: str, disturbance: str = "") -> str:
     """Mean [95 % CI] of ``metric`` over the replicates: a row per variant, a column per h.
 
@@ -213,15 +227,8 @@ def metric_table(rows: list[dict], study: str, metric: str, disturbance: str = "
     str
         A markdown table.
     """
-    sel = _select(rows, study, "metric", name=metric, disturbance=disturbance)
-    hs = _hs(sel)
-    variants = list(dict.fromkeys(r["variant"] for r in sel))
-    lines = ["| variant | " + " | ".join(f"h = {fmt(h)} s" for h in hs) + " |",
-             "|---" * (len(hs) + 1) + "|"]
-    for v in variants:
-        cells = {r["h"]: _ci(r) for r in sel if r["variant"] == v}
-        lines.append(f"| {v} | " + " | ".join(cells[h] for h in hs) + " |")
-    return "\n".join(lines)
+    return _variant_by_h(_select(rows, study, "metric", name=metric,
+                                 disturbance=disturbance), _ci)
 
 
 def probability_table(rows: list[dict], study: str, criterion: str,
@@ -237,16 +244,10 @@ def probability_table(rows: list[dict], study: str, criterion: str,
     -------
     str
     """
-    sel = _select(rows, study, "probability", name=criterion, disturbance=disturbance)
-    hs = _hs(sel)
-    variants = list(dict.fromkeys(r["variant"] for r in sel))
-    lines = ["| variant | " + " | ".join(f"h = {fmt(h)} s" for h in hs) + " |",
-             "|---" * (len(hs) + 1) + "|"]
-    for v in variants:
-        cells = {r["h"]: f"{float(r['value']):.2f} [{float(r['low']):.2f}, "
-                 f"{float(r['high']):.2f}]" for r in sel if r["variant"] == v}
-        lines.append(f"| {v} | " + " | ".join(cells[h] for h in hs) + " |")
-    return "\n".join(lines)
+    return _variant_by_h(_select(rows, study, "probability", name=criterion,
+                                 disturbance=disturbance),
+                         lambda r: f"{float(r['value']):.2f} [{float(r['low']):.2f}, "
+                                   f"{float(r['high']):.2f}]")
 
 
 def critical_table(rows: list[dict], study: str, disturbance: str = "") -> str:
