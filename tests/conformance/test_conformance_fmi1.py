@@ -22,7 +22,7 @@ import pytest
 from fmpy.model_description import read_model_description
 from fmpy.validation import validate_fmu
 
-from cosim.components.sources import Ramp, Step
+from all_types import run_all_types
 from cosim.errors import RollbackNotSupported
 from cosim.fmi.fmu_component import FMUComponent
 from cosim.fmi.fmu_me import MEComponent
@@ -185,18 +185,7 @@ def test_fmi1_all_variable_types(fmi1_fmu, interface):
     path = fmi1_fmu("AllTypes", CS if interface is FMUComponent else ME)
     fmu = interface("f", path, parameters={"k_int": 3, "invert": True}, start={"u_int": 2})
     assert fmu.input_start == {"u_real": 0.5, "u_int": 2.0, "u_bool": 0.0, "u_level": 1.0}
-    comps = [Ramp("r", slope=1.0), Step("n", time=0.45, initial=-4.0, final=7.0),
-             Step("b", time=0.25, initial=0.0, final=1.0), fmu]
-    conns = [Connection("r", "y", "f", "u_real"), Connection("n", "y", "f", "u_int"),
-             Connection("b", "y", "f", "u_bool")]
-    r = _run(comps, 1.0, 0.1, conns)
-    t = r["time"]
-    u_int = np.where(t >= 0.45, 7.0, -4.0)
-    u_bool = (t >= 0.25).astype(float)
-    np.testing.assert_array_equal(r["f.y_real"], 2.0 * t)
-    np.testing.assert_array_equal(r["f.y_int"], 3 * u_int)
-    np.testing.assert_array_equal(r["f.y_bool"], 1.0 - u_bool)
-    np.testing.assert_array_equal(r["f.y_count"], u_int + u_bool)
+    r = run_all_types(fmu)
     assert r.metadata["signal_types"] == {
         "f.u_int": "Integer", "f.u_bool": "Boolean", "f.y_int": "Integer",
         "f.y_bool": "Boolean", "f.y_count": "Integer", "f.label_out": "String",

@@ -9,6 +9,7 @@ import re
 import numpy as np
 import pytest
 
+from all_types import run_all_types
 from cosim.components.sources import Ramp, Step
 from cosim.errors import ConfigError, FMUTerminated, SignalConversionError
 from cosim.fmi.fmu_component import FMUComponent
@@ -31,18 +32,7 @@ def test_integer_and_boolean_ports_are_connected_and_recorded(conformance_fmu, f
     assert fmu.output_names == ("y_real", "y_int", "y_bool", "y_count", "label_out",
                                 "label_length", "y_level")
     assert fmu.input_start == {"u_real": 0.5, "u_int": 2.0, "u_bool": 0.0, "u_level": 1.0}
-    comps = [Ramp("r", slope=1.0), Step("n", time=0.45, initial=-4.0, final=7.0),
-             Step("b", time=0.25, initial=0.0, final=1.0), fmu]
-    conns = [Connection("r", "y", "f", "u_real"), Connection("n", "y", "f", "u_int"),
-             Connection("b", "y", "f", "u_bool")]
-    r = Master(comps, conns, MasterOptions(stop=1.0, step=0.1)).run()
-    t = r["time"]
-    u_int = np.where(t >= 0.45, 7.0, -4.0)
-    u_bool = (t >= 0.25).astype(float)
-    np.testing.assert_array_equal(r["f.y_real"], 2.0 * t)
-    np.testing.assert_array_equal(r["f.y_int"], 3 * u_int)
-    np.testing.assert_array_equal(r["f.y_bool"], 1.0 - u_bool)
-    np.testing.assert_array_equal(r["f.y_count"], u_int + u_bool)
+    r = run_all_types(fmu)
     kind = "Integer" if fmi_version == 2 else "Int32"
     assert r.metadata["signal_types"] == {
         "f.u_int": kind, "f.u_bool": "Boolean", "f.y_int": kind, "f.y_bool": "Boolean",
