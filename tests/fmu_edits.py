@@ -12,21 +12,8 @@ DESCRIPTION = "modelDescription.xml"
 
 def edit_description(src: str | pathlib.Path, dst: str | pathlib.Path,
                      edit: Callable[[str], str]) -> pathlib.Path:
-    """Copy the FMU ``src`` to ``dst`` with ``edit(text) -> text`` applied to its model
-    description, every other member (the binaries) unchanged.
-
-    Parameters
-    ----------
-    src, dst : str or pathlib.Path
-        The FMU and the copy to write.
-    edit : callable
-        The new model description from the old one.
-
-    Returns
-    -------
-    pathlib.Path
-        ``dst``.
-    """
+    """``dst``: a copy of the FMU ``src`` with ``edit(text) -> text`` applied to its
+    model description, every other member (the binaries) unchanged."""
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
         for item in zin.infolist():
             data = zin.read(item.filename)
@@ -38,21 +25,8 @@ def edit_description(src: str | pathlib.Path, dst: str | pathlib.Path,
 
 def replace_in_description(src: str | pathlib.Path, dst: str | pathlib.Path, old: str,
                            new: str) -> pathlib.Path:
-    """:func:`edit_description` replacing ``old`` by ``new``; asserts that the model
-    description has ``old`` (an edit that changes nothing would test nothing).
-
-    Parameters
-    ----------
-    src, dst : str or pathlib.Path
-        The FMU and the copy to write.
-    old, new : str
-        The text replaced (every occurrence) and its replacement.
-
-    Returns
-    -------
-    pathlib.Path
-        ``dst``.
-    """
+    """:func:`edit_description` replacing every ``old`` by ``new``; asserts that the
+    model description has ``old`` (an edit that changes nothing would test nothing)."""
     def edit(text: str) -> str:
         assert old in text, f"{src}: {DESCRIPTION} has no {old!r}"
         return text.replace(old, new)
@@ -62,21 +36,8 @@ def replace_in_description(src: str | pathlib.Path, dst: str | pathlib.Path, old
 
 def without_members(src: str | pathlib.Path, dst: str | pathlib.Path,
                     prefixes: tuple[str, ...]) -> pathlib.Path:
-    """Copy the FMU ``src`` to ``dst`` without the members whose names start with one
-    of ``prefixes`` (``("binaries/",)``: an FMU shipping only its sources).
-
-    Parameters
-    ----------
-    src, dst : str or pathlib.Path
-        The FMU and the copy to write.
-    prefixes : tuple of str
-        The member name prefixes left out.
-
-    Returns
-    -------
-    pathlib.Path
-        ``dst``.
-    """
+    """``dst``: a copy of the FMU ``src`` without the members whose names start with
+    one of ``prefixes`` (``("binaries/",)``: an FMU shipping only its sources)."""
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
         for item in zin.infolist():
             if not item.filename.startswith(prefixes):
