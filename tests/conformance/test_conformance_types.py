@@ -5,29 +5,18 @@ parameters, FMI 3 arrays, Float32 ports, FMU-requested termination."""
 from __future__ import annotations
 
 import re
-import zipfile
 
 import numpy as np
 import pytest
 
+from all_types import run_all_types
 from cosim.components.sources import Ramp, Step
 from cosim.errors import ConfigError, FMUTerminated, SignalConversionError
 from cosim.fmi.fmu_component import FMUComponent
 from cosim.fmi.fmu_me import MEComponent
 from cosim.fmi.fmu_signals import port_refusal
 from cosim.master import Connection, Master, MasterOptions
-
-
-def _edit_description(src, dst, edit):
-    """Copy the FMU ``src`` to ``dst`` with ``edit(text) -> text`` applied to its model
-    description (the binary is unchanged: what it refuses shows which calls were made)."""
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = edit(data.decode()).encode()
-            zout.writestr(item, data)
-    return dst
+from fmu_edits import edit_description
 
 
 @pytest.mark.parametrize("interface", [FMUComponent, MEComponent])
@@ -43,18 +32,7 @@ def test_integer_and_boolean_ports_are_connected_and_recorded(conformance_fmu, f
     assert fmu.output_names == ("y_real", "y_int", "y_bool", "y_count", "label_out",
                                 "label_length", "y_level")
     assert fmu.input_start == {"u_real": 0.5, "u_int": 2.0, "u_bool": 0.0, "u_level": 1.0}
-    comps = [Ramp("r", slope=1.0), Step("n", time=0.45, initial=-4.0, final=7.0),
-             Step("b", time=0.25, initial=0.0, final=1.0), fmu]
-    conns = [Connection("r", "y", "f", "u_real"), Connection("n", "y", "f", "u_int"),
-             Connection("b", "y", "f", "u_bool")]
-    r = Master(comps, conns, MasterOptions(stop=1.0, step=0.1)).run()
-    t = r["time"]
-    u_int = np.where(t >= 0.45, 7.0, -4.0)
-    u_bool = (t >= 0.25).astype(float)
-    np.testing.assert_array_equal(r["f.y_real"], 2.0 * t)
-    np.testing.assert_array_equal(r["f.y_int"], 3 * u_int)
-    np.testing.assert_array_equal(r["f.y_bool"], 1.0 - u_bool)
-    np.testing.assert_array_equal(r["f.y_count"], u_int + u_bool)
+    r = run_all_types(fmu)
     kind = "Integer" if fmi_version == 2 else "Int32"
     assert r.metadata["signal_types"] == {
         "f.u_int": kind, "f.u_bool": "Boolean", "f.y_int": kind, "f.y_bool": "Boolean",
@@ -309,7 +287,7 @@ def test_array_sized_by_a_structural_parameter_in_the_description_is_a_port(conf
                             'causality="structuralParameter" variability="fixed" start="3"/>'
                             '</ModelVariables>')
 
-    fmu = _edit_description(conformance_fmu("Arrays", 3), tmp_path / "sp.fmu", edit)
+    fmu = edit_description(conformance_fmu("Arrays", 3), tmp_path / "sp.fmu", edit)
     plant = FMUComponent("p", fmu)
     assert plant.input_names[:3] == ("u[1]", "u[2]", "u[3]")
     assert [plant.input_start[f"u[{i}]"] for i in (1, 2, 3)] == [1.0, 2.0, 3.0]

@@ -26,9 +26,9 @@ import faulthandler
 import json
 import os
 import pathlib
-import select
 import signal
 import zipfile
+from typing import Any
 
 import fmpy
 import numpy as np
@@ -36,7 +36,10 @@ import pytest
 
 from cosim import Scenario
 from cosim.fmi import cvode
+from fmu_edits import without_members
 from fmus.build import build_cached, locate
+from forked_cli import wait_or_kill
+from optional_tools import import_ecospy
 
 TESTS = pathlib.Path(__file__).parents[1]
 ROBERTSON = TESTS / "master" / "models" / "Robertson"
@@ -45,30 +48,15 @@ EARLY_STOP = TESTS / "conformance" / "models" / "EarlyStop"
 ALL_TYPES = TESTS / "conformance" / "models" / "AllTypes"
 
 
-def sources_only(src: pathlib.Path, dst: pathlib.Path) -> pathlib.Path:
-    """``dst``: the FMU ``src`` without its ``binaries/`` (its ``sources/`` kept)."""
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            if not item.filename.startswith("binaries/"):
-                zout.writestr(item, zin.read(item.filename))
-    return dst
-
-
 @pytest.fixture
 def plant_sources_only(tmp_path) -> pathlib.Path:
-    fmu = sources_only(locate("TwoMassContact", 2), tmp_path / "TwoMassContact.fmu")
+    fmu = without_members(locate("TwoMassContact", 2), tmp_path / "TwoMassContact.fmu",
+                          ("binaries/",))
     with zipfile.ZipFile(fmu) as z:
         names = z.namelist()
     assert not any(n.startswith("binaries/") for n in names)
     assert any(n.startswith("sources/") and n.endswith(".c") for n in names)
     return fmu
-
-
-def _ecospy():
-    try:
-        return pytest.importorskip("ecospy")
-    except OSError as exc:  # the wheel's binary needs Debian's libtbb12 (.ci/run installs it)
-        pytest.skip(f"ecospy cannot load its library: {exc} (apt-get install libtbb12)")
 
 
 def in_fork(work, timeout: float = 60.0) -> tuple[int, object]:
@@ -91,14 +79,7 @@ def in_fork(work, timeout: float = 60.0) -> tuple[int, object]:
         finally:
             os._exit(code)
     os.close(write_end)
-    pidfd = os.pidfd_open(pid)
-    try:
-        ready, _, _ = select.select([pidfd], [], [], timeout)
-        if not ready:
-            os.kill(pid, signal.SIGKILL)
-        _, status = os.waitpid(pid, 0)
-    finally:
-        os.close(pidfd)
+    ready, status = wait_or_kill(pid, timeout)
     assert ready, f"the forked child did not end within {timeout} s"
     with os.fdopen(read_end, "rb") as pipe:
         data = pipe.read()
@@ -163,7 +144,7 @@ def test_ecos_crashes_on_an_fmu_with_c_sources_only(plant_sources_only):
     """ecos (ecospy 0.7.2) accepts the model, then its process dies with SIGSEGV when
     the simulation is made (after "Loading shared object failed"); the same plant with
     its binary runs there (tests/interop/test_ecos.py)."""
-    ecospy = _ecospy()
+    ecospy = import_ecospy()
 
     def make_simulation():
         ecospy.EcosLib.set_log_level("off")
@@ -197,7 +178,7 @@ def test_ecos_reads_no_elements_of_an_fmi3_array():
     reads one number that is none of the elements ``g u + c = (2.5, 0.25, 0.125)`` (0.0
     alone, 0.2 after other ecos runs in the same process: not defined); the scalar output
     ``z = t sum(u)`` is 1.0 (to 1e-12), so the FMU did run."""
-    ecospy = _ecospy()
+    ecospy = import_ecospy()
     fmu = build_cached(SIZED_ARRAYS, 3)
 
     def run():
@@ -224,26 +205,37 @@ def test_ecos_reads_no_elements_of_an_fmi3_array():
     assert abs(values["z"] - 1.0) < 1e-12
 
 
+def _libcosim_fmi1(model: pathlib.Path, name: str) -> tuple[Any, int, dict[str, int]]:
+    """libcosim (skipped if not installed) with the FMI 1.0 Co-Simulation build of the
+    test model ``model`` as its one slave ``name``, H = 0.1 s: the execution, the
+    slave's index and its variables' references by name."""
+    pytest.importorskip("libcosimpy.CosimExecution")
+    from libcosimpy._internal import get_last_error_message
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    fmu = build_cached(model, 1, "co-simulation")
+    execution = CosimExecution.from_step_size(100_000_000)
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name=name))
+    assert index >= 0, get_last_error_message()
+    return execution, index, {v.name.decode(): v.reference
+                              for v in execution.slave_variables(index)}
+
+
 def test_libcosim_ends_an_fmi1_discard_as_an_error():
     """EarlyStop (FMI 1.0 Co-Simulation: x = t until x = 0.35, then ``fmiDoStep``
     returns Discard, ``fmiLastSuccessfulTime`` 0.35) in libcosim, H = 0.1 s: three
     steps, then ``step()`` fails ("Step not complete") and the time stays at 0.3 s
     (the master ends the run normally at 0.35: test_conformance_fmi1.py)."""
-    pytest.importorskip("libcosimpy.CosimExecution")
+    execution, index, vr = _libcosim_fmi1(EARLY_STOP, "e")
     from libcosimpy._internal import get_last_error_message
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
 
-    log_output_level(CosimLogLevel.ERROR)
-    fmu = build_cached(EARLY_STOP, 1, "co-simulation")
-    execution = CosimExecution.from_step_size(100_000_000)
-    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="e"))
-    assert index >= 0, get_last_error_message()
     observer = CosimObserver.create_last_value()
     assert execution.add_observer(observer)
-    x = {v.name.decode(): v.reference for v in execution.slave_variables(index)}["x"]
+    x = vr["x"]
     for k in range(1, 4):
         assert execution.step()
         assert abs(observer.last_real_values(index, [x])[0] - 0.1 * k) < 1e-12
@@ -256,7 +248,7 @@ def test_ecos_steps_on_after_an_fmi1_discard():
     """EarlyStop in ecos, H = 0.1 s: the Discard of the step from 0.3 s passes
     unnoticed; ecos goes on stepping to 1 s and x stays at 0.35 (to 1e-12) from then
     on."""
-    ecospy = _ecospy()
+    ecospy = import_ecospy()
     ecospy.EcosLib.set_log_level("off")
     structure = ecospy.EcosSimulationStructure()
     structure.add_model("e", str(build_cached(EARLY_STOP, 1, "co-simulation")))
@@ -279,20 +271,11 @@ def test_libcosim_runs_fmi1_reals_integers_booleans_and_strings_but_no_enumerati
     one step, y_real = 2 u_real = 2.5, y_int = 21, y_count = u_int + 1 = 8, y_bool =
     false, label_out = "abcd" and label_length = 4, exactly; the Enumeration variables
     (u_level, floor_level, y_level) are not among libcosim's variables of the FMU."""
-    pytest.importorskip("libcosimpy.CosimExecution")
+    execution, i, vr = _libcosim_fmi1(ALL_TYPES, "f")
     from libcosimpy._internal import get_last_error_message
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
 
-    log_output_level(CosimLogLevel.ERROR)
-    fmu = build_cached(ALL_TYPES, 1, "co-simulation")
-    execution = CosimExecution.from_step_size(100_000_000)
-    i = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="f"))
-    assert i >= 0, get_last_error_message()
-    vr = {v.name.decode(): v.reference for v in execution.slave_variables(i)}
     assert not {"u_level", "floor_level", "y_level"} & set(vr)
     assert {"u_real", "u_int", "u_bool", "label", "label_out"} <= set(vr)
     assert execution.integer_initial_value(i, vr["k_int"], 3)
@@ -316,7 +299,7 @@ def test_ecos_runs_every_fmi1_variable_type():
     """AllTypes (FMI 1.0 Co-Simulation) in ecos with the parameters and inputs of the
     libcosim test and u_level = 3 (Enumeration, as an integer): the same outputs, and
     y_level = max(u_level, floor_level = 2) = 3."""
-    ecospy = _ecospy()
+    ecospy = import_ecospy()
     ecospy.EcosLib.set_log_level("off")
     structure = ecospy.EcosSimulationStructure()
     structure.add_model("f", str(build_cached(ALL_TYPES, 1, "co-simulation")))

@@ -4,15 +4,14 @@ raises, and the examples of docs/ssp.md are the commands and functions that exis
 
 from __future__ import annotations
 
-import ast
-import importlib
-import inspect
 import pathlib
 import re
 
 import pytest
 
+from api_docs import assert_public_names_documented
 from cosim.cli import build_parser
+from repo_files import defined_tests, table_rows
 from ssp_systems import pack, write_loop
 
 ROOT = pathlib.Path(__file__).parents[2]
@@ -20,20 +19,8 @@ HERE = pathlib.Path(__file__).parent
 
 
 def _table(text: str, heading: str, columns: int) -> list[list[str]]:
-    section = text.split(heading, 1)[1].split("\n## ", 1)[0]
-    rows = []
-    for line in section.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if line.startswith("|") and len(cells) == columns and cells[0] not in ("feature", "what") \
-                and not cells[0].startswith("---"):
-            rows.append(cells)
-    return rows
-
-
-def _tests_of(path: pathlib.Path) -> set[str]:
-    tree = ast.parse(path.read_text())
-    return {n.name for n in tree.body if isinstance(n, ast.FunctionDef)
-            and n.name.startswith("test_")}
+    return [cells for cells in table_rows(text, heading)
+            if len(cells) == columns and cells[0] not in ("feature", "what")]
 
 
 def test_every_row_of_the_ssp_table_names_an_existing_test():
@@ -44,7 +31,7 @@ def test_every_row_of_the_ssp_table_names_an_existing_test():
         assert refs, f"{row[0]}: no test named"
         for ref in refs:
             file, name = ref.split("::")
-            assert name in _tests_of(HERE / file), f"{row[0]}: no test {ref}"
+            assert name in defined_tests(HERE / file), f"{row[0]}: no test {ref}"
     tools = {c for row in rows for c in row[1:-1]}
     assert "not run" in tools  # OMSimulator, said why above the table
 
@@ -89,19 +76,5 @@ SSP_MODULES = ["cosim.ssp", "cosim.ssp.read", "cosim.scenario.ssp_export", "cosi
 
 @pytest.mark.parametrize("name", SSP_MODULES)
 def test_public_names_documented(name):
-    """As tests/master/test_api_docs.py: ``__all__``, docstrings, numpydoc Parameters."""
-    module = importlib.import_module(name)
-    assert module.__doc__ and module.__doc__.strip()
-    assert isinstance(module.__all__, list)
-    for attr in module.__all__:
-        obj = getattr(module, attr)
-        if inspect.isclass(obj) or inspect.isfunction(obj):
-            assert obj.__doc__ and obj.__doc__.strip(), f"{name}.{attr} has no docstring"
-            if inspect.isfunction(obj) and inspect.signature(obj).parameters:
-                assert "Parameters\n----------" in inspect.getdoc(obj), \
-                    f"{name}.{attr}: no numpydoc Parameters section"
-            if inspect.isclass(obj):
-                for meth_name, meth in vars(obj).items():
-                    if inspect.isfunction(meth) and not meth_name.startswith("_"):
-                        assert inspect.getdoc(getattr(obj, meth_name)), \
-                            f"{name}.{attr}.{meth_name} has no docstring"
+    """The rules of tests/api_docs.py: ``__all__``, docstrings, numpydoc Parameters."""
+    assert_public_names_documented(name)
