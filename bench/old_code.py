@@ -99,8 +99,7 @@ def import_module_at(rev: str, module: str, alias: str, dest: pathlib.Path) -> M
     """Import module ``module`` as it was at ``rev``, under the name ``alias``.
 
     The module is looked up by its current dotted name and, for a module that moved into
-    a package since (``tools/relayout.py``'s table: ``cosim.isolation`` is
-    ``cosim.fmi.isolation`` now), by its former names; its relative imports are
+    a package since (``tools/relayout.py``'s table of moves), by its former names; its relative imports are
     rewritten to the current names of the modules they named, so that they resolve to
     this tree's code.
 
