@@ -13,6 +13,10 @@ from cosim.study import load_sweep
 
 #: no test here looks at the sweeps' figures (tests/study/conftest.py)
 SWEEP_PLOTS = False
+#: the scenario sweeps' points (1000 steps of Python components) in the interpreted
+#: engine: the compiled one would be loaded anew (about 0.7 s of CPU) in the sweep's
+#: process and in each of its workers, and no test here is about the engine
+INTERPRETED = '"simulation.compiled" = false'
 
 SCRIPT = ("import sys; from cosim.study import load_sweep; "
           "load_sweep(sys.argv[1]).run(sys.argv[2], workers=2, progress=False)")
@@ -48,7 +52,8 @@ def test_sigkill_then_rerun_computes_only_what_is_missing(kind, loop_sweep, scen
                                 extra=f', "sleep" = 0.1, "counter" = "{counter}"')
     else:  # the plant component counts its runs (one line per setup)
         sweep_file = scenario_sweep(bad=False, set=f'"components.plant.parameters.counter" = '
-                                    f'"{counter}", "components.plant.parameters.sleep" = 0.1')
+                                    f'"{counter}", "components.plant.parameters.sleep" = 0.1, '
+                                    f'{INTERPRETED}')
     n_grid = len(load_sweep(sweep_file).points())
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(sweep_file), str(out)],
@@ -70,7 +75,8 @@ def test_sigkill_then_rerun_computes_only_what_is_missing(kind, loop_sweep, scen
     assert 3 <= k < n_grid, "the kill must interrupt the grid"
     runs_before = _count(counter)
 
-    result = load_sweep(sweep_file).run(out, workers=2)
+    # the rerun and the reference serially (the pool is not what is tested here)
+    result = load_sweep(sweep_file).run(out, workers=1)
     total = n_grid + len(result.refinement)
     assert result.n_reused == k
     assert result.n_computed == total - k
@@ -79,7 +85,7 @@ def test_sigkill_then_rerun_computes_only_what_is_missing(kind, loop_sweep, scen
     for key, record in done.items():  # completed points untouched
         assert after[key] == record
 
-    reference = load_sweep(sweep_file).run(tmp_path / "reference", workers=2)
+    reference = load_sweep(sweep_file).run(tmp_path / "reference", workers=1)
     assert reference.n_computed == total and reference.n_reused == 0
     for name in ("summary.csv", "refinement.csv", "critical.json", "critical.csv"):
         assert (out / name).read_text() == (tmp_path / "reference" / name).read_text(), name
@@ -145,7 +151,8 @@ def test_interrupt_stops_promptly_and_keeps_completed_points(scenario_sweep, tmp
     # a loaded machine's slow exit and far below the runs)
     counter = tmp_path / "counter.txt"   # one line per run started (its setup)
     sweep_file = scenario_sweep(periods="[0.01, 0.02, 0.05, 1.25]", bad=False,
-                                set=f'"components.plant.parameters.counter" = "{counter}"')
+                                set=f'"components.plant.parameters.counter" = "{counter}", '
+                                    f'{INTERPRETED}')
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "cosim.cli", "sweep", str(sweep_file), "--out", str(out),
            "--workers", "2"]
