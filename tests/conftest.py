@@ -124,3 +124,88 @@ def cli_in_fork():
     and returns; signals, start-up and a process's own state need a real ``cosim``
     subprocess."""
     return run_cli_in_fork
+
+
+class ForkedCommand:
+    """A ``cosim`` command running in a fork of the test process (:func:`start_cli_in_fork`),
+    driven as a :class:`subprocess.Popen` is: ``pid``, :meth:`poll`, :meth:`send_signal`,
+    :meth:`kill`, :meth:`communicate` and ``returncode``."""
+
+    def __init__(self, argv: list[str], env: dict[str, str] | None = None) -> None:
+        import cosim.scenario  # noqa: F401 - loaded once here, inherited by every fork
+        from cosim.cli import build_parser
+
+        build_parser()  # imports every sub-command's module
+        self.argv = argv
+        self.returncode: int | None = None
+        self._out = tempfile.TemporaryFile()
+        self._err = tempfile.TemporaryFile()
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        self.pid = os.fork()
+        if self.pid == 0:  # pragma: no cover - the child ends with os._exit
+            def prepare():
+                os.dup2(self._out.fileno(), 1)
+                os.dup2(self._err.fileno(), 2)
+                os.environ.update(env or {})
+
+            exit_with_cli(argv, prepare)
+        self._pidfd = os.pidfd_open(self.pid)
+
+    def poll(self) -> int | None:
+        """The exit code if the command has ended, else None (as ``Popen.poll``)."""
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self._ended(status)
+        return self.returncode
+
+    def _ended(self, status: int) -> None:
+        self.returncode = os.waitstatus_to_exitcode(status)
+        os.close(self._pidfd)
+
+    def send_signal(self, signum: int) -> None:
+        """Send ``signum`` to the command's process (unless it has been waited for)."""
+        if self.returncode is None:
+            os.kill(self.pid, signum)
+
+    def kill(self) -> None:
+        """SIGKILL."""
+        self.send_signal(signal.SIGKILL)
+
+    def communicate(self, timeout: float = 120.0) -> tuple[str, str]:
+        """Wait for the end (a command still running after ``timeout`` seconds, a hang,
+        is killed and fails the test) and return what it wrote on its standard output
+        and error."""
+        if self.returncode is None:
+            ready, _, _ = select.select([self._pidfd], [], [], timeout)
+            if not ready:
+                os.kill(self.pid, signal.SIGKILL)
+            _, status = os.waitpid(self.pid, 0)
+            self._ended(status)
+            assert ready, f"cosim {' '.join(self.argv)[:200]} did not end within {timeout} s"
+        texts = []
+        for f in (self._out, self._err):
+            f.seek(0)
+            texts.append(f.read().decode("utf-8", "backslashreplace"))
+            f.close()
+        return texts[0], texts[1]
+
+
+@pytest.fixture
+def start_cli_in_fork():
+    """``start_cli_in_fork(argv, env=None) -> ForkedCommand``: ``cosim ARGV`` started in a
+    fork of this process (``env`` added to its environment), for the tests that signal a
+    running command or wait for an event of it, as :func:`cli_in_fork` for those that
+    only wait for its end; a command left running at the end of the test is killed."""
+    started: list[ForkedCommand] = []
+
+    def start(argv: list[str], env: dict[str, str] | None = None) -> ForkedCommand:
+        started.append(ForkedCommand(argv, env))
+        return started[-1]
+
+    yield start
+    for command in started:
+        if command.poll() is None:
+            command.kill()
+            command.communicate()

@@ -1,4 +1,4 @@
-"""``cosim run`` in a subprocess (issue 12): an FMU that crashes in doStep (NULL
+"""``cosim run`` in a subprocess or a fork of this process (issue 12): an FMU that crashes in doStep (NULL
 dereference, abort(), exit(3), exit(0), _exit(0), stack overflow), SIGINT and SIGTERM,
 a wall-clock limit, an FMU call that never returns.  In every case the rows computed
 before are in result.csv, on the exact time grid and equal to the analytic solution
@@ -37,11 +37,14 @@ parameters = {{ mode = {mode}, t_fail = {t_fail} }}
 CRASHES = {1: "SIGSEGV", 2: "SIGABRT", 3: "exit code 3", 5: "exit code 0 before the run ended",
            6: "exit code 0 before the run ended", 7: "SIGSEGV"}
 HANG = 4
+#: StepCrash mode 8 from t_fail = 0: every evaluation sleeps 1 ms (about 80 steps a
+#: second): the runs ended by their time limit take wall-clock time, not CPU
+SLOW = 8
 
 
-def _scenario(tmp_path, fmu, mode, stop):
+def _scenario(tmp_path, fmu, mode, stop, t_fail=T_FAIL):
     sc = tmp_path / f"s{mode}.toml"
-    sc.write_text(SCENARIO.format(fmu=fmu, mode=mode, stop=stop, t_fail=T_FAIL))
+    sc.write_text(SCENARIO.format(fmu=fmu, mode=mode, stop=stop, t_fail=t_fail))
     return sc, tmp_path / f"out{mode}"
 
 
@@ -79,6 +82,22 @@ def start_run(build_test_fmu, tmp_path):
         proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out",
                                  str(out), "--no-plots", *args], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, env=env)
+        return proc, out
+
+    return start
+
+
+@pytest.fixture
+def start_in_fork(build_test_fmu, tmp_path, start_cli_in_fork):
+    """``start_in_fork(mode, stop, *args) -> (ForkedCommand, out)``: ``cosim run`` of
+    StepCrash in a fork of this process (``start_cli_in_fork``: no interpreter start-up),
+    for the signals' cases (a real process's signals: tests/master/test_cli_signals.py)."""
+    fmu = build_test_fmu("StepCrash", 2)
+
+    def start(mode, stop=1.0, *args):
+        sc, out = _scenario(tmp_path, fmu, mode, stop)
+        proc = start_cli_in_fork(["run", str(sc), "--out", str(out), "--no-plots", *args],
+                                 env={"STEPCRASH_HANG_FILE": str(tmp_path / f"hanging{mode}")})
         return proc, out
 
     return start
@@ -168,8 +187,8 @@ def test_crash_during_initialization_names_the_call(run_here):
 
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_signal_writes_the_partial_result(start_run, sig, code):
-    proc, out = start_run(0, 1e4)  # 1e7 points
+def test_signal_writes_the_partial_result(start_in_fork, sig, code):
+    proc, out = start_in_fork(0, 1e4)  # 1e7 points
     wait_for_rows(proc, out, 100)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=30)
@@ -183,14 +202,19 @@ def test_signal_writes_the_partial_result(start_run, sig, code):
                   f"written to {out}\n"
 
 
-def test_timeout_of_a_long_run(start_run):
+def test_timeout_of_a_long_run(build_test_fmu, tmp_path, cli_in_fork):
+    """``cosim run --timeout 2`` of a run of 1e7 steps (slowed down: :data:`SLOW`) in a
+    fork of this process (a real process's limit: the never-returning call below):
+    exit code 124, one line, the rows before the limit kept."""
     # the interpreted engine: inside the limit there is then no numba to load, only the
     # FMU's initialization, so that the 2 s leave many rows on a loaded machine too (the
     # compiled engine's limit:
     # tests/master/test_compiled_loop.py)
-    proc, out = start_run(0, 1e4, "--timeout", "2", "--set", "simulation.compiled=false")
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == TIMEOUT_EXIT
+    sc, out = _scenario(tmp_path, build_test_fmu("StepCrash", 2), SLOW, 1e4, t_fail=0.0)
+    proc = cli_in_fork(["run", str(sc), "--out", str(out), "--no-plots", "--timeout", "2",
+                        "--set", "simulation.compiled=false"], timeout=60)
+    err = proc.stderr
+    assert proc.returncode == TIMEOUT_EXIT, err
     data = check_rows(out)
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "timeout" and meta["rows"] == len(data) > 10
@@ -215,8 +239,8 @@ def test_fmu_call_that_never_returns_is_ended_by_the_timeout(start_run):
                   f"{out / 'result.csv'}\n"
 
 
-def test_sigterm_while_an_fmu_call_never_returns(start_run):
-    proc, out = start_run(HANG)
+def test_sigterm_while_an_fmu_call_never_returns(start_in_fork):
+    proc, out = start_in_fork(HANG)
     wait_for_file(proc, out.parent / f"hanging{HANG}")  # doStep at t = 0.5 sleeps now
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
@@ -236,10 +260,11 @@ WRAPPER = ("import resource, subprocess, sys; rc = subprocess.run(sys.argv[1:]).
 @pytest.mark.parametrize("stop", [1e6, 1e15])
 def test_huge_run_streams_in_bounded_memory(build_test_fmu, tmp_path, stop):
     """stop = 1e6 s at H = 1 ms (1e9 points: 22 GiB in memory) and 1e15 s: the rows
-    stream to the CSV with a warning; the process stays under 300 MB."""
+    stream to the CSV with a warning; the process stays under 300 MB (the steps slowed
+    down, :data:`SLOW`: the 1 s limit costs no CPU)."""
     sc = tmp_path / "huge.toml"
-    sc.write_text(SCENARIO.format(fmu=build_test_fmu("StepCrash", 2), mode=0, stop=stop,
-                                  t_fail=1e300))
+    sc.write_text(SCENARIO.format(fmu=build_test_fmu("StepCrash", 2), mode=SLOW, stop=stop,
+                                  t_fail=0.0))
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-c", WRAPPER, sys.executable, "-m", "cosim.cli",
                            "run", str(sc), "--out", str(out), "--no-plots", "--timeout", "1",

@@ -1,7 +1,9 @@
 /* Test model: from t_fail on, the derivative evaluation inside doStep crashes the
  * process (mode 1: NULL dereference, 2: abort(), 3: exit(3), 5: exit(0), 6: _exit(0),
  * 7: stack overflow by unbounded recursion) or never returns (mode 4: sleeps forever),
- * so that the master's handling of a dying or hanging FMU can be tested.  Before it
+ * so that the master's handling of a dying or hanging FMU can be tested; mode 8 makes
+ * every evaluation from t_fail on sleep 1 ms (a long run that takes wall-clock time, not
+ * CPU: the tests of time limits and of streaming).  Before it
  * sleeps, mode 4 creates the file named by the environment variable
  * STEPCRASH_HANG_FILE (when set): tests wait for that event instead of for a time. */
 #define _POSIX_C_SOURCE 200809L
@@ -39,6 +41,11 @@ static void crash(int mode) {
     case 5: exit(0);
     case 6: _exit(0);
     case 7: overflow(NULL); break;
+    case 8: {
+        struct timespec millisecond = {0, 1000000};
+        nanosleep(&millisecond, NULL);
+        break;
+    }
     default: break;
     }
 }
