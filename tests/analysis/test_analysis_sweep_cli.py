@@ -85,7 +85,9 @@ def test_cosim_sweep_with_replicates_brackets_the_exact_cost(lti_fmu, tmp_path, 
     monkeypatch.setenv("CI", "1")
     sweep = _files(tmp_path, lti_fmu)
     out = tmp_path / "out"
-    assert cosim_main(["sweep", str(sweep), "--out", str(out)]) == 0
+    # serial (the pool is not what is tested): the points run in this process, on the
+    # compiled loop lti_fmu loaded
+    assert cosim_main(["sweep", str(sweep), "--out", str(out), "--workers", "1"]) == 0
     assert "2 points (2 ok, 0 diverged, 0 failed)" in capsys.readouterr().out
     with open(out / "summary.csv") as fh:
         rows = list(csv.DictReader(fh))

@@ -119,11 +119,20 @@ def _no_w(t):
     return (0.0, 0.0, 0.0, 0.0)
 
 
+def me_reference(h, n, model):
+    """The reference of the constant-input case (u = 2 N, w = 0), computed once per
+    model for both FMI versions: ``(t, outputs, events)``."""
+    key = ("me", h, n, model)
+    if key not in _reference_cache:
+        _reference_cache[key] = ref.simulate_zoh(h, n, model, u=_const_input, w=_no_w)
+    return _reference_cache[key]
+
+
 @pytest.mark.parametrize("model", [1, 2, 3])
 @pytest.mark.parametrize("version", [2, 3])
 def test_model_exchange_cvode(two_mass_fmu, version, model):
     h, n = 0.01, 300
-    _, expected, _ = ref.simulate_zoh(h, n, model, u=_const_input, w=_no_w)
+    _, expected, ref_events = me_reference(h, n, model)
     res = fmpy.simulate_fmu(str(two_mass_fmu[version]), fmi_type="ModelExchange",
                             solver="CVode", relative_tolerance=1e-10, stop_time=n * h,
                             output_interval=h, start_values={"u": 2.0, "contact_model": model},
@@ -135,6 +144,5 @@ def test_model_exchange_cvode(two_mass_fmu, version, model):
     out = np.vstack([res[name][rows] for name in ref.OUTPUTS])
     assert_close(out, expected, ME_TOL, f"FMI{version} ME model={model}")
     if model == 1:
-        _, _, ref_events = ref.simulate_zoh(h, n, model, u=_const_input, w=_no_w)
         me_events = np.unique(time[:-1][np.diff(time) == 0])
         np.testing.assert_allclose(me_events, ref_events, rtol=0, atol=1e-6)
