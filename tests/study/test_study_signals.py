@@ -30,8 +30,12 @@ def _ignore_sigint():
 def start_sweep(scenario_sweep, tmp_path):
     """``start_sweep(inherit_ignored) -> (Popen, out, sweep_file)``: a sweep whose two
     runs at h = 1.25 s sleep 600 s (far beyond :data:`LIMIT`: a sweep that waited for
-    them fails on the limit, whatever the machine's speed), with --workers 2."""
-    sweep_file = scenario_sweep(periods="[0.01, 0.02, 0.05, 1.25]", bad=False)
+    them fails on the limit, whatever the machine's speed), with --workers 2, in the
+    interpreted engine (the points are 1000 steps of Python components: the compiled
+    engine would be loaded anew, about 0.7 s of CPU, in the sweep's process and each
+    worker; no test here is about the engine)."""
+    sweep_file = scenario_sweep(periods="[0.01, 0.02, 0.05, 1.25]", bad=False,
+                                set='"simulation.compiled" = false')
     procs = []
 
     def start(inherit_ignored=False):
@@ -108,7 +112,7 @@ def test_a_second_sigint_ends_the_sweep_quietly(start_sweep, inherit_ignored):
     _, err = proc.communicate(timeout=LIMIT)   # not the SLOW_RUN s runs (> LIMIT)
     check_quiet_130(proc, err, max_lines=2)
     assert stored(out)() == 6
-    again = load_sweep(sweep_file).run(out, workers=2, progress=False)  # the lock is free
+    again = load_sweep(sweep_file).run(out, workers=1, progress=False)  # the lock is free
     assert again.n_reused == 6
 
 
