@@ -125,9 +125,29 @@ metric = "max_e_last5"
 """
 
 
+@pytest.fixture(scope="session")
+def _compiled_loop_loaded(tmp_path_factory):
+    """loop_scenario.toml run for three steps in this process, with and without a
+    computation delay: numba loads the master's compiled loop for its plans here (from
+    its cache, or compiles it on a fresh clone), once, and every process forked from
+    this one to run a sweep's points (a pool's worker, a point's supervised process)
+    inherits it instead of loading it again (about 0.1 s of CPU a point, 0.7 s a
+    worker)."""
+    import cosim
+
+    folder = tmp_path_factory.mktemp("compiled_loop")
+    for delay in (0, 1):
+        path = folder / f"loop{delay}.toml"
+        path.write_text((HERE / "loop_scenario.toml").read_text().replace(
+            "stop = 10.0", "stop = 0.03").replace(
+            "sample_period = 0.01", f"sample_period = 0.01\ncomputation_delay = {delay}"))
+        assert cosim.load_scenario(path).run().status == "ok"
+
+
 @pytest.fixture
-def scenario_sweep(tmp_path, request):
-    """Write a sweep over the Python-component scenario loop_scenario.toml; returns its path."""
+def scenario_sweep(tmp_path, request, _compiled_loop_loaded):
+    """Write a sweep over the Python-component scenario loop_scenario.toml; returns its
+    path (the compiled loop loaded in this process: :func:`_compiled_loop_loaded`)."""
 
     def make(periods="[0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.25]", bad=True, set="",
              name="scenario_sweep.toml", plot=None):

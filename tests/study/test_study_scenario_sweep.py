@@ -42,7 +42,7 @@ def expected_metrics(h, d):
 
 
 def test_table_matches_exact_recurrence_with_and_without_delay(scenario_sweep, tmp_path):
-    result = load_sweep(scenario_sweep()).run(tmp_path / "out", workers=2)
+    result = load_sweep(scenario_sweep()).run(tmp_path / "out", workers=1)
     assert len(result.rows) == 2 * 7 * 2
     k2 = [r for r in result.rows if r["variant"] == "k2"]
     for r in k2:
@@ -86,7 +86,7 @@ def test_invalid_parameter_variant_fails_with_reason_others_complete(scenario_sw
 
 
 def test_critical_sample_period_brackets_the_exact_threshold(scenario_sweep, tmp_path):
-    result = load_sweep(scenario_sweep(bad=False)).run(tmp_path / "out", workers=2)
+    result = load_sweep(scenario_sweep(bad=False)).run(tmp_path / "out", workers=1)
     assert len(result.critical) == 2
     for c in result.critical:
         d = c["others"]["components.ctrl.computation_delay"]
