@@ -1,8 +1,9 @@
 """Session fixtures shared by all tests: the plant FMUs (built once into the FMU cache,
 as `cosim run` builds them: `fmus.build.locate`), a private trust store, one store of
 compiled objects for every FMU cache of the session (``_shared_object_cache``: a test
-building into a cache of its own compiles only what changed), and :func:`cli_in_fork`,
-the ``cosim`` command line without an interpreter's start-up.
+building into a cache of its own compiles only what changed), and :func:`cli_in_fork`
+and :func:`start_cli_in_fork`, the ``cosim`` command line without an interpreter's
+start-up.
 
 CPU budget: the default suite (``python -m pytest``) is to cost at most 150 s of CPU on
 2 cores, FMU builds of a fresh clone included; it is far from that: 569 s of user + sys
@@ -17,11 +18,14 @@ builds 72 FMUs (about 0.9 s of CPU each) and numba compiles the master's loop tw
 each, once in every pool worker that starts before the cache is written.  A new test
 should cost well under a second: reuse the session's FMUs (``two_mass_fmu``,
 ``arm_fmu``, ``build_test_fmu``, ``conformance_fmu``: built once, then cached by
-``fmus.build``), call the Python API or :func:`cli_in_fork` rather than a ``cosim``
-subprocess (about 1-3 s of CPU each: numpy, scipy, matplotlib, numba imported anew),
-and keep one real subprocess per command-line feature (signals, exit codes, a
-process's own state).  Longer end-to-end runs are marked ``slow`` (``python -m pytest
--m slow``)."""
+``fmus.build``), call the Python API or :func:`cli_in_fork` (:func:`start_cli_in_fork`
+for a command to signal while it runs) rather than a ``cosim`` subprocess (about 1-3 s
+of CPU each: numpy, scipy, matplotlib, numba imported anew), and keep one real
+subprocess per command-line feature (signals, exit codes, a process's own state).  A
+sweep runs serially (``workers=1``) unless its pool is what is tested: its points'
+processes are then forked from this one, and inherit the compiled loop where a fixture
+loaded it first (``lti_fmu``, ``scenario_sweep``).  Longer end-to-end runs are marked
+``slow`` (``python -m pytest -m slow``)."""
 
 from __future__ import annotations
 
