@@ -27,14 +27,17 @@ value = 2.0
 fmu = "{fmu}"
 parameters = {{ mode = 0, t_fail = 0.1 }}
 """
+#: StepCrash from t_fail = 0.1: mode 8 sleeps 1 ms in every evaluation (a long run that
+#: takes wall-clock time, not CPU), mode 4 sleeps forever in its first
+SLOW, HANG = 8, 4
 SWEEP = """
 base = "base.toml"
 [[axis]]
 key = "components.plant.parameters.mode"
-values = [0, 4]
+values = [8, 4]
 [[axis]]
 key = "simulation.stop"
-values = [0.2, 1e4]
+values = [0.1, 1e4]
 [[metric]]
 name = "xmax"
 kind = "max_abs"
@@ -51,7 +54,8 @@ def sweep_file(tmp_path_factory, tmp_path):
 
 
 def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path, capsys):
-    """mode 0, stop 0.2: ok, x(0.2) = 0.4; mode 0, stop 1e4 (1e7 points): over the
+    """mode 8, stop 0.1: ok, x(0.1) = 0.2 (it ends where the slowing down starts);
+    mode 8, stop 1e4 (1e7 points, slowed down from t = 0.1): over the
     limit while stepping; mode 4 (doStep sleeps forever from t = 0.1): the worker is
     ended and replaced."""
     out = tmp_path / "out"
@@ -63,12 +67,12 @@ def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path, capsys):
     rows = {(int(float(r["components.plant.parameters.mode"])),
              float(r["simulation.stop"])): r
             for r in csv.DictReader(open(out / "summary.csv"))}
-    ok = rows[(0, 0.2)]
-    assert ok["status"] == "ok" and float(ok["xmax"]) == pytest.approx(0.4, rel=1e-12)
-    slow = rows[(0, 1e4)]
+    ok = rows[(SLOW, 0.1)]
+    assert ok["status"] == "ok" and float(ok["xmax"]) == pytest.approx(0.2, rel=1e-12)
+    slow = rows[(SLOW, 1e4)]
     assert slow["status"] == "failed" and slow["reason"].startswith("timeout after 3 s at t = ")
-    for stop in (0.2, 1e4):
-        hung = rows[(4, stop)]
+    for stop in (0.1, 1e4):
+        hung = rows[(HANG, stop)]
         assert hung["status"] == "failed"
         assert hung["reason"] == ("timeout after 3 s; plant: fmi2DoStep at t = 0.099 did not "
                                   "return, process ended")
