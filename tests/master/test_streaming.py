@@ -172,10 +172,11 @@ def test_full_disk_for_the_json_leaves_no_tmp(tmp_path, monkeypatch):
 
 
 def test_scenario_timeout_ends_the_run_with_its_partial_result(ramp, tmp_path):
-    """A run of 1e4 s (1e7 points) under simulation.timeout = 2 s."""
+    """A run of 1e4 s (1e7 points) under simulation.timeout = 2 s (StepCrash mode 8: from
+    t = 0.5 every evaluation sleeps 1 ms, so that the 2 s are wall-clock time, not CPU)."""
     with pytest.raises(RunTimeout) as exc:
         # the Python loop: no numba load inside the 2 s on a loaded machine
-        ramp(stop=1e4, timeout=2.0, compiled=False).run(tmp_path / "out")
+        ramp(stop=1e4, mode=8, timeout=2.0, compiled=False).run(tmp_path / "out")
     r = exc.value.result
     assert r.status == "timeout" and r.message.startswith("timeout after 2 s at t = ")
     data = read_csv(tmp_path / "out" / "result.csv")
