@@ -472,23 +472,24 @@ def test_output_feedback_within_the_kernels_tolerance():
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-12, err_msg=name)
 
 
-def test_fmu_call_that_never_returns_in_the_compiled_loop(build_test_fmu, tmp_path):
+def test_fmu_call_that_never_returns_in_the_compiled_loop(build_test_fmu, tmp_path,
+                                                           cli_in_fork):
     """The compiled loop runs without the GIL, as the Python loop's FMU calls: an FMU
     call that never returns (StepCrash mode 4 from t = 0.5) is ended by `cosim run
     --timeout` (exit 124, status "timeout") with every row computed: those of the
-    hanging stretch are handed to the recorder by the watchdog."""
+    hanging stretch are handed to the recorder by the watchdog.  The command runs in a
+    fork of this process (``cli_in_fork``; the same limit of a real process:
+    tests/master/test_run_process.py)."""
     import json
-    import os
-    import subprocess
-    import sys as _sys
 
     from fmpy.util import read_csv
 
     from cosim.runtime.watchdog import TIMEOUT_EXIT
 
-    # The limit covers the process's start-up and numba's loading of the compiled loop
-    # as well: it is long enough for those on a loaded machine; the FMU sleeps forever
-    # from t = 0.5, so the limit is always reached in the hanging call, at no CPU cost.
+    # The limit covers numba's loading of the compiled loop as well (when this process
+    # has not loaded it): it is long enough for that on a loaded machine; the FMU sleeps
+    # forever from t = 0.5, so the limit is always reached in the hanging call, at no CPU
+    # cost.
     LIMIT = 20
     fmu = build_test_fmu("StepCrash", 2)
     scenario = tmp_path / "hang.toml"
@@ -497,10 +498,8 @@ def test_fmu_call_that_never_returns_in_the_compiled_loop(build_test_fmu, tmp_pa
                         f'"constant"\nvalue = 2.0\n[components.plant]\nfmu = "{fmu}"\n'
                         f'parameters = {{ mode = 4, t_fail = 0.5 }}\n')
     out = tmp_path / "out"
-    proc = subprocess.run([_sys.executable, "-m", "cosim.cli", "-vv", "run", str(scenario),
-                           "--out", str(out), "--no-plots", "--timeout", str(LIMIT)],
-                          capture_output=True, text=True, timeout=LIMIT + 120,
-                          env={**os.environ, "PYTHONFAULTHANDLER": ""})
+    proc = cli_in_fork(["-vv", "run", str(scenario), "--out", str(out), "--no-plots",
+                        "--timeout", str(LIMIT)], timeout=LIMIT + 120)
     assert proc.returncode == TIMEOUT_EXIT
     assert "master loop: compiled" in proc.stderr
     meta = json.loads((out / "result.json").read_text())
