@@ -118,12 +118,13 @@ parameters = {{ mode = {mode}, t_fail = 0.5 }}
 """
 
 
-def test_verbose_log_through_the_supervisor(build_test_fmu, tmp_path):
+def test_verbose_log_through_the_supervisor(build_test_fmu, tmp_path, cli_in_fork):
+    """``cosim -v run`` (in a fork of this process: ``cli_in_fork``) of a run whose child
+    crashes: the child's log lines reach the command's standard error, then the crash's
+    line."""
     sc = tmp_path / "s.toml"
     sc.write_text(SCENARIO.format(fmu=build_test_fmu("StepCrash", 2), mode=2, stop=1.0))
-    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "-v", "run", str(sc), "--out",
-                           str(tmp_path / "out"), "--no-plots"], capture_output=True,
-                          text=True, timeout=120, env={**os.environ, "PYTHONFAULTHANDLER": ""})
+    proc = cli_in_fork(["-v", "run", str(sc), "--out", str(tmp_path / "out"), "--no-plots"])
     assert proc.returncode == 1
     lines = proc.stderr.splitlines()
     assert "INFO cosim.scenario: base: 1000 steps of 0.001 s, t = 0 .. 1; components: src " \
