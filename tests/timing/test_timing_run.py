@@ -6,9 +6,6 @@ the seed, rollback, the Python loop's reason, the scenario keys and the command 
 from __future__ import annotations
 
 import logging
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -214,17 +211,19 @@ def test_scenario_key_changes_with_the_timing_and_not_without_it(tmp_path):
     assert cosim.load_scenario(path).key() != with_seed_1
 
 
-def test_cosim_run_writes_timing_csv_beside_result_csv(tmp_path):
+def test_cosim_run_writes_timing_csv_beside_result_csv(tmp_path, cli_in_fork, monkeypatch):
+    """``cosim run`` (in a fork of this process: ``cli_in_fork``) writes timing.csv, one
+    row per sample as the master's schedule has it, and the timing summary of
+    result.json."""
     path = tmp_path / "s.toml"
     path.write_text(scenario_text({
         "seed": 4, "delay": {"distribution": "uniform", "low": 0.001, "high": 0.004},
         "sensor_loss": {"model": "gilbert-elliott", "p_gb": 0.1, "mean_burst": 2.0}},
         stop=0.2))
     out = tmp_path / "out"
-    env = {**os.environ, "CI": "true"}
-    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(path), "--out",
-                           str(out), "--trust", "--no-plots", "--no-report", "--no-progress"],
-                          capture_output=True, text=True, timeout=300, env=env)
+    monkeypatch.setenv("CI", "true")
+    proc = cli_in_fork(["run", str(path), "--out", str(out), "--trust", "--no-plots",
+                        "--no-report", "--no-progress"], timeout=300)
     assert proc.returncode == 0, proc.stderr
     rows = (out / "timing.csv").read_text().splitlines()
     assert rows[0] == ("component,sample,nominal_time,sample_time,sample_lost,start,finish,"
