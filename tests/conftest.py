@@ -135,7 +135,8 @@ class ForkedCommand:
     driven as a :class:`subprocess.Popen` is: ``pid``, :meth:`poll`, :meth:`send_signal`,
     :meth:`kill`, :meth:`communicate` and ``returncode``."""
 
-    def __init__(self, argv: list[str], env: dict[str, str] | None = None) -> None:
+    def __init__(self, argv: list[str], env: dict[str, str] | None = None,
+                 new_session: bool = False) -> None:
         import cosim.scenario  # noqa: F401 - loaded once here, inherited by every fork
         from cosim.cli import build_parser
 
@@ -152,6 +153,8 @@ class ForkedCommand:
                 os.dup2(self._out.fileno(), 1)
                 os.dup2(self._err.fileno(), 2)
                 os.environ.update(env or {})
+                if new_session:  # as Popen(start_new_session=True): a group of its own
+                    os.setsid()
 
             exit_with_cli(argv, prepare)
         self._pidfd = os.pidfd_open(self.pid)
@@ -198,14 +201,16 @@ class ForkedCommand:
 
 @pytest.fixture
 def start_cli_in_fork():
-    """``start_cli_in_fork(argv, env=None) -> ForkedCommand``: ``cosim ARGV`` started in a
-    fork of this process (``env`` added to its environment), for the tests that signal a
+    """``start_cli_in_fork(argv, env=None, new_session=False) -> ForkedCommand``: ``cosim
+    ARGV`` started in a fork of this process (``env`` added to its environment; in a
+    session and process group of its own with ``new_session``), for the tests that signal a
     running command or wait for an event of it, as :func:`cli_in_fork` for those that
     only wait for its end; a command left running at the end of the test is killed."""
     started: list[ForkedCommand] = []
 
-    def start(argv: list[str], env: dict[str, str] | None = None) -> ForkedCommand:
-        started.append(ForkedCommand(argv, env))
+    def start(argv: list[str], env: dict[str, str] | None = None,
+              new_session: bool = False) -> ForkedCommand:
+        started.append(ForkedCommand(argv, env, new_session))
         return started[-1]
 
     yield start

@@ -18,8 +18,6 @@ SWEEP_PLOTS = False
 #: process and in each of its workers, and no test here is about the engine
 INTERPRETED = '"simulation.compiled" = false'
 
-SCRIPT = ("import sys; from cosim.study import load_sweep; "
-          "load_sweep(sys.argv[1]).run(sys.argv[2], workers=2, progress=False)")
 
 
 def _records(points_dir):
@@ -45,7 +43,11 @@ def _count(counter):
 
 @pytest.mark.parametrize("kind", ["scenario", "function"])
 def test_sigkill_then_rerun_computes_only_what_is_missing(kind, loop_sweep, scenario_sweep,
-                                                          tmp_path):
+                                                          tmp_path, start_cli_in_fork):
+    """``cosim sweep --workers 2`` (in a fork of this process, in a process group of its
+    own) killed with its workers by SIGKILL after 3 points: the rerun computes only the
+    points not stored, the stored ones untouched, and its tables are an uninterrupted
+    run's."""
     counter = tmp_path / "counter.txt"
     if kind == "function":
         sweep_file = loop_sweep(num=10, gains="[2.0]",
@@ -56,18 +58,17 @@ def test_sigkill_then_rerun_computes_only_what_is_missing(kind, loop_sweep, scen
                                     f'{INTERPRETED}')
     n_grid = len(load_sweep(sweep_file).points())
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(sweep_file), str(out)],
-                            start_new_session=True, stderr=subprocess.PIPE)
+    proc = start_cli_in_fork(["sweep", str(sweep_file), "--out", str(out), "--workers", "2",
+                              "--no-progress", "--no-report"], new_session=True)
     deadline = time.monotonic() + 60
     try:
         while len(list((out / "points").glob("*.json"))) < 3:
-            assert proc.poll() is None, proc.stderr.read().decode()
+            assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "sweep made no progress"
             time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its pool workers
-        proc.wait()
-        proc.stderr.close()
+        proc.communicate()
         _wait_group_gone(proc.pid)  # no worker left to count a run after runs_before
     assert proc.returncode == -signal.SIGKILL
     done = _records(out / "points")
