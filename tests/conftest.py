@@ -30,6 +30,7 @@ loaded it first (``lti_fmu``, ``scenario_sweep``).  Longer end-to-end runs are m
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import tempfile
 from typing import NamedTuple
@@ -143,6 +144,7 @@ class ForkedCommand:
         build_parser()  # imports every sub-command's module
         self.argv = argv
         self.returncode: int | None = None
+        self._texts: tuple[str, str] | None = None
         self._out = tempfile.TemporaryFile()
         self._err = tempfile.TemporaryFile()
         for stream in (sys.stdout, sys.stderr):
@@ -157,19 +159,14 @@ class ForkedCommand:
                     os.setsid()
 
             exit_with_cli(argv, prepare)
-        self._pidfd = os.pidfd_open(self.pid)
 
     def poll(self) -> int | None:
         """The exit code if the command has ended, else None (as ``Popen.poll``)."""
         if self.returncode is None:
             pid, status = os.waitpid(self.pid, os.WNOHANG)
             if pid:
-                self._ended(status)
+                self.returncode = os.waitstatus_to_exitcode(status)
         return self.returncode
-
-    def _ended(self, status: int) -> None:
-        self.returncode = os.waitstatus_to_exitcode(status)
-        os.close(self._pidfd)
 
     def send_signal(self, signum: int) -> None:
         """Send ``signum`` to the command's process (unless it has been waited for)."""
@@ -182,21 +179,20 @@ class ForkedCommand:
 
     def communicate(self, timeout: float = 120.0) -> tuple[str, str]:
         """Wait for the end (a command still running after ``timeout`` seconds, a hang,
-        is killed and fails the test) and return what it wrote on its standard output
-        and error."""
+        is killed and fails the test: :func:`forked_cli.wait_or_kill`) and return what it
+        wrote on its standard output and error."""
         if self.returncode is None:
-            ready, _, _ = select.select([self._pidfd], [], [], timeout)
-            if not ready:
-                os.kill(self.pid, signal.SIGKILL)
-            _, status = os.waitpid(self.pid, 0)
-            self._ended(status)
+            ready, status = wait_or_kill(self.pid, timeout)
+            self.returncode = os.waitstatus_to_exitcode(status)
             assert ready, f"cosim {' '.join(self.argv)[:200]} did not end within {timeout} s"
-        texts = []
-        for f in (self._out, self._err):
-            f.seek(0)
-            texts.append(f.read().decode("utf-8", "backslashreplace"))
-            f.close()
-        return texts[0], texts[1]
+        if self._texts is None:
+            texts = []
+            for f in (self._out, self._err):
+                f.seek(0)
+                texts.append(f.read().decode("utf-8", "backslashreplace"))
+                f.close()
+            self._texts = (texts[0], texts[1])
+        return self._texts
 
 
 @pytest.fixture
