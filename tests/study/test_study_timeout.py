@@ -54,10 +54,9 @@ def sweep_file(tmp_path_factory, tmp_path):
 
 
 def test_points_over_the_limit_are_failed_rows(sweep_file, tmp_path, capsys):
-    """mode 8, stop 0.1: ok, x(0.1) = 0.2 (it ends where the slowing down starts);
-    mode 8, stop 1e4 (1e7 points, slowed down from t = 0.1): over the
-    limit while stepping; mode 4 (doStep sleeps forever from t = 0.1): the worker is
-    ended and replaced."""
+    """mode 8, stop 0.1: ok, x(0.1) = 0.2 (it ends where the slowing down starts); mode
+    8, stop 1e4 (1e7 points, slowed down from t = 0.1): over the limit while stepping;
+    mode 4 (doStep sleeps forever from t = 0.1): the worker is ended and replaced."""
     out = tmp_path / "out"
     # 3 s: the short point needs milliseconds, the long one's stepping starts within a
     # fraction of a second, on a loaded machine too
