@@ -1,8 +1,9 @@
 """Session fixtures shared by all tests: the plant FMUs (built once into the FMU cache,
 as `cosim run` builds them: `fmus.build.locate`), a private trust store, one store of
 compiled objects for every FMU cache of the session (``_shared_object_cache``: a test
-building into a cache of its own compiles only what changed), and :func:`cli_in_fork`,
-the ``cosim`` command line without an interpreter's start-up.
+building into a cache of its own compiles only what changed), and :func:`cli_in_fork`
+and :func:`start_cli_in_fork`, the ``cosim`` command line without an interpreter's
+start-up.
 
 CPU budget: the default suite (``python -m pytest``) is to cost at most 150 s of CPU on
 2 cores, FMU builds of a fresh clone included; it is far from that: 569 s of user + sys
@@ -17,15 +18,19 @@ builds 72 FMUs (about 0.9 s of CPU each) and numba compiles the master's loop tw
 each, once in every pool worker that starts before the cache is written.  A new test
 should cost well under a second: reuse the session's FMUs (``two_mass_fmu``,
 ``arm_fmu``, ``build_test_fmu``, ``conformance_fmu``: built once, then cached by
-``fmus.build``), call the Python API or :func:`cli_in_fork` rather than a ``cosim``
-subprocess (about 1-3 s of CPU each: numpy, scipy, matplotlib, numba imported anew),
-and keep one real subprocess per command-line feature (signals, exit codes, a
-process's own state).  Longer end-to-end runs are marked ``slow`` (``python -m pytest
--m slow``)."""
+``fmus.build``), call the Python API or :func:`cli_in_fork` (:func:`start_cli_in_fork`
+for a command to signal while it runs) rather than a ``cosim`` subprocess (about 1-3 s
+of CPU each: numpy, scipy, matplotlib, numba imported anew), and keep one real
+subprocess per command-line feature (signals, exit codes, a process's own state).  A
+sweep runs serially (``workers=1``) unless its pool is what is tested: its points'
+processes are then forked from this one, and inherit the compiled loop where a fixture
+loaded it first (``lti_fmu``, ``scenario_sweep``).  Longer end-to-end runs are marked
+``slow`` (``python -m pytest -m slow``)."""
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import tempfile
 from typing import NamedTuple
@@ -124,3 +129,88 @@ def cli_in_fork():
     and returns; signals, start-up and a process's own state need a real ``cosim``
     subprocess."""
     return run_cli_in_fork
+
+
+class ForkedCommand:
+    """A ``cosim`` command running in a fork of the test process (:func:`start_cli_in_fork`),
+    driven as a :class:`subprocess.Popen` is: ``pid``, :meth:`poll`, :meth:`send_signal`,
+    :meth:`kill`, :meth:`communicate` and ``returncode``."""
+
+    def __init__(self, argv: list[str], env: dict[str, str] | None = None,
+                 new_session: bool = False) -> None:
+        import cosim.scenario  # noqa: F401 - loaded once here, inherited by every fork
+        from cosim.cli import build_parser
+
+        build_parser()  # imports every sub-command's module
+        self.argv = argv
+        self.returncode: int | None = None
+        self._texts: tuple[str, str] | None = None
+        self._out = tempfile.TemporaryFile()
+        self._err = tempfile.TemporaryFile()
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        self.pid = os.fork()
+        if self.pid == 0:  # pragma: no cover - the child ends with os._exit
+            def prepare():
+                os.dup2(self._out.fileno(), 1)
+                os.dup2(self._err.fileno(), 2)
+                os.environ.update(env or {})
+                if new_session:  # as Popen(start_new_session=True): a group of its own
+                    os.setsid()
+
+            exit_with_cli(argv, prepare)
+
+    def poll(self) -> int | None:
+        """The exit code if the command has ended, else None (as ``Popen.poll``)."""
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def send_signal(self, signum: int) -> None:
+        """Send ``signum`` to the command's process (unless it has been waited for)."""
+        if self.returncode is None:
+            os.kill(self.pid, signum)
+
+    def kill(self) -> None:
+        """SIGKILL."""
+        self.send_signal(signal.SIGKILL)
+
+    def communicate(self, timeout: float = 120.0) -> tuple[str, str]:
+        """Wait for the end (a command still running after ``timeout`` seconds, a hang,
+        is killed and fails the test: :func:`forked_cli.wait_or_kill`) and return what it
+        wrote on its standard output and error."""
+        if self.returncode is None:
+            ready, status = wait_or_kill(self.pid, timeout)
+            self.returncode = os.waitstatus_to_exitcode(status)
+            assert ready, f"cosim {' '.join(self.argv)[:200]} did not end within {timeout} s"
+        if self._texts is None:
+            texts = []
+            for f in (self._out, self._err):
+                f.seek(0)
+                texts.append(f.read().decode("utf-8", "backslashreplace"))
+                f.close()
+            self._texts = (texts[0], texts[1])
+        return self._texts
+
+
+@pytest.fixture
+def start_cli_in_fork():
+    """``start_cli_in_fork(argv, env=None, new_session=False) -> ForkedCommand``: ``cosim
+    ARGV`` started in a fork of this process (``env`` added to its environment; in a
+    session and process group of its own with ``new_session``), for the tests that signal a
+    running command or wait for an event of it, as :func:`cli_in_fork` for those that
+    only wait for its end; a command left running at the end of the test is killed."""
+    started: list[ForkedCommand] = []
+
+    def start(argv: list[str], env: dict[str, str] | None = None,
+              new_session: bool = False) -> ForkedCommand:
+        started.append(ForkedCommand(argv, env, new_session))
+        return started[-1]
+
+    yield start
+    for command in started:
+        if command.poll() is None:
+            command.kill()
+            command.communicate()
