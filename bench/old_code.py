@@ -3,16 +3,19 @@
 ``export_revision(rev, dest)`` writes the tree of ``rev`` with ``git archive`` (nothing in
 the repository changes: no worktree, no checkout); ``import_package_as`` imports one of
 its packages under another name, so that the old and the new ``controllers`` live in one
-process.  The revision's other imports (``cosim``) resolve to the current code.
+process.  The revision's other imports (``cosim``) resolve to the current code, modules
+that moved into packages since included (``tools/relayout.py``'s table of moves: the
+old names are aliases of the new modules while old code is imported).
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.abc
+import importlib.machinery
 import importlib.util
 import io
 import pathlib
-import re
 import subprocess
 import sys
 import tarfile
@@ -69,6 +72,47 @@ def export_revision(rev: str, dest: pathlib.Path, paths: tuple[str, ...] = ()) -
     return dest
 
 
+class _MovedModuleAlias(importlib.abc.Loader):
+    """Loads a former module name as the module it became (the same module object)."""
+
+    def __init__(self, new: str) -> None:
+        self.new = new
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
+        return importlib.import_module(self.new)
+
+    def exec_module(self, module: ModuleType) -> None:
+        pass
+
+
+class _MovedModules(importlib.abc.MetaPathFinder):
+    """Finds the former names of modules that moved into packages (the ones
+    ``tools/relayout.py`` maps), so that the imports of an old revision's code resolve."""
+
+    def find_spec(self, name, path=None, target=None):
+        new = _map_module(name)
+        if new == name:
+            return None
+        return importlib.util.spec_from_loader(name, _MovedModuleAlias(new))
+
+
+def _map_module(name: str) -> str:
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        from relayout import map_module
+    finally:
+        sys.path.pop(0)
+    return map_module(name)
+
+
+def alias_moved_modules() -> None:
+    """Let the former names of moved modules import the modules they became, in this
+    process (idempotent): old code imported by :func:`import_package_as` or
+    :func:`import_module_at` then runs against the current tree."""
+    if not any(isinstance(f, _MovedModules) for f in sys.meta_path):
+        sys.meta_path.append(_MovedModules())
+
+
 def import_package_as(root: pathlib.Path, package: str, alias: str) -> ModuleType:
     """Import ``root/package`` as the top-level package ``alias``.
 
@@ -86,6 +130,7 @@ def import_package_as(root: pathlib.Path, package: str, alias: str) -> ModuleTyp
     module
         The package; import its modules with ``importlib.import_module(alias + ".smc")``.
     """
+    alias_moved_modules()
     init = root / package / "__init__.py"
     spec = importlib.util.spec_from_file_location(alias, init,
                                                   submodule_search_locations=[str(init.parent)])
@@ -99,9 +144,9 @@ def import_module_at(rev: str, module: str, alias: str, dest: pathlib.Path) -> M
     """Import module ``module`` as it was at ``rev``, under the name ``alias``.
 
     The module is looked up by its current dotted name and, for a module that moved into
-    a package since (``tools/relayout.py``'s table of moves), by its former names; its relative imports are
-    rewritten to the current names of the modules they named, so that they resolve to
-    this tree's code.
+    a package since (``tools/relayout.py``'s table of moves), by its former names.  It is
+    imported as a module of its former package, so that its relative imports name the
+    modules of that time, which :func:`alias_moved_modules` resolves to this tree's code.
 
     Parameters
     ----------
@@ -121,9 +166,10 @@ def import_module_at(rev: str, module: str, alias: str, dest: pathlib.Path) -> M
     """
     sys.path.insert(0, str(ROOT / "tools"))
     try:
-        from relayout import MOVES, map_module
+        from relayout import MOVES
     finally:
         sys.path.pop(0)
+    alias_moved_modules()
     commit = resolve_revision(rev)
     for name in [module, *(old for old, new in MOVES.items() if new == module)]:
         path = name.replace(".", "/") + ".py"
@@ -134,13 +180,9 @@ def import_module_at(rev: str, module: str, alias: str, dest: pathlib.Path) -> M
     else:
         raise SystemExit(f"{module} is not in revision {rev}")
     export_revision(commit, dest, (path,))
-    package = name.rpartition(".")[0]
-    source = re.sub(r"^(\s*)from \.(\w+) import",
-                    lambda m: f"{m.group(1)}from {map_module(package + '.' + m.group(2))} import",
-                    (dest / path).read_text(), flags=re.MULTILINE)
-    spec = importlib.util.spec_from_loader(alias, loader=None, origin=str(dest / path))
+    spec = importlib.util.spec_from_file_location(alias, dest / path)
     imported = importlib.util.module_from_spec(spec)
-    imported.__file__ = str(dest / path)
+    imported.__package__ = name.rpartition(".")[0]   # its relative imports: the former package
     sys.modules[alias] = imported
-    exec(compile(source, str(dest / path), "exec"), imported.__dict__)
+    spec.loader.exec_module(imported)
     return imported
