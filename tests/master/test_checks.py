@@ -2,13 +2,18 @@
 "Checks"): ruff, mypy and the import layers (import-linter), and the layering they keep:
 fmus imports no cosim, cosim imports no controllers, each with compatible re-exports."""
 
+import importlib
 import os
 import pathlib
 import shutil
 import subprocess
 import sys
+import tempfile
+import traceback
 
 import pytest
+
+from forked_cli import wait_or_kill
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PACKAGES = ("cosim", "controllers", "fmus")
@@ -120,6 +125,53 @@ def _copy_of_the_packages(tmp_path: pathlib.Path) -> pathlib.Path:
 LAYERS = "layers: each package imports only from the packages below it"
 
 
+def _lint_imports_in_fork(folder: pathlib.Path, args: list[str],
+                          timeout: float = 600.0) -> tuple[int, str, str]:
+    """``lint-imports ARGS`` run in ``folder`` as its entry point runs it
+    (``importlinter.cli.lint_imports_command``), in a process forked from this one:
+    import-linter is imported once in the test process (about 0.3 s of CPU a run in an
+    interpreter of its own), the child finds the packages of ``folder`` (those this
+    process loaded are dropped from its ``sys.modules``).  Exit code, stdout, stderr;
+    a run that does not end within ``timeout`` (a hang) fails the test.
+    :func:`test_the_import_layers_hold` runs the tool itself."""
+    _tool("lint-imports")
+    from importlinter.cli import lint_imports_command
+
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - the child ends with os._exit
+            code = 70
+            try:
+                os.dup2(out.fileno(), 1)
+                os.dup2(err.fileno(), 2)
+                sys.stdout = open(1, "w", closefd=False)
+                sys.stderr = open(2, "w", closefd=False)
+                os.chdir(folder)
+                os.environ["PYTHONPATH"] = str(folder)
+                sys.path.insert(0, str(folder))
+                for name in [m for m in sys.modules if m.split(".")[0] in PACKAGES]:
+                    del sys.modules[name]
+                importlib.invalidate_caches()
+                lint_imports_command.main(args=args, prog_name="lint-imports")
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else 1
+            except BaseException:  # noqa: BLE001 - a traceback, as Python prints it
+                traceback.print_exc()
+                code = 1
+            finally:
+                for stream in (sys.stdout, sys.stderr):
+                    stream.flush()
+                os._exit(code)
+        ready, status = wait_or_kill(pid, timeout)
+        assert ready, f"lint-imports {' '.join(args)} did not end within {timeout} s"
+        out.seek(0)
+        err.seek(0)
+        return (os.waitstatus_to_exitcode(status), out.read().decode("utf-8", "replace"),
+                err.read().decode("utf-8", "replace"))
+
+
 @pytest.mark.parametrize("module, upward, contract", [
     ("cosim/master/plan.py", "import cosim.study.sweep", LAYERS),
     ("cosim/components/component.py", "from cosim.master import Master", LAYERS),
@@ -141,10 +193,9 @@ def test_an_upward_import_breaks_its_contract(tmp_path, module, upward, contract
     copy = _copy_of_the_packages(tmp_path)
     path = copy / module
     path.write_text(path.read_text() + f"\n\ndef _upward():\n    {upward}\n")
-    run = subprocess.run([_tool("lint-imports"), "--no-cache"], cwd=copy, capture_output=True,
-                         text=True, timeout=600, env=_env(copy))
-    assert run.returncode == 1, run.stdout + run.stderr
-    out = " ".join(run.stdout.split())  # (rich wraps long contract names)
+    code, stdout, stderr = _lint_imports_in_fork(copy, ["--no-cache"])
+    assert code == 1, stdout + stderr
+    out = " ".join(stdout.split())  # (rich wraps long contract names)
     assert f"{contract} BROKEN" in out, out
     assert "0 broken" not in out
 
