@@ -47,7 +47,9 @@ def _outputs(out):
 @pytest.mark.parametrize("kind", ["scenario", "function"])
 def test_serial_pool_and_dask_give_identical_tables(kind, scenario_sweep, loop_sweep, tmp_path,
                                                     dask_client):
-    sweep = load_sweep(scenario_sweep() if kind == "scenario" else loop_sweep())
+    # 5 sample periods (the last unstable) x 2 delays x 2 variants (one invalid): 20 rows
+    sweep = load_sweep(scenario_sweep(periods="[0.01, 0.05, 0.2, 0.5, 1.25]")
+                       if kind == "scenario" else loop_sweep())
     serial = sweep.run(tmp_path / "serial", workers=1)
     pool = sweep.run(tmp_path / "pool", workers=2)
     dask = sweep.run(tmp_path / "dask", client=dask_client)
