@@ -113,7 +113,7 @@ def test_all_failed_plot_says_so(loop_sweep, tmp_path):
 
 
 def test_title_is_the_sweeps_not_its_file_name(scenario_sweep, tmp_path):
-    path = scenario_sweep(bad=False)
+    path = scenario_sweep(periods="[0.01, 0.1]", bad=False)  # the title: any few points
     _, ax, _ = figure_of(path, tmp_path)
     assert ax.get_title() == "sampled P loop"                   # the base scenario's title
     text = path.read_text()
