@@ -102,13 +102,17 @@ class Caller:
         self.kernel = kernel
         self.function = _KERNEL_TYPE(kernel.address)
         self.out = np.full(n_outputs, np.nan)
+        self._out_pointer = self.out.ctypes.data_as(_P)
+        self._data = self._data_pointer = None
 
     def call(self, inputs, t, h, action, n_outputs=None):
         x = np.ascontiguousarray(inputs, dtype=float)
         d = self.kernel.data
+        if d is not self._data:  # the pointer of the kernel's data, made once per array
+            self._data, self._data_pointer = d, d.ctypes.data_as(_P)
         n_out = self.out.size if n_outputs is None else n_outputs
-        return self.function(d.ctypes.data_as(_P), d.size, x.ctypes.data_as(_P), x.size,
-                             self.out.ctypes.data_as(_P), n_out, t, h, action)
+        return self.function(self._data_pointer, d.size, x.ctypes.data_as(_P), x.size,
+                             self._out_pointer, n_out, t, h, action)
 
     def outputs(self, inputs, t):
         assert self.call(inputs, t, 0.0, OUTPUTS) == 0
