@@ -6,6 +6,10 @@ from IPython.core.formatters import DisplayFormatter
 
 from cosim.errors import ConfigError
 
+#: no test here looks at the sweeps' [[plot]] figures (tests/study/conftest.py):
+#: SweepResult.plot draws its own
+SWEEP_PLOTS = False
+
 
 def shown(obj) -> dict:
     data, _ = DisplayFormatter().format(obj)
@@ -64,7 +68,7 @@ def test_zipped_axes_share_one_dimension(loop_sweep, tmp_path):
 
     path = loop_sweep(num=2, gains="[2.0, 1.0]")
     text = path.read_text()
-    text = text[:text.index("[critical]")] + text[text.index("[[plot]]"):]   # no search
+    text = text[:text.index("[critical]")]                     # no search (and no plot)
     path.write_text(text.replace('key = "ctrl.gain"',
                                              'key = "ctrl.gain"\ngroup = "g"').replace(
         'key = "ctrl.sample_period"', 'key = "ctrl.sample_period"\ngroup = "g"'))
