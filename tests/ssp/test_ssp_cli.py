@@ -1,30 +1,35 @@
-"""The SSP commands: ``cosim run SYSTEM.ssp`` and ``cosim export ssp`` (one subprocess
-each), ``cosim scenario from-ssp`` (in process)."""
+"""The SSP commands: ``cosim run SYSTEM.ssp`` and ``cosim export ssp`` (each in a fork of
+the test process, ``cli_in_fork`` of tests/conftest.py: the command's exit code and what
+it prints, without an interpreter's start-up), ``cosim scenario from-ssp`` (in process)."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import zipfile
 
 import numpy as np
+import pytest
 
 import cosim
 import ssp_systems as S
 from cosim.cli import main
 
 
-def cosim_command(*args, cwd):
-    env = {**os.environ, "CI": "true"}
-    return subprocess.run([sys.executable, "-m", "cosim.cli", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
+@pytest.fixture
+def cosim_command(cli_in_fork, monkeypatch):
+    """``cosim ARGS`` run in folder ``cwd`` (a fork of this process: ``cli_in_fork``),
+    without a progress bar (CI)."""
+
+    def run(*args, cwd):
+        monkeypatch.chdir(cwd)
+        monkeypatch.setenv("CI", "true")
+        return cli_in_fork(list(args), timeout=300)
+
+    return run
 
 
-def test_cosim_run_on_an_ssp_archive(loop_system, tmp_path):
+def test_cosim_run_on_an_ssp_archive(loop_system, tmp_path, cosim_command):
     out = tmp_path / "out"
-    # the interpreted engine: the subprocess then does not load numba (the compiled one on
-    # an imported system: test_ssp_import.py)
+    # the interpreted engine (the compiled one on an imported system: test_ssp_import.py)
     done = cosim_command("run", str(loop_system["ssp"]), "--out", str(out), "--no-plots",
                          "--set", "simulation.compiled=false", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
@@ -38,7 +43,7 @@ def test_cosim_run_on_an_ssp_archive(loop_system, tmp_path):
     assert (out / "report.html").is_file()
 
 
-def test_cosim_export_ssp_names_what_it_leaves_out(ssp_fmus, tmp_path, capsys):
+def test_cosim_export_ssp_names_what_it_leaves_out(ssp_fmus, tmp_path, capsys, cosim_command):
     (tmp_path / "s.toml").write_text(f"""\
 title = "lag and source"
 connections = ["push.y -> lag.u"]
