@@ -89,7 +89,9 @@ OUTPUT_MODES = [
 CASES = ([(SlidingModeController, kw) for kw in SMC_MODES]
          + [(SMCHinfController, kw) for kw in STATE_MODES + OUTPUT_MODES])
 
-_P = ctypes.POINTER(ctypes.c_double)
+# the arrays' addresses as void pointers (the C ABI of double *): passed as the integers
+# ``ndarray.ctypes.data``, no pointer object made at each call
+_P = ctypes.c_void_p
 _KERNEL_TYPE = ctypes.CFUNCTYPE(ctypes.c_int32, _P, ctypes.c_int64, _P, ctypes.c_int64, _P,
                                 ctypes.c_int64, ctypes.c_double, ctypes.c_double,
                                 ctypes.c_int32)
@@ -102,17 +104,18 @@ class Caller:
         self.kernel = kernel
         self.function = _KERNEL_TYPE(kernel.address)
         self.out = np.full(n_outputs, np.nan)
-        self._out_pointer = self.out.ctypes.data_as(_P)
-        self._data = self._data_pointer = None
+        self._out_address = self.out.ctypes.data
+        self._data = self._data_address = None
 
     def call(self, inputs, t, h, action, n_outputs=None):
-        x = np.ascontiguousarray(inputs, dtype=float)
+        x = np.ascontiguousarray(inputs, dtype=float)   # alive until the call returns
         d = self.kernel.data
-        if d is not self._data:  # the pointer of the kernel's data, made once per array
-            self._data, self._data_pointer = d, d.ctypes.data_as(_P)
+        if d is not self._data:  # the address of the kernel's data, read once per array
+            assert d.dtype == float and d.flags.c_contiguous
+            self._data, self._data_address = d, d.ctypes.data
         n_out = self.out.size if n_outputs is None else n_outputs
-        return self.function(self._data_pointer, d.size, x.ctypes.data_as(_P), x.size,
-                             self._out_pointer, n_out, t, h, action)
+        return self.function(self._data_address, d.size, x.ctypes.data, x.size,
+                             self._out_address, n_out, t, h, action)
 
     def outputs(self, inputs, t):
         assert self.call(inputs, t, 0.0, OUTPUTS) == 0
