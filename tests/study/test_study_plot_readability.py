@@ -64,8 +64,16 @@ def test_metric_labels_say_what_is_computed():
 
 
 def figure_of(path, tmp_path, metric=None):
-    result = load_sweep(path).run(tmp_path / "out", workers=1, progress=False)
-    spec = result.config.plots[0]
+    """The figure of the sweep's first ``[[plot]]`` as ``metric_figure`` draws it (the
+    sweep itself is run from its file without the table: it saves no PNG of its own)."""
+    text = path.read_text()
+    spec = load_sweep(path).config.plots[0]
+    path.write_text(text[:text.index("[[plot]]")])
+    try:
+        result = load_sweep(path).run(tmp_path / "out", workers=1, progress=False)
+    finally:
+        path.write_text(text)
+    assert not result.config.plots and not list((tmp_path / "out").glob("*.png"))
     fig, labels = metric_figure(result, spec if metric is None else
                                 type(spec)(metric, spec.x, spec.file))
     return result, fig.axes[0], labels
