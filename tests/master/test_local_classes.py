@@ -157,8 +157,10 @@ def _run_pickled(blob: bytes) -> np.ndarray:
 
 
 def test_pickled_scenario_runs_in_a_fresh_process(tmp_path):
-    """A spawned process (as a sweep or Dask worker) re-resolves the class from its path."""
-    scenario = cosim.load_scenario(make(tmp_path, k=7.0))
+    """A spawned process (as a sweep or Dask worker) re-resolves the class from its path
+    (the interpreted engine, here and there: the spawned process then loads no numba)."""
+    scenario = cosim.load_scenario(make(tmp_path, k=7.0),
+                                   overrides={"simulation.compiled": False})
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(1, mp_context=ctx) as pool:
         remote = pool.submit(_run_pickled, pickle.dumps(scenario)).result(timeout=120)

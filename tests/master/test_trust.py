@@ -387,7 +387,10 @@ def test_trust_of_a_sweep_records_its_base(tmp_path, store, capsys):
 
 
 def test_pickled_scenario_runs_in_a_process_with_an_empty_store(tmp_path, store):
-    blob = pickle.dumps(cosim.load_scenario(scenario(tmp_path)))
+    # the interpreted engine: the new interpreter then does not load numba (the trust
+    # the pickle carries does not depend on the engine)
+    blob = pickle.dumps(cosim.load_scenario(scenario(tmp_path),
+                                            overrides={"simulation.compiled": False}))
     code = ("import pickle, sys; r = pickle.loads(sys.stdin.buffer.read()).run(); "
             "print(r.status, float(r['ctrl.u'][-1]))")
     res = subprocess.run([sys.executable, "-c", code], input=blob, capture_output=True,
