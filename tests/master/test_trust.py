@@ -77,8 +77,11 @@ def scenario(folder, text=ESCAPED):
 
 
 def run(path, capsys, *extra):
+    """``cosim run PATH`` in this process (the run itself in its supervised child, on the
+    interpreted engine: the trust checks come before the engine, and the child loads no
+    compiled loop)."""
     code = main(["run", str(path), "--out", str(path.parent / "out"), "--no-report",
-                 "--no-plots", *extra])
+                 "--no-plots", "--set", "simulation.compiled=false", *extra])
     return code, capsys.readouterr()
 
 
