@@ -20,7 +20,10 @@ ROOT = pathlib.Path(__file__).parents[2]
 
 def test_sweep_report_with_long_reasons_in_a_browser(scenario_sweep, tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["sweep", str(scenario_sweep()), "--out", str(out), "--workers", "1"]) == 0
+    # 3 sample periods (the last unstable) x 2 delays x 2 variants (one invalid): the
+    # failed, diverged and good rows of the table, its figure
+    sweep = scenario_sweep(periods="[0.01, 0.1, 1.25]")
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1"]) == 0
     # the failed points' reasons name the file: long texts, wrapped in their column
     check_layout(out / "report.html", tmp_path / "browser", messages=True)
 
