@@ -120,12 +120,11 @@ def test_second_sweep_from_the_same_process_is_refused(loop_sweep, tmp_path, cap
     assert _run(sweep_file, out).n_reused == first["result"].n_computed   # released
 
 
-def test_pool_workers_die_with_a_killed_sweep(loop_sweep, tmp_path):
+def test_pool_workers_die_with_a_killed_sweep(loop_sweep, tmp_path, start_cli_in_fork):
+    # ``cosim sweep --workers 2`` in a fork of this process (no interpreter's start-up)
     sweep_file = loop_sweep(num=6, gains="[2.0]", extra=', "sleep" = 3.0')
-    script = ("import sys; from cosim.study import load_sweep; "
-              "load_sweep(sys.argv[1]).run(sys.argv[2], workers=2, progress=False)")
-    proc = subprocess.Popen([sys.executable, "-c", script, str(sweep_file),
-                             str(tmp_path / "out")])
+    proc = start_cli_in_fork(["sweep", str(sweep_file), "--out", str(tmp_path / "out"),
+                              "--workers", "2"])
     try:
         deadline = time.monotonic() + 60
         parent = psutil.Process(proc.pid)
@@ -134,7 +133,8 @@ def test_pool_workers_die_with_a_killed_sweep(loop_sweep, tmp_path):
             time.sleep(0.05)
         time.sleep(0.5)  # the workers are running points now
         proc.kill()      # kill -9 of the sweep alone (not its process group)
-        proc.wait()
+        proc.communicate()
+        assert proc.returncode == -9
         gone, alive = psutil.wait_procs(workers, timeout=60)  # only catches a hang
         assert not alive, f"workers still alive 60 s after kill -9: {alive}"
     finally:
