@@ -6,8 +6,8 @@ Used by ``tests/master/test_kill_storm.py`` (bounded, seeded) and by the larger 
 
 Two kinds of writer:
 
-* ``"stream"`` (cheap, hundreds of kills in seconds): a fork server (a process forked
-  from the caller, which has imported cosim: :class:`_ForkedServer`), for each kill, forks
+* ``"stream"`` (cheap, hundreds of kills in seconds): a fork server
+  (``python kill_storm.py --server ROWS``) imports cosim once and, for each kill, forks
   a child that streams ``ROWS`` rows into the folder with
   :class:`cosim.results.streaming.ResultStream` (the writer of ``cosim run``) in chunks of 1 to
   8192 rows; the text of the rows is formatted once in the server, so that the child
@@ -152,59 +152,6 @@ def check_folder(out: pathlib.Path, result: StormResult, grid_values) -> np.ndar
 
 
 # ------------------------------------------------------------------ stream writers
-class _ForkedServer:
-    """The fork server (:func:`_server`) in a process forked from this one, which has
-    imported cosim already (no interpreter's start-up and imports), driven as a
-    ``subprocess.Popen(..., stdin=PIPE, stdout=PIPE, text=True)`` is: ``stdin``,
-    ``stdout``, :meth:`wait`."""
-
-    def __init__(self, rows: int) -> None:
-        import cosim.results.streaming  # noqa: F401 - loaded here, inherited by the fork
-
-        down_r, down_w = os.pipe()
-        up_r, up_w = os.pipe()
-        for stream in (sys.stdout, sys.stderr):
-            stream.flush()
-        self.pid = os.fork()
-        if self.pid == 0:  # pragma: no cover - the server ends with os._exit
-            code = 0
-            try:
-                os.dup2(down_r, 0)
-                os.dup2(up_w, 1)
-                for fd in (down_r, down_w, up_r, up_w):
-                    os.close(fd)
-                sys.stdin = open(0, closefd=False)
-                sys.stdout = open(1, "w", closefd=False)
-                _server(rows)
-            except BaseException:  # noqa: BLE001 - said on stderr; the parent sees EOF
-                import traceback
-
-                traceback.print_exc()
-                code = 3
-            finally:
-                sys.stdout.flush()
-                os._exit(code)
-        os.close(down_r)
-        os.close(up_w)
-        self.stdin = open(down_w, "w")
-        self.stdout = open(up_r)
-        self.returncode: int | None = None
-
-    def wait(self, timeout: float) -> int:
-        """The server's exit code (killed after ``timeout`` s: a hang)."""
-        if self.returncode is None:
-            deadline = time.monotonic() + timeout
-            while not (pid_status := os.waitpid(self.pid, os.WNOHANG))[0]:
-                if time.monotonic() > deadline:
-                    os.kill(self.pid, signal.SIGKILL)
-                    pid_status = os.waitpid(self.pid, 0)
-                    break
-                time.sleep(0.01)
-            self.stdout.close()
-            self.returncode = os.waitstatus_to_exitcode(pid_status[1])
-        return self.returncode
-
-
 def _server(rows: int) -> None:
     """The fork server: one line ``DIR`` on stdin -> a child streaming into DIR; prints
     ``open PID`` (the child, its stream open) then ``dead STATUS`` (reaped)."""
@@ -262,7 +209,8 @@ def stream_storm(folder, kills: int, seed: int = 0, rows: int = 2000,
     rng = random.Random(seed)
     out = pathlib.Path(folder)
     result = StormResult()
-    server = _ForkedServer(rows)
+    server = subprocess.Popen([sys.executable, __file__, "--server", str(rows)],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     values = lambda t: expected_block(len(t))[:, 1:]  # noqa: E731 - t is the grid from 0
     try:
         for k in range(kills):
@@ -357,3 +305,8 @@ def _wait_running(out: pathlib.Path, proc, limit: float = 120.0) -> None:
         except (OSError, ValueError):
             pass
         time.sleep(0.01)
+
+
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--server"]:
+        _server(int(sys.argv[2]))
