@@ -45,9 +45,7 @@ def test_table_metrics_match_closed_forms(loop_sweep, tmp_path):
 
 
 def test_failing_and_diverging_points_are_recorded_and_others_complete(loop_sweep, tmp_path):
-    # serially: the same sweep in a pool and on dask gives the same tables
-    # (test_study_executors.py)
-    result = load_sweep(loop_sweep()).run(tmp_path / "out", workers=1)
+    result = load_sweep(loop_sweep()).run(tmp_path / "out", workers=2)
     by_status = {s: [r for r in result.rows if r["status"] == s]
                  for s in ("ok", "failed", "diverged")}
     assert len(by_status["ok"]) == 7
