@@ -77,8 +77,11 @@ def scenario(folder, text=ESCAPED):
 
 
 def run(path, capsys, *extra):
+    """``cosim run PATH`` in this process (the run itself in its supervised child, on the
+    interpreted engine: the trust checks come before the engine, and the child loads no
+    compiled loop)."""
     code = main(["run", str(path), "--out", str(path.parent / "out"), "--no-report",
-                 "--no-plots", *extra])
+                 "--no-plots", "--set", "simulation.compiled=false", *extra])
     return code, capsys.readouterr()
 
 
@@ -387,7 +390,10 @@ def test_trust_of_a_sweep_records_its_base(tmp_path, store, capsys):
 
 
 def test_pickled_scenario_runs_in_a_process_with_an_empty_store(tmp_path, store):
-    blob = pickle.dumps(cosim.load_scenario(scenario(tmp_path)))
+    # the interpreted engine: the new interpreter then does not load numba (the trust
+    # the pickle carries does not depend on the engine)
+    blob = pickle.dumps(cosim.load_scenario(scenario(tmp_path),
+                                            overrides={"simulation.compiled": False}))
     code = ("import pickle, sys; r = pickle.loads(sys.stdin.buffer.read()).run(); "
             "print(r.status, float(r['ctrl.u'][-1]))")
     res = subprocess.run([sys.executable, "-c", code], input=blob, capture_output=True,
