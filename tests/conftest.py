@@ -6,16 +6,16 @@ and :func:`start_cli_in_fork`, the ``cosim`` command line without an interpreter
 start-up.
 
 CPU budget: the default suite (``python -m pytest``) is to cost at most 150 s of CPU on
-2 cores, FMU builds of a fresh clone included; it is far from that: 569 s of user + sys
-at b8d4a82 from a fresh clone (495 s with the FMU and numba caches warm), 662 s at
-d5a0b41 (four of the cuts below it) on a shared 2-core machine, 2026-12-22
-(bench/README.md, "pytest_cpu_profile.py": ``/usr/bin/time`` and
-``bench/pytest_cpu_profile.py``, which measures each test with its subprocesses; the same
-files cost up to 1.5 times more from one run to the next under the other engineers'
-load, so changes are measured file by file, old and new interleaved).  A fresh clone
-builds 72 FMUs (about 0.9 s of CPU each) and numba compiles the master's loop twice
-(plans with and without timing models hand it differently ordered tables), about 20 s
-each, once in every pool worker that starts before the cache is written.  A new test
+2 cores, FMU builds of a fresh clone included; it is far from that: 315 s of user + sys
+at c27c6a7 and 266 s at 701a4bf (198 user + 68 sys; the per-test profile 249 s: 114 s
+in the pytest process, 135 s in its children), FMU and numba caches empty, on a shared
+2-core machine, 2026-12-22 (``/usr/bin/time`` and ``bench/pytest_cpu_profile.py``,
+which measures each test with its subprocesses; bench/README.md,
+"pytest_cpu_profile.py"; the same files cost up to 1.5 times more from one run to the
+next under the other engineers' load, so changes are measured file by file, old and
+new interleaved).  A fresh clone builds 72 FMUs (about 0.9 s of CPU each) and numba
+compiles the master's engine once (about 16 s, in the first test that runs it), again
+in any pool worker that starts before the cache is written.  A new test
 should cost well under a second: reuse the session's FMUs (``two_mass_fmu``,
 ``arm_fmu``, ``build_test_fmu``, ``conformance_fmu``: built once, then cached by
 ``fmus.build``), call the Python API or :func:`cli_in_fork` (:func:`start_cli_in_fork`
