@@ -90,19 +90,21 @@ class _MovedModules(importlib.abc.MetaPathFinder):
     ``tools/relayout.py`` maps), so that the imports of an old revision's code resolve."""
 
     def find_spec(self, name, path=None, target=None):
-        new = _map_module(name)
+        new = _relayout().map_module(name)
         if new == name:
             return None
         return importlib.util.spec_from_loader(name, _MovedModuleAlias(new))
 
 
-def _map_module(name: str) -> str:
-    sys.path.insert(0, str(ROOT / "tools"))
-    try:
-        from relayout import map_module
-    finally:
-        sys.path.pop(0)
-    return map_module(name)
+def _relayout() -> ModuleType:
+    """``tools/relayout.py``, the table of module moves (imported once)."""
+    if "relayout" not in sys.modules:
+        sys.path.insert(0, str(ROOT / "tools"))
+        try:
+            importlib.import_module("relayout")
+        finally:
+            sys.path.pop(0)
+    return sys.modules["relayout"]
 
 
 def alias_moved_modules() -> None:
@@ -164,14 +166,10 @@ def import_module_at(rev: str, module: str, alias: str, dest: pathlib.Path) -> M
     types.ModuleType
         The imported module.
     """
-    sys.path.insert(0, str(ROOT / "tools"))
-    try:
-        from relayout import MOVES
-    finally:
-        sys.path.pop(0)
     alias_moved_modules()
     commit = resolve_revision(rev)
-    for name in [module, *(old for old, new in MOVES.items() if new == module)]:
+    moves = _relayout().MOVES
+    for name in [module, *(old for old, new in moves.items() if new == module)]:
         path = name.replace(".", "/") + ".py"
         known = subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{commit}:{path}"],
                                capture_output=True)
