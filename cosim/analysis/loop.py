@@ -92,11 +92,7 @@ def uniform_delay_pmf(low: float, high: float, points: int) -> dict[float, float
     >>> uniform_delay_pmf(0.0, 0.5, 3)
     {0.0: 0.3333333333333333, 0.25: 0.3333333333333333, 0.5: 0.3333333333333333}
     """
-    if not (isinstance(points, int) and points >= 1):
-        raise ConfigError("expected an integer >= 1", key="points", value=points)
-    if not 0.0 <= low <= high <= 1.0:
-        raise ConfigError("expected 0 <= low <= high <= 1 (fractions of the period)",
-                          key="low, high", value=(low, high))
+    _check_uniform_delay(low, high, points, "points")
     values = [low] if points == 1 else np.linspace(low, high, points).tolist()
     return {float(v): 1.0 / points for v in values}
 
@@ -132,14 +128,20 @@ def uniform_delay_quadrature(low: float, high: float,
     >>> [round(x, 6) for x in f], p
     ([0.105662, 0.394338], [0.5, 0.5])
     """
-    if not (isinstance(nodes, int) and not isinstance(nodes, bool) and nodes >= 1):
-        raise ConfigError("expected an integer >= 1", key="nodes", value=nodes)
-    if not 0.0 <= low <= high <= 1.0:
-        raise ConfigError("expected 0 <= low <= high <= 1 (fractions of the period)",
-                          key="low, high", value=(low, high))
+    _check_uniform_delay(low, high, nodes, "nodes")
     x, w = np.polynomial.legendre.leggauss(nodes)
     fractions = low + (high - low) * (x + 1.0) / 2.0
     return [float(f) for f in fractions], [float(v) for v in w / 2.0]
+
+
+def _check_uniform_delay(low: float, high: float, count: int, name: str) -> None:
+    """ConfigError unless ``0 <= low <= high <= 1`` and ``count`` (the argument ``name``)
+    is an integer >= 1 (not a bool)."""
+    if not (isinstance(count, int) and not isinstance(count, bool) and count >= 1):
+        raise ConfigError("expected an integer >= 1", key=name, value=count)
+    if not 0.0 <= low <= high <= 1.0:
+        raise ConfigError("expected 0 <= low <= high <= 1 (fractions of the period)",
+                          key="low, high", value=(low, high))
 
 
 def _matrix(value: Any, name: str, shape: tuple[int | None, int | None]) -> np.ndarray:
