@@ -45,7 +45,7 @@ FMUS_DIR = _PACKAGE_DIR
 #: The shared glue written once for all models.
 COMMON_DIR = _PACKAGE_DIR / "common"
 _COMMON_SOURCES = ("core.c", "solver.c")
-_COMMON_HEADERS = ("core.h", "solver.h", "model_api.h")
+_COMMON_HEADERS = ("core.h", "solver.h", "model_api.h", "model_info.h")
 #: The glue of each build: FMI 2.0 and 3.0 FMUs offer both interfaces, an FMI 1.0 FMU one.
 _GLUE = {(2, None): ("fmi2_glue.c",), (3, None): ("fmi3_glue.c",),
          (1, "co-simulation"): ("fmi1_glue.h", "fmi1_common.c", "fmi1_cs_glue.c"),

@@ -9,6 +9,24 @@
 #include "core.h"
 #include "solver.h"
 
+/* The model's sizes: data of its model_vars.c (MODEL_INFO), so that this file is the
+ * same for every model. */
+#define NX MODEL_INFO.nx
+#define NZ MODEL_INFO.nz
+#define NU MODEL_INFO.nu
+#define N_VARS MODEL_INFO.n_vars
+#define MAX_VR MODEL_INFO.max_vr
+
+/* The fields every model's Variables has (v: a Variables pointer). */
+static double *real_field(const Variables *v, size_t offset)
+{
+    return (double *)((char *)(Variables *)v + offset);
+}
+#define V_TIME(v) (*real_field((v), MODEL_INFO.time_offset))
+#define V_REL_TOL(v) (*real_field((v), MODEL_INFO.rel_tol_offset))
+#define V_ABS_TOL(v) (*real_field((v), MODEL_INFO.abs_tol_offset))
+#define V_MAX_STEP(v) (*real_field((v), MODEL_INFO.max_step_offset))
+
 #define ANY_MODE (MODE_INSTANTIATED | MODE_INIT | MODE_STEP | MODE_EVENT | MODE_CONT | \
                   MODE_TERMINATED | MODE_ERROR)
 #define GET_MODES (MODE_INIT | MODE_STEP | MODE_EVENT | MODE_CONT | MODE_TERMINATED | MODE_ERROR)
@@ -45,14 +63,14 @@ void core_format_token(char *msg, size_t len, const char *prefix, const char *gi
     if (!given) given = "NULL";
     for (i = 0; given[i] && i < sizeof tok - 1; i++) tok[i] = given[i] == '%' ? '?' : given[i];
     tok[i] = '\0';
-    snprintf(msg, len, "%s%s: expected %s.", prefix, tok, MODEL_GUID);
+    snprintf(msg, len, "%s%s: expected %s.", prefix, tok, MODEL_INFO.guid);
 }
 
 int core_bad_mode(Instance *inst, const char *function, int allowed)
 {
-    if (inst->s.mode & allowed) return 0;
+    if (inst->s->mode & allowed) return 0;
     core_log(inst, ST_ERROR, "logStatusError", "%s: Illegal call sequence: not allowed in %s.",
-             function, mode_name(inst->s.mode));
+             function, mode_name(inst->s->mode));
     return 1;
 }
 
@@ -64,6 +82,10 @@ int core_null_arg(Instance *inst, const char *function, const char *arg, const v
 }
 
 /* ---------------------------------------------------------------- variables */
+
+/* Keep a copy of the state block (a set that fails is undone with restore_state). */
+static void save_state(Instance *inst) { memcpy(inst->saved, inst->s, inst->layout.size); }
+static void restore_state(Instance *inst) { memcpy(inst->s, inst->saved, inst->layout.size); }
 
 /* Bytes of one element of a numeric type (0 for Boolean, String, Binary). */
 static size_t elem_size(VarType t)
@@ -121,7 +143,7 @@ static void elem_put(VarType t, void *field, size_t k, double x)
 static void set_start_values(Variables *v)
 {
     size_t i, k;
-    memset(v, 0, sizeof *v);
+    memset(v, 0, MODEL_INFO.vars_size);
     for (i = 0; i < N_VARS; i++) {
         const VarInfo *vi = &MODEL_VARS[i];
         char *p = (char *)v + vi->offset;
@@ -172,28 +194,28 @@ static int input_slot(unsigned int vr)
 }
 
 /* Restart the polynomial of input i at the current time from value. */
-static void anchor_input(CoreState *s, int i, double value)
+static void anchor_input(Instance *inst, int i, double value)
 {
-    s->u_ref[i] = value;
-    s->u_tref[i] = s->v.time;
+    inst->u_ref[i] = value;
+    inst->u_tref[i] = V_TIME(inst->v);
 }
 
 /* The inputs that have a derivative, at time t (a stage or output time of the solver). */
-static void apply_inputs(CoreState *s, double t)
+static void apply_inputs(Instance *inst, double t)
 {
     int i;
     for (i = 0; i < NU; i++) {
-        if (s->u_der[i] != 0.0)
-            *input_ptr(&s->v, i) = s->u_ref[i] + s->u_der[i] * (t - s->u_tref[i]);
+        if (inst->u_der[i] != 0.0)
+            *input_ptr(inst->v, i) = inst->u_ref[i] + inst->u_der[i] * (t - inst->u_tref[i]);
     }
 }
 
 /* After a set of vr (any type): a continuous Real input restarts from the value set; its
  * derivative stays (a value set stays until the next set, FMI 2 says nothing else). */
-static void input_was_set(CoreState *s, unsigned int vr, double value)
+static void input_was_set(Instance *inst, unsigned int vr, double value)
 {
     int i = input_slot(vr);
-    if (i >= 0) anchor_input(s, i, value);
+    if (i >= 0) anchor_input(inst, i, value);
 }
 
 static double *state_ptr(Variables *v, int i) { return (double *)((char *)v + MODEL_X_OFFSET[i]); }
@@ -202,10 +224,10 @@ static double *ind_ptr(Variables *v, int i) { return (double *)((char *)v + MODE
 
 void core_update(Instance *inst)
 {
-    if (!inst->s.dirty) return;
-    if (inst->s.mode & (MODE_INSTANTIATED | MODE_INIT)) model_initialize(&inst->s.v);
-    model_calculate(&inst->s.v);
-    inst->s.dirty = 0;
+    if (!inst->s->dirty) return;
+    if (inst->s->mode & (MODE_INSTANTIATED | MODE_INIT)) model_initialize(inst->v);
+    model_calculate(inst->v);
+    inst->s->dirty = 0;
 }
 
 /* Can vi be set in the current mode?  Logs and returns 0 if not. */
@@ -227,10 +249,10 @@ static int settable(Instance *inst, const char *fn, const VarInfo *vi)
                  "parameter.", fn, vi->name, vi->vr);
         return 0;
     }
-    if (!(inst->s.mode & allowed)) {
+    if (!(inst->s->mode & allowed)) {
         core_log(inst, ST_ERROR, "logStatusError",
                  "%s: Illegal call sequence: variable %s (value reference %u) cannot be set in %s.",
-                 fn, vi->name, vi->vr, mode_name(inst->s.mode));
+                 fn, vi->name, vi->vr, mode_name(inst->s->mode));
         return 0;
     }
     return 1;
@@ -269,10 +291,10 @@ static int check_vars(Instance *inst, const char *fn, const Variables *v, int wi
                 return 0;
     }
     if (!with_model) return 1;
-    if (!(v->rel_tol > 0) || !(v->abs_tol > 0) || !(v->max_step > 0)) {
+    if (!(V_REL_TOL(v) > 0) || !(V_ABS_TOL(v) > 0) || !(V_MAX_STEP(v) > 0)) {
         core_log(inst, ST_ERROR, "logStatusError",
                  "%s: solver settings must be > 0: rel_tol = %.16g, abs_tol = %.16g, "
-                 "max_step = %.16g.", fn, v->rel_tol, v->abs_tol, v->max_step);
+                 "max_step = %.16g.", fn, V_REL_TOL(v), V_ABS_TOL(v), V_MAX_STEP(v));
         return 0;
     }
     msg[0] = '\0';
@@ -283,7 +305,7 @@ static int check_vars(Instance *inst, const char *fn, const Variables *v, int wi
     return 1;
 }
 
-static int check_all(Instance *inst, const char *fn) { return check_vars(inst, fn, &inst->s.v, 1); }
+static int check_all(Instance *inst, const char *fn) { return check_vars(inst, fn, inst->v, 1); }
 
 /* Every Real variable of v finite?  Logs the first one that is not. */
 static int check_finite_values(Instance *inst, const char *fn, const Variables *v,
@@ -317,11 +339,11 @@ static Status finite_or_discard(Instance *inst, const char *fn, const unsigned i
     for (i = 0; i < n; i++) {
         if (isnan(value[i]) || isinf(value[i])) {
             const VarInfo *vi = &MODEL_VARS[MODEL_VR_INDEX[vr[i]]];
-            if (MODEL_PASS_NON_FINITE_OUTPUTS && vi->causality == CA_OUTPUT) continue;
+            if (MODEL_INFO.pass_non_finite_outputs && vi->causality == CA_OUTPUT) continue;
             core_log(inst, ST_DISCARD, "logStatusDiscard",
                      "%s: variable %s (value reference %u) = %.16g is not finite at t = %.16g: "
                      "the parameters, start values, inputs or states are outside what the "
-                     "model can evaluate.", fn, vi->name, vi->vr, value[i], inst->s.v.time);
+                     "model can evaluate.", fn, vi->name, vi->vr, value[i], V_TIME(inst->v));
             return ST_DISCARD;
         }
     }
@@ -347,7 +369,7 @@ static Status no_check(Instance *inst, const char *fn, const unsigned int vr[], 
         for (i = 0; i < n; i++) {                                                               \
             const VarInfo *vi = lookup(inst, fn, vr[i], VT);                                    \
             if (!vi) return ST_ERROR;                                                           \
-            value[i] = (CTYPE) * (const FIELDTYPE *)((const char *)&inst->s.v + vi->offset);    \
+            value[i] = (CTYPE) * (const FIELDTYPE *)((const char *)inst->v + vi->offset);    \
         }                                                                                       \
         return CHECK(inst, fn, vr, n, value);                                                   \
     }
@@ -364,29 +386,28 @@ DEFINE_GET(core_get_bool, int, VT_BOOLEAN, int, no_check)
     {                                                                                          \
         size_t i;                                                                              \
         int tunable_changed = 0;                                                               \
-        CoreState saved;                                                                       \
         if (core_bad_mode(inst, fn, ANY_MODE & ~(MODE_TERMINATED | MODE_ERROR))) return ST_ERROR; \
         if (core_null_arg(inst, fn, "valueReferences", vr, n) ||                              \
             core_null_arg(inst, fn, "values", value, n))                                       \
             return ST_ERROR;                                                                   \
-        saved = inst->s;                                                                       \
+        save_state(inst);                                                                       \
         for (i = 0; i < n; i++) {                                                              \
             const VarInfo *vi = lookup(inst, fn, vr[i], VT);                                   \
             FIELDTYPE *p;                                                                      \
-            if (!vi || !settable(inst, fn, vi)) { inst->s = saved; return ST_ERROR; }         \
+            if (!vi || !settable(inst, fn, vi)) { restore_state(inst); return ST_ERROR; }         \
             if (VT != VT_BOOLEAN && !check_range(inst, fn, vi, (double)value[i])) {            \
-                inst->s = saved;                                                               \
+                restore_state(inst);                                                               \
                 return ST_ERROR;                                                               \
             }                                                                                  \
-            p = (FIELDTYPE *)((char *)&inst->s.v + vi->offset);                                \
+            p = (FIELDTYPE *)((char *)inst->v + vi->offset);                                \
             *p = CONVERT(value[i]);                                                            \
-            if (VT == VT_REAL) input_was_set(&inst->s, vi->vr, (double)*p);                    \
-            if (vi->vr == VR_rel_tol) inst->s.rel_tol_set = 1;                                 \
-            if (vi->causality == CA_PARAMETER && (inst->s.mode & (MODE_STEP | MODE_EVENT)))    \
+            if (VT == VT_REAL) input_was_set(inst, vi->vr, (double)*p);                    \
+            if (vi->vr == MODEL_INFO.rel_tol_vr) inst->s->rel_tol_set = 1;                                 \
+            if (vi->causality == CA_PARAMETER && (inst->s->mode & (MODE_STEP | MODE_EVENT)))    \
                 tunable_changed = 1;                                                           \
         }                                                                                      \
-        if (tunable_changed && !check_all(inst, fn)) { inst->s = saved; return ST_ERROR; }    \
-        inst->s.dirty = 1;                                                                     \
+        if (tunable_changed && !check_all(inst, fn)) { restore_state(inst); return ST_ERROR; }    \
+        inst->s->dirty = 1;                                                                     \
         return ST_OK;                                                                          \
     }
 
@@ -398,13 +419,66 @@ DEFINE_SET(core_set_bool, int, VT_BOOLEAN, int, AS_BOOL)
 
 /* ---------------------------------------------------------------- life cycle */
 
+/* Round n up to a multiple of a. */
+static size_t round_up(size_t n, size_t a) { return (n + a - 1) / a * a; }
+
+struct double_align { char c; double d; };
+
+/* The layout of a state block of this model (see CoreLayout). */
+static CoreLayout core_layout(void)
+{
+    CoreLayout L;
+    size_t da = offsetof(struct double_align, d);
+    size_t va = MODEL_INFO.vars_align > 0 ? MODEL_INFO.vars_align : 1;
+    L.vars = round_up(sizeof(CoreState), va);
+    L.z_prev = round_up(L.vars + MODEL_INFO.vars_size, da);
+    L.u_der = L.z_prev + (size_t)NZ * sizeof(double);
+    L.u_ref = L.u_der + (size_t)NU * sizeof(double);
+    L.u_tref = L.u_ref + (size_t)NU * sizeof(double);
+    L.size = round_up(L.u_tref + (size_t)NU * sizeof(double), da);
+    return L;
+}
+
+/* Point the instance at the parts of its state block. */
+static void point_into_block(Instance *inst)
+{
+    char *b = (char *)inst->s;
+    inst->v = (Variables *)(b + inst->layout.vars);
+    inst->z_prev = (double *)(b + inst->layout.z_prev);
+    inst->u_der = (double *)(b + inst->layout.u_der);
+    inst->u_ref = (double *)(b + inst->layout.u_ref);
+    inst->u_tref = (double *)(b + inst->layout.u_tref);
+}
+
+/* The Co-Simulation step's arrays in inst->work, each of at least one element: x, xn,
+ * err, the stages K[0..6] and their scratch (nx each), then the root finder's state (nx),
+ * the indicators after a step and the root finder's (nz each). */
+#define WORK_NX 12
+#define WORK_NZ 2
+
+static size_t work_doubles(void)
+{
+    return WORK_NX * (size_t)(NX > 0 ? NX : 1) + WORK_NZ * (size_t)(NZ > 0 ? NZ : 1);
+}
+
+
+double core_time(const Instance *inst) { return V_TIME(inst->v); }
+
 int core_init(Instance *inst, const char *name, Kind kind, int logging_on, CoreLogFn log_fn)
 {
     size_t len = strlen(name ? name : "");
     memset(inst, 0, sizeof *inst);
+    inst->layout = core_layout();
     inst->name = (char *)malloc(len + 1);
-    if (!inst->name) return 0;
+    inst->s = (CoreState *)malloc(inst->layout.size);
+    inst->saved = (unsigned char *)malloc(inst->layout.size);
+    inst->work = (double *)malloc(work_doubles() * sizeof(double));
+    if (!inst->name || !inst->s || !inst->saved || !inst->work) {
+        core_free(inst);
+        return 0;
+    }
     memcpy(inst->name, name ? name : "", len + 1);
+    point_into_block(inst);
     inst->kind = kind;
     inst->logging_on = logging_on;
     inst->log_fn = log_fn;
@@ -414,18 +488,24 @@ int core_init(Instance *inst, const char *name, Kind kind, int logging_on, CoreL
 
 void core_reset(Instance *inst)
 {
-    memset(&inst->s, 0, sizeof inst->s);
-    set_start_values(&inst->s.v);
-    inst->s.mode = MODE_INSTANTIATED;
-    inst->s.dirty = 1;
-    inst->s.next_event_time = INFINITY;
+    memset(inst->s, 0, inst->layout.size);
+    set_start_values(inst->v);
+    inst->s->mode = MODE_INSTANTIATED;
+    inst->s->dirty = 1;
+    inst->s->next_event_time = INFINITY;
 }
 
 void core_free(Instance *inst)
 {
     if (!inst) return;
     free(inst->name);
+    free(inst->s);
+    free(inst->saved);
+    free(inst->work);
     inst->name = NULL;
+    inst->s = NULL;
+    inst->saved = NULL;
+    inst->work = NULL;
 }
 
 Status core_enter_init(Instance *inst, double start_time, int tolerance_defined,
@@ -444,19 +524,19 @@ Status core_enter_init(Instance *inst, double start_time, int tolerance_defined,
                  tolerance);
         return ST_ERROR;
     }
-    if (tolerance_defined && !inst->s.rel_tol_set) inst->s.v.rel_tol = tolerance;
-    inst->s.v.time = start_time;
-    inst->s.start_time = start_time;
-    for (i = 0; i < NU; i++) anchor_input(&inst->s, i, *input_ptr(&inst->s.v, i));
-    inst->s.mode = MODE_INIT;
-    inst->s.dirty = 1;
+    if (tolerance_defined && !inst->s->rel_tol_set) V_REL_TOL(inst->v) = tolerance;
+    V_TIME(inst->v) = start_time;
+    inst->s->start_time = start_time;
+    for (i = 0; i < NU; i++) anchor_input(inst, i, *input_ptr(inst->v, i));
+    inst->s->mode = MODE_INIT;
+    inst->s->dirty = 1;
     return ST_OK;
 }
 
 static void eval_indicators(Instance *inst, double z[])
 {
     int i;
-    for (i = 0; i < NZ; i++) z[i] = *ind_ptr(&inst->s.v, i);
+    for (i = 0; i < NZ; i++) z[i] = *ind_ptr(inst->v, i);
 }
 
 Status core_exit_init(Instance *inst)
@@ -464,27 +544,27 @@ Status core_exit_init(Instance *inst)
     ModelEventInfo info;
     if (core_bad_mode(inst, "ExitInitializationMode", MODE_INIT)) return ST_ERROR;
     if (!check_all(inst, "ExitInitializationMode")) return ST_ERROR;
-    model_initialize(&inst->s.v);
-    model_calculate(&inst->s.v);
-    if (!check_finite_values(inst, "ExitInitializationMode", &inst->s.v,
+    model_initialize(inst->v);
+    model_calculate(inst->v);
+    if (!check_finite_values(inst, "ExitInitializationMode", inst->v,
                              " after initialization: the parameters or start values are too "
                              "extreme for the model (still in Initialization Mode).")) {
-        inst->s.dirty = 1;
+        inst->s->dirty = 1;
         return ST_ERROR;
     }
     if (inst->kind == KIND_CS && !inst->cs_event_mode) {
         memset(&info, 0, sizeof info);
         info.next_event_time = INFINITY;
-        model_event_update(&inst->s.v, &info);
-        inst->s.next_event_time = info.next_event_time;
-        model_calculate(&inst->s.v);
-        eval_indicators(inst, inst->s.z_prev);
-        inst->s.z_valid = 1;
-        inst->s.mode = MODE_STEP;
+        model_event_update(inst->v, &info);
+        inst->s->next_event_time = info.next_event_time;
+        model_calculate(inst->v);
+        eval_indicators(inst, inst->z_prev);
+        inst->s->z_valid = 1;
+        inst->s->mode = MODE_STEP;
     } else {
-        inst->s.mode = MODE_EVENT;
+        inst->s->mode = MODE_EVENT;
     }
-    inst->s.dirty = 0;
+    inst->s->dirty = 0;
     return ST_OK;
 }
 
@@ -494,20 +574,20 @@ static void rhs(void *ctx, double t, const double x[], double dx[])
 {
     Instance *inst = (Instance *)ctx;
     int i;
-    inst->s.v.time = t;
-    apply_inputs(&inst->s, t);
-    for (i = 0; i < NX; i++) *state_ptr(&inst->s.v, i) = x[i];
-    model_calculate(&inst->s.v);
-    for (i = 0; i < NX; i++) dx[i] = *der_ptr(&inst->s.v, i);
+    V_TIME(inst->v) = t;
+    apply_inputs(inst, t);
+    for (i = 0; i < NX; i++) *state_ptr(inst->v, i) = x[i];
+    model_calculate(inst->v);
+    for (i = 0; i < NX; i++) dx[i] = *der_ptr(inst->v, i);
 }
 
 static void load_states(Instance *inst, double t, const double x[])
 {
     int i;
-    inst->s.v.time = t;
-    apply_inputs(&inst->s, t);
-    for (i = 0; i < NX; i++) *state_ptr(&inst->s.v, i) = x[i];
-    model_calculate(&inst->s.v);
+    V_TIME(inst->v) = t;
+    apply_inputs(inst, t);
+    for (i = 0; i < NX; i++) *state_ptr(inst->v, i) = x[i];
+    model_calculate(inst->v);
 }
 
 /* A sign change of an event indicator: zero counts as negative. */
@@ -518,7 +598,9 @@ static int crossed(double a, double b) { return (a > 0.0) != (b > 0.0); }
 static double locate_root(Instance *inst, int iz, double t, double h, const double x[],
                           const Dp5Stages *st, double zl, double zr, double tol)
 {
-    double tl = 0.0, tr = 1.0, y[SOLVER_NX], z[NZ > 0 ? NZ : 1];
+    double tl = 0.0, tr = 1.0;
+    double *y = inst->work + (WORK_NX - 1) * (size_t)(NX > 0 ? NX : 1);
+    double *z = inst->work + WORK_NX * (size_t)(NX > 0 ? NX : 1) + (size_t)(NZ > 0 ? NZ : 1);
     int side = 0, it;
     for (it = 0; it < 200 && (tr - tl) * h > tol; it++) {
         double th = (tl * zr - tr * zl) / (zr - zl);
@@ -558,12 +640,12 @@ static int handle_event(Instance *inst)
     ModelEventInfo info;
     memset(&info, 0, sizeof info);
     info.next_event_time = INFINITY;
-    model_calculate(&inst->s.v);
-    model_event_update(&inst->s.v, &info);
-    inst->s.next_event_time = info.next_event_time;
-    model_calculate(&inst->s.v);
-    eval_indicators(inst, inst->s.z_prev);
-    inst->s.n_events++;
+    model_calculate(inst->v);
+    model_event_update(inst->v, &info);
+    inst->s->next_event_time = info.next_event_time;
+    model_calculate(inst->v);
+    eval_indicators(inst, inst->z_prev);
+    inst->s->n_events++;
     return info.terminate;
 }
 
@@ -571,8 +653,8 @@ static int handle_event(Instance *inst)
  * after the event in the instance): end the step there. */
 static Status end_terminated(Instance *inst, double t)
 {
-    inst->s.dirty = 0;
-    inst->s.terminated = 1;
+    inst->s->dirty = 0;
+    inst->s->terminated = 1;
     core_log(inst, ST_OK, "logEvents",
              "DoStep: the model terminated the simulation at t = %.16g.", t);
     return ST_DISCARD;
@@ -583,7 +665,7 @@ static Status end_terminated(Instance *inst, double t)
  * internal steps than CORE_MAX_STEPS_PER_DOSTEP. */
 static int bad_step_request(Instance *inst, double tc, double H)
 {
-    const Variables *v = &inst->s.v;
+    const Variables *v = inst->v;
     double tol_t, n_min;
     if (core_bad_mode(inst, "DoStep", MODE_STEP)) return 1;
     if (!(H > 0) || isinf(H)) {
@@ -591,18 +673,19 @@ static int bad_step_request(Instance *inst, double tc, double H)
                  "DoStep: communicationStepSize = %.16g must be > 0 and finite.", H);
         return 1;
     }
-    tol_t = 1e-9 * fmax(1.0, fabs(v->time));
-    if (isnan(tc) || isinf(tc) || fabs(tc - v->time) > tol_t) {
+    tol_t = 1e-9 * fmax(1.0, fabs(V_TIME(v)));
+    if (isnan(tc) || isinf(tc) || fabs(tc - V_TIME(v)) > tol_t) {
         core_log(inst, ST_ERROR, "logStatusError",
-                 "DoStep: expected currentCommunicationPoint = %.16g but was %.16g.", v->time, tc);
+                 "DoStep: expected currentCommunicationPoint = %.16g but was %.16g.", V_TIME(v),
+                 tc);
         return 1;
     }
-    n_min = NX > 0 ? H / v->max_step : 0.0;
+    n_min = NX > 0 ? H / V_MAX_STEP(v) : 0.0;
     if (isinf(tc + H) || n_min > CORE_MAX_STEPS_PER_DOSTEP) {
         core_log(inst, ST_ERROR, "logStatusError",
                  "DoStep: communicationStepSize = %.16g at t = %.16g needs at least %.3g internal "
                  "steps of max_step = %.3g (the limit is %.3g per doStep): use shorter "
-                 "communication steps or a larger max_step.", H, tc, n_min, v->max_step,
+                 "communication steps or a larger max_step.", H, tc, n_min, V_MAX_STEP(v),
                  CORE_MAX_STEPS_PER_DOSTEP);
         return 1;
     }
@@ -612,7 +695,7 @@ static int bad_step_request(Instance *inst, double tc, double H)
 /* The work one doStep may do (internal steps, events): see core.h. */
 static unsigned long step_budget(const Variables *v, double H)
 {
-    double n = NX > 0 ? ceil(H / v->max_step) : 0.0;
+    double n = NX > 0 ? ceil(H / V_MAX_STEP(v)) : 0.0;
     return CORE_STEP_BUDGET + (unsigned long)(CORE_STEPS_PER_MAX_STEP * n);
 }
 
@@ -620,7 +703,7 @@ static unsigned long step_budget(const Variables *v, double H)
 static Status step_failed(Instance *inst, double t, const double x[])
 {
     load_states(inst, t, x);
-    inst->s.mode = MODE_ERROR;
+    inst->s->mode = MODE_ERROR;
     return ST_ERROR;
 }
 
@@ -635,7 +718,7 @@ static int stops_at_event(const Instance *inst, double t, double t_end)
 static Status stop_at_event(Instance *inst, double t, const double x[])
 {
     load_states(inst, t, x);
-    inst->s.dirty = 0;
+    inst->s->dirty = 0;
     inst->event_pending = 1;
     core_log(inst, ST_OK, "logEvents", "DoStep: event at t = %.16g: event handling needed.", t);
     return ST_OK;
@@ -643,18 +726,23 @@ static Status stop_at_event(Instance *inst, double t, const double x[])
 
 Status core_do_step(Instance *inst, double tc, double H)
 {
-    CoreState *s = &inst->s;
-    Variables *v = &s->v;
-    double x[SOLVER_NX], xn[SOLVER_NX], err[SOLVER_NX], zn[NZ > 0 ? NZ : 1];
+    CoreState *s = inst->s;
+    Variables *v = inst->v;
+    const size_t nx1 = (size_t)(NX > 0 ? NX : 1);
+    double *x = inst->work, *xn = x + nx1, *err = xn + nx1;
+    double *zn = inst->work + WORK_NX * nx1;
     double t, t_end;
     Dp5Stages st;
     int i, nonfinite = 0, after_rejection = 0;
     unsigned long budget, n_tries = 0, n_rejected = 0, n_events = 0;
 
+    for (i = 0; i < 7; i++) st.K[i] = err + (size_t)(i + 1) * nx1;
+    st.y = err + 8 * nx1;
+
     if (bad_step_request(inst, tc, H)) return ST_ERROR;
     if (s->terminated) {
         core_log(inst, ST_ERROR, "logStatusError",
-                 "DoStep: the model terminated the simulation at t = %.16g.", v->time);
+                 "DoStep: the model terminated the simulation at t = %.16g.", V_TIME(v));
         return ST_ERROR;
     }
     core_update(inst);
@@ -664,7 +752,7 @@ Status core_do_step(Instance *inst, double tc, double H)
     for (i = 0; i < NX; i++) x[i] = *state_ptr(v, i);
     if (!s->z_valid) {
         load_states(inst, t, x);
-        eval_indicators(inst, s->z_prev);
+        eval_indicators(inst, inst->z_prev);
         s->z_valid = 1;
     }
 
@@ -679,7 +767,7 @@ Status core_do_step(Instance *inst, double tc, double H)
                      "steps (%lu rejected, step size %.3g) and %lu events: the model is too "
                      "stiff here or its values are extreme (check the parameters, start values "
                      "and inputs; rel_tol = %.3g, abs_tol = %.3g).", t, tc, t_end, n_tries,
-                     n_rejected, s->h, n_events, v->rel_tol, v->abs_tol);
+                     n_rejected, s->h, n_events, V_REL_TOL(v), V_ABS_TOL(v));
             return step_failed(inst, t, x);
         }
         if (rem <= ev_tol) {
@@ -694,7 +782,7 @@ Status core_do_step(Instance *inst, double tc, double H)
             continue;
         }
         h = s->h > 0 ? s->h : fmin(1e-4, rem);
-        h = fmin(h, v->max_step);
+        h = fmin(h, V_MAX_STEP(v));
         if (NX == 0) h = rem;  /* nothing to integrate: go straight to the target */
         if (h >= rem * (1.0 - 1e-12)) {
             h = rem;
@@ -713,13 +801,13 @@ Status core_do_step(Instance *inst, double tc, double H)
                 core_log(inst, ST_ERROR, "logStatusError",
                          "DoStep: step size %.3g too small at t = %.16g (rel_tol = %.3g, "
                          "abs_tol = %.3g): the model is too stiff here or its values are "
-                         "extreme.", h, t, v->rel_tol, v->abs_tol);
+                         "extreme.", h, t, V_REL_TOL(v), V_ABS_TOL(v));
             }
             return step_failed(inst, t, x);
         }
         n_tries++;
         dp5_step(rhs, inst, NX, t, h, x, xn, err, &st);
-        en = dp5_error_norm(NX, x, xn, err, v->rel_tol, v->abs_tol);
+        en = dp5_error_norm(NX, x, xn, err, V_REL_TOL(v), V_ABS_TOL(v));
         nonfinite = !all_finite(xn, NX) || isnan(en) || isinf(en);
         if (nonfinite) {
             s->h = 0.25 * h;
@@ -747,8 +835,8 @@ Status core_do_step(Instance *inst, double tc, double H)
             load_states(inst, t + h, xn);
             eval_indicators(inst, zn);
             for (i = 0; i < NZ; i++) {
-                if (crossed(s->z_prev[i], zn[i])) {
-                    double th = locate_root(inst, i, t, h, x, &st, s->z_prev[i], zn[i], ev_tol);
+                if (crossed(inst->z_prev[i], zn[i])) {
+                    double th = locate_root(inst, i, t, h, x, &st, inst->z_prev[i], zn[i], ev_tol);
                     if (th < th_min) th_min = th;
                 }
             }
@@ -767,7 +855,7 @@ Status core_do_step(Instance *inst, double tc, double H)
                 for (i = 0; i < NX; i++) x[i] = *state_ptr(v, i);
                 continue;
             }
-            for (i = 0; i < NZ; i++) s->z_prev[i] = zn[i];
+            for (i = 0; i < NZ; i++) inst->z_prev[i] = zn[i];
         }
         t = landing ? target : t + h;
         for (i = 0; i < NX; i++) x[i] = xn[i];
@@ -825,8 +913,8 @@ Status core_set_input_derivatives(Instance *inst, const char *fn, const unsigned
     for (i = 0; i < n; i++) {
         int k = input_slot(vr[i]);
         /* the input is continuous: its polynomial restarts from its value now */
-        anchor_input(&inst->s, k, *input_ptr(&inst->s.v, k));
-        inst->s.u_der[k] = value[i];
+        anchor_input(inst, k, *input_ptr(inst->v, k));
+        inst->u_der[k] = value[i];
     }
     return ST_OK;
 }
@@ -835,18 +923,18 @@ Status core_enter_event_mode_cs(Instance *inst)
 {
     if (core_bad_mode(inst, "fmi3EnterEventMode", MODE_STEP)) return ST_ERROR;
     inst->event_pending = 0;
-    inst->s.mode = MODE_EVENT;
+    inst->s->mode = MODE_EVENT;
     return ST_OK;
 }
 
 Status core_enter_step_mode(Instance *inst)
 {
     if (core_bad_mode(inst, "fmi3EnterStepMode", MODE_EVENT)) return ST_ERROR;
-    inst->s.dirty = 1;
+    inst->s->dirty = 1;
     core_update(inst);
-    eval_indicators(inst, inst->s.z_prev);
-    inst->s.z_valid = 1;
-    inst->s.mode = MODE_STEP;
+    eval_indicators(inst, inst->z_prev);
+    inst->s->z_valid = 1;
+    inst->s->mode = MODE_STEP;
     return ST_OK;
 }
 
@@ -860,8 +948,8 @@ Status core_set_time(Instance *inst, double t)
         core_log(inst, ST_ERROR, "logStatusError", "SetTime: time = %.16g is not finite.", t);
         return ST_ERROR;
     }
-    inst->s.v.time = t;
-    inst->s.dirty = 1;
+    V_TIME(inst->v) = t;
+    inst->s->dirty = 1;
     return ST_OK;
 }
 
@@ -887,8 +975,8 @@ Status core_set_states(Instance *inst, const double x[], size_t nx)
             return ST_ERROR;
         }
     }
-    for (i = 0; i < nx; i++) *state_ptr(&inst->s.v, (int)i) = x[i];
-    inst->s.dirty = 1;
+    for (i = 0; i < nx; i++) *state_ptr(inst->v, (int)i) = x[i];
+    inst->s->dirty = 1;
     return ST_OK;
 }
 
@@ -904,7 +992,7 @@ static Status discard_non_finite(Instance *inst, const char *fn, const char *wha
                      "%s: %s %lu = %.16g is not finite at t = %.16g: the parameters, start "
                      "values or states are outside what the model can evaluate.", fn, what,
                      (unsigned long)i, y[i],
-                     inst->s.v.time);
+                     V_TIME(inst->v));
             return ST_DISCARD;
         }
     }
@@ -918,7 +1006,7 @@ Status core_get_states(Instance *inst, double x[], size_t nx)
     if (check_nx(inst, "GetContinuousStates", "nx", nx, NX)) return ST_ERROR;
     if (core_null_arg(inst, "GetContinuousStates", "x", x, nx)) return ST_ERROR;
     core_update(inst);
-    for (i = 0; i < nx; i++) x[i] = *state_ptr(&inst->s.v, (int)i);
+    for (i = 0; i < nx; i++) x[i] = *state_ptr(inst->v, (int)i);
     return discard_non_finite(inst, "GetContinuousStates", "state", x, nx);
 }
 
@@ -929,7 +1017,7 @@ Status core_get_derivatives(Instance *inst, double dx[], size_t nx)
     if (check_nx(inst, "GetDerivatives", "nx", nx, NX)) return ST_ERROR;
     if (core_null_arg(inst, "GetDerivatives", "derivatives", dx, nx)) return ST_ERROR;
     core_update(inst);
-    for (i = 0; i < nx; i++) dx[i] = *der_ptr(&inst->s.v, (int)i);
+    for (i = 0; i < nx; i++) dx[i] = *der_ptr(inst->v, (int)i);
     return discard_non_finite(inst, "GetDerivatives", "derivative", dx, nx);
 }
 
@@ -940,7 +1028,7 @@ Status core_get_event_indicators(Instance *inst, double z[], size_t nz)
     if (check_nx(inst, "GetEventIndicators", "ni", nz, NZ)) return ST_ERROR;
     if (core_null_arg(inst, "GetEventIndicators", "eventIndicators", z, nz)) return ST_ERROR;
     core_update(inst);
-    for (i = 0; i < nz; i++) z[i] = *ind_ptr(&inst->s.v, (int)i);
+    for (i = 0; i < nz; i++) z[i] = *ind_ptr(inst->v, (int)i);
     return discard_non_finite(inst, "GetEventIndicators", "event indicator", z, nz);
 }
 
@@ -960,14 +1048,26 @@ Status core_event_update(Instance *inst, ModelEventInfo *info)
     memset(info, 0, sizeof *info);
     info->next_event_time = INFINITY;
     core_update(inst);
-    model_event_update(&inst->s.v, info);
-    inst->s.next_event_time = info->next_event_time;
-    inst->s.n_events++;
-    inst->s.dirty = 1;
+    model_event_update(inst->v, info);
+    inst->s->next_event_time = info->next_event_time;
+    inst->s->n_events++;
+    inst->s->dirty = 1;
     return ST_OK;
 }
 
 /* ---------------------------------------------------------------- snapshots */
+
+/* A zeroed snapshot: its magic, then a state block of this model. */
+static CoreSnapshot *new_snapshot(const Instance *inst)
+{
+    return (CoreSnapshot *)calloc(1, offsetof(CoreSnapshot, s) + inst->layout.size);
+}
+
+/* The double at byte offset off of the state block s. */
+static const double *block_doubles(const CoreState *s, size_t off)
+{
+    return (const double *)((const char *)s + off);
+}
 
 Status core_get_snapshot(Instance *inst, void **state)
 {
@@ -976,14 +1076,14 @@ Status core_get_snapshot(Instance *inst, void **state)
     if (core_null_arg(inst, "GetFMUstate", "FMUstate", state, 1)) return ST_ERROR;
     snap = (CoreSnapshot *)*state;
     if (!snap) {
-        snap = (CoreSnapshot *)calloc(1, sizeof *snap);
+        snap = new_snapshot(inst);
         if (!snap) {
             core_log(inst, ST_ERROR, "logStatusError", "GetFMUstate: out of memory.");
             return ST_ERROR;
         }
     }
     snap->magic = CORE_SNAPSHOT_MAGIC;
-    snap->s = inst->s;
+    memcpy(&snap->s, inst->s, inst->layout.size);
     *state = snap;
     return ST_OK;
 }
@@ -1003,11 +1103,12 @@ static int valid_state(Instance *inst, const char *fn, const CoreState *s)
     static const int modes[] = {MODE_INSTANTIATED, MODE_INIT, MODE_STEP, MODE_EVENT,
                                 MODE_CONT, MODE_TERMINATED, MODE_ERROR};
     const char *bad = NULL;
+    const Variables *v = (const Variables *)((const char *)s + inst->layout.vars);
     size_t i;
     int k, one_mode = 0, initialized;
     for (i = 0; i < sizeof modes / sizeof modes[0]; i++) one_mode |= s->mode == modes[i];
     if (!one_mode) bad = "its mode is not one of the FMU's modes";
-    else if (isnan(s->v.time) || isinf(s->v.time) || isnan(s->start_time) ||
+    else if (isnan(V_TIME(v)) || isinf(V_TIME(v)) || isnan(s->start_time) ||
              isinf(s->start_time))
         bad = "its time is not finite";
     else if (!(s->h >= 0) || isinf(s->h)) bad = "its solver step size is not finite and >= 0";
@@ -1016,16 +1117,18 @@ static int valid_state(Instance *inst, const char *fn, const CoreState *s)
     else if ((s->dirty != 0 && s->dirty != 1) || (s->z_valid != 0 && s->z_valid != 1) ||
              (s->rel_tol_set != 0 && s->rel_tol_set != 1))
         bad = "its flags are not 0 or 1";
-    else if (!finite_array(s->z_prev, NZ)) bad = "its event indicators are not finite";
-    else if (!finite_array(s->u_der, NU) || !finite_array(s->u_ref, NU) ||
-             !finite_array(s->u_tref, NU))
+    else if (!finite_array(block_doubles(s, inst->layout.z_prev), NZ))
+        bad = "its event indicators are not finite";
+    else if (!finite_array(block_doubles(s, inst->layout.u_der), NU) ||
+             !finite_array(block_doubles(s, inst->layout.u_ref), NU) ||
+             !finite_array(block_doubles(s, inst->layout.u_tref), NU))
         bad = "its input derivatives are not finite";
     if (bad) {
         core_log(inst, ST_ERROR, "logStatusError", "%s: invalid FMU state: %s.", fn, bad);
         return 0;
     }
     for (k = 0; k < NX; k++) {
-        double x = *state_ptr((Variables *)&s->v, k);
+        double x = *state_ptr((Variables *)v, k);
         if (isnan(x) || isinf(x)) {
             core_log(inst, ST_ERROR, "logStatusError",
                      "%s: invalid FMU state: continuous state %d = %.16g is not finite.", fn,
@@ -1034,7 +1137,7 @@ static int valid_state(Instance *inst, const char *fn, const CoreState *s)
         }
     }
     initialized = !(s->mode & (MODE_INSTANTIATED | MODE_INIT));
-    return check_vars(inst, fn, &s->v, initialized);
+    return check_vars(inst, fn, v, initialized);
 }
 
 Status core_set_snapshot(Instance *inst, const void *state)
@@ -1046,7 +1149,7 @@ Status core_set_snapshot(Instance *inst, const void *state)
      * previously retrieved FMU state by calling fmi3SetFMUState") */
     if (!snap || snap->magic != CORE_SNAPSHOT_MAGIC) {
         core_log(inst, ST_ERROR, "logStatusError", "SetFMUstate: not an FMU state of %s.",
-                 MODEL_IDENTIFIER);
+                 MODEL_INFO.identifier);
         return ST_ERROR;
     }
     /* a state taken in a mode of the other interface would leave this instance there */
@@ -1059,7 +1162,7 @@ Status core_set_snapshot(Instance *inst, const void *state)
         return ST_ERROR;
     }
     if (!valid_state(inst, "SetFMUstate", &snap->s)) return ST_ERROR;
-    inst->s = snap->s;
+    memcpy(inst->s, &snap->s, inst->layout.size);
     return ST_OK;
 }
 
@@ -1078,21 +1181,22 @@ Status core_free_snapshot(Instance *inst, void **state)
  *   offset  bytes  content
  *   0       8      "COSIMFMU"
  *   8       4      format version SER_VERSION, unsigned little-endian
- *   12      4      body size (sizeof(CoreState)), unsigned little-endian
+ *   12      4      body size (the state block's, CoreLayout.size), unsigned little-endian
  *   16      40     instantiation token, zero padded
- *   56      body   the CoreState, a memory image (this platform's layout)
+ *   56      body   the state block (CoreState, then the model's part: CoreLayout), a
+ *                  memory image (this platform's layout)
  *   end-4   4      CRC-32 (IEEE 802.3, as zlib's crc32) of every byte before, little-endian
  *
  * DeSerialize refuses any other size, a header of another format, build or model, and
  * bytes whose CRC-32 does not match (every error of up to 32 consecutive bits, hence
  * every single flipped bit or byte, is detected), before it looks at the body. */
 #define SER_MAGIC "COSIMFMU"
-#define SER_VERSION 2UL
+#define SER_VERSION 3UL
 #define SER_TOKEN 40
 #define SER_HEADER (8 + 4 + 4 + SER_TOKEN)
 #define SER_CHECK 4
 
-size_t core_serialized_size(void) { return SER_HEADER + sizeof(CoreState) + SER_CHECK; }
+size_t core_serialized_size(void) { return SER_HEADER + core_layout().size + SER_CHECK; }
 
 static void put_u32(unsigned char *p, unsigned long x)
 {
@@ -1124,12 +1228,12 @@ static unsigned long crc32_ieee(const unsigned char *p, size_t n)
 
 static void ser_header(unsigned char h[SER_HEADER])
 {
-    size_t n = strlen(MODEL_GUID);
+    size_t n = strlen(MODEL_INFO.guid);
     memset(h, 0, SER_HEADER);
     memcpy(h, SER_MAGIC, 8);
     put_u32(h + 8, SER_VERSION);
-    put_u32(h + 12, (unsigned long)sizeof(CoreState));
-    memcpy(h + 16, MODEL_GUID, n < SER_TOKEN ? n : SER_TOKEN);
+    put_u32(h + 12, (unsigned long)core_layout().size);
+    memcpy(h + 16, MODEL_INFO.guid, n < SER_TOKEN ? n : SER_TOKEN);
 }
 
 Status core_serialize(Instance *inst, const void *state, unsigned char buf[], size_t size)
@@ -1146,8 +1250,9 @@ Status core_serialize(Instance *inst, const void *state, unsigned char buf[], si
         return ST_ERROR;
     }
     ser_header(buf);
-    memcpy(buf + SER_HEADER, &snap->s, sizeof snap->s);
-    put_u32(buf + SER_HEADER + sizeof snap->s, crc32_ieee(buf, SER_HEADER + sizeof snap->s));
+    memcpy(buf + SER_HEADER, &snap->s, inst->layout.size);
+    put_u32(buf + SER_HEADER + inst->layout.size,
+            crc32_ieee(buf, SER_HEADER + inst->layout.size));
     return ST_OK;
 }
 
@@ -1172,7 +1277,7 @@ static int intact_serialized(Instance *inst, const unsigned char buf[], size_t s
         core_log(inst, ST_ERROR, "logStatusError",
                  "%s: not a serialized state of this FMU (%lu bytes; expected %lu bytes "
                  "starting with \"" SER_MAGIC "\", token %s).", fn, (unsigned long)size,
-                 (unsigned long)core_serialized_size(), MODEL_GUID);
+                 (unsigned long)core_serialized_size(), MODEL_INFO.guid);
         return 0;
     }
     if (get_u32(buf + 12) != size - SER_HEADER - SER_CHECK) {
@@ -1197,7 +1302,7 @@ static int intact_serialized(Instance *inst, const unsigned char buf[], size_t s
                  "%s: not a serialized state of this FMU (format %lu, token %s, %lu bytes; "
                  "expected format %lu, token %s, %lu bytes): a state of another build or "
                  "model.", fn, get_u32(buf + 8), token, (unsigned long)size, SER_VERSION,
-                 MODEL_GUID, (unsigned long)core_serialized_size());
+                 MODEL_INFO.guid, (unsigned long)core_serialized_size());
         return 0;
     }
     return 1;
@@ -1206,19 +1311,20 @@ static int intact_serialized(Instance *inst, const unsigned char buf[], size_t s
 Status core_deserialize(Instance *inst, const unsigned char buf[], size_t size, void **state)
 {
     CoreSnapshot *snap;
-    CoreState contents;
+    /* the contents checked in the instance's roll-back copy (aligned, of the size) */
+    CoreState *contents = (CoreState *)inst->saved;
     if (core_null_arg(inst, "DeSerializeFMUstate", "FMUstate", state, 1)) return ST_ERROR;
     if (!intact_serialized(inst, buf, size)) return ST_ERROR;
-    memcpy(&contents, buf + SER_HEADER, sizeof contents);
-    if (!valid_state(inst, "DeSerializeFMUstate", &contents)) return ST_ERROR;
+    memcpy(contents, buf + SER_HEADER, inst->layout.size);
+    if (!valid_state(inst, "DeSerializeFMUstate", contents)) return ST_ERROR;
     snap = (CoreSnapshot *)*state;
-    if (!snap) snap = (CoreSnapshot *)calloc(1, sizeof *snap);
+    if (!snap) snap = new_snapshot(inst);
     if (!snap) {
         core_log(inst, ST_ERROR, "logStatusError", "DeSerializeFMUstate: out of memory.");
         return ST_ERROR;
     }
     snap->magic = CORE_SNAPSHOT_MAGIC;
-    snap->s = contents;
+    memcpy(&snap->s, contents, inst->layout.size);
     *state = snap;
     return ST_OK;
 }
@@ -1239,7 +1345,7 @@ Status core_get_typed(Instance *inst, const char *fn, const unsigned int vr[], s
         const VarInfo *vi = lookup(inst, fn, vr[i], type);
         if (!vi) return ST_ERROR;
         if (at + vi->count > nvalues) break;
-        memcpy((char *)values + at * size, (const char *)&inst->s.v + vi->offset,
+        memcpy((char *)values + at * size, (const char *)inst->v + vi->offset,
                vi->count * size);
         at += vi->count;
     }
@@ -1257,26 +1363,25 @@ Status core_set_typed(Instance *inst, const char *fn, const unsigned int vr[], s
 {
     size_t i, k, at = 0, size = elem_size(type);
     int tunable_changed = 0;
-    CoreState saved;
     if (core_bad_mode(inst, fn, ANY_MODE & ~(MODE_TERMINATED | MODE_ERROR))) return ST_ERROR;
     if (core_null_arg(inst, fn, "valueReferences", vr, nvr) ||
         core_null_arg(inst, fn, "values", values, nvalues))
         return ST_ERROR;
-    saved = inst->s;
+    save_state(inst);
     for (i = 0; i < nvr; i++) {
         const VarInfo *vi = lookup(inst, fn, vr[i], type);
         const char *src = (const char *)values + at * size;
-        if (!vi || !settable(inst, fn, vi)) { inst->s = saved; return ST_ERROR; }
+        if (!vi || !settable(inst, fn, vi)) { restore_state(inst); return ST_ERROR; }
         if (at + vi->count > nvalues) break;
         for (k = 0; k < vi->count; k++) {
             if (!check_range(inst, fn, vi, elem_get(type, src, k))) {
-                inst->s = saved;
+                restore_state(inst);
                 return ST_ERROR;
             }
         }
-        memcpy((char *)&inst->s.v + vi->offset, src, vi->count * size);
-        if (type == VT_REAL && vi->count == 1) input_was_set(&inst->s, vi->vr, elem_get(type, src, 0));
-        if (vi->causality == CA_PARAMETER && (inst->s.mode & (MODE_STEP | MODE_EVENT)))
+        memcpy((char *)inst->v + vi->offset, src, vi->count * size);
+        if (type == VT_REAL && vi->count == 1) input_was_set(inst, vi->vr, elem_get(type, src, 0));
+        if (vi->causality == CA_PARAMETER && (inst->s->mode & (MODE_STEP | MODE_EVENT)))
             tunable_changed = 1;
         at += vi->count;
     }
@@ -1284,11 +1389,11 @@ Status core_set_typed(Instance *inst, const char *fn, const unsigned int vr[], s
         core_log(inst, ST_ERROR, "logStatusError",
                  "%s: nValues = %lu does not match the %lu value reference(s) given.", fn,
                  (unsigned long)nvalues, (unsigned long)nvr);
-        inst->s = saved;
+        restore_state(inst);
         return ST_ERROR;
     }
-    if (tunable_changed && !check_all(inst, fn)) { inst->s = saved; return ST_ERROR; }
-    inst->s.dirty = 1;
+    if (tunable_changed && !check_all(inst, fn)) { restore_state(inst); return ST_ERROR; }
+    inst->s->dirty = 1;
     return ST_OK;
 }
 
@@ -1304,7 +1409,7 @@ Status core_get_string(Instance *inst, const char *fn, const unsigned int vr[], 
     for (i = 0; i < n; i++) {
         const VarInfo *vi = lookup(inst, fn, vr[i], VT_STRING);
         if (!vi) return ST_ERROR;
-        values[i] = (const char *)&inst->s.v + vi->offset;
+        values[i] = (const char *)inst->v + vi->offset;
     }
     return ST_OK;
 }
@@ -1313,25 +1418,24 @@ Status core_set_string(Instance *inst, const char *fn, const unsigned int vr[], 
                        const char *const values[])
 {
     size_t i;
-    CoreState saved;
     if (core_bad_mode(inst, fn, ANY_MODE & ~(MODE_TERMINATED | MODE_ERROR))) return ST_ERROR;
     if (core_null_arg(inst, fn, "valueReferences", vr, n) ||
         core_null_arg(inst, fn, "values", values, n))
         return ST_ERROR;
-    saved = inst->s;
+    save_state(inst);
     for (i = 0; i < n; i++) {
         const VarInfo *vi = lookup(inst, fn, vr[i], VT_STRING);
-        if (!vi || !settable(inst, fn, vi)) { inst->s = saved; return ST_ERROR; }
+        if (!vi || !settable(inst, fn, vi)) { restore_state(inst); return ST_ERROR; }
         if (!values[i] || strlen(values[i]) >= TEXT_CAPACITY) {
             core_log(inst, ST_ERROR, "logStatusError",
                      "%s: variable %s (value reference %u): expected a string of at most %d "
                      "bytes.", fn, vi->name, vi->vr, TEXT_CAPACITY - 1);
-            inst->s = saved;
+            restore_state(inst);
             return ST_ERROR;
         }
-        strcpy((char *)&inst->s.v + vi->offset, values[i]);
+        strcpy((char *)inst->v + vi->offset, values[i]);
     }
-    inst->s.dirty = 1;
+    inst->s->dirty = 1;
     return ST_OK;
 }
 
@@ -1349,7 +1453,7 @@ Status core_get_binary(Instance *inst, const char *fn, const unsigned int vr[], 
         const VarInfo *vi = lookup(inst, fn, vr[i], VT_BINARY);
         const BinaryValue *b;
         if (!vi) return ST_ERROR;
-        b = (const BinaryValue *)((const char *)&inst->s.v + vi->offset);
+        b = (const BinaryValue *)((const char *)inst->v + vi->offset);
         sizes[i] = b->size;
         values[i] = b->data;
     }
@@ -1360,28 +1464,27 @@ Status core_set_binary(Instance *inst, const char *fn, const unsigned int vr[], 
                        const size_t sizes[], const unsigned char *const values[])
 {
     size_t i;
-    CoreState saved;
     if (core_bad_mode(inst, fn, ANY_MODE & ~(MODE_TERMINATED | MODE_ERROR))) return ST_ERROR;
     if (core_null_arg(inst, fn, "valueReferences", vr, n) ||
         core_null_arg(inst, fn, "valueSizes", sizes, n) ||
         core_null_arg(inst, fn, "values", values, n))
         return ST_ERROR;
-    saved = inst->s;
+    save_state(inst);
     for (i = 0; i < n; i++) {
         const VarInfo *vi = lookup(inst, fn, vr[i], VT_BINARY);
         BinaryValue *b;
-        if (!vi || !settable(inst, fn, vi)) { inst->s = saved; return ST_ERROR; }
+        if (!vi || !settable(inst, fn, vi)) { restore_state(inst); return ST_ERROR; }
         if (sizes[i] > TEXT_CAPACITY || (sizes[i] > 0 && !values[i])) {
             core_log(inst, ST_ERROR, "logStatusError",
                      "%s: variable %s (value reference %u): expected at most %d bytes, got %lu.",
                      fn, vi->name, vi->vr, TEXT_CAPACITY, (unsigned long)sizes[i]);
-            inst->s = saved;
+            restore_state(inst);
             return ST_ERROR;
         }
-        b = (BinaryValue *)((char *)&inst->s.v + vi->offset);
+        b = (BinaryValue *)((char *)inst->v + vi->offset);
         b->size = sizes[i];
         if (sizes[i]) memcpy(b->data, values[i], sizes[i]);
     }
-    inst->s.dirty = 1;
+    inst->s->dirty = 1;
     return ST_OK;
 }

@@ -8,7 +8,7 @@
 #define CORE_H
 
 #include <stddef.h>
-#include "model_api.h"
+#include "model_info.h"
 
 /* Status codes; same order as fmi2Status and fmi3Status. */
 typedef enum { ST_OK = 0, ST_WARNING = 1, ST_DISCARD = 2, ST_ERROR = 3, ST_FATAL = 4 } Status;
@@ -26,35 +26,47 @@ typedef enum {
 
 typedef enum { KIND_ME = 0, KIND_CS = 1 } Kind;
 
-/* Everything that changes during a simulation: copied verbatim by Get/SetFMUstate. */
+/* Everything that changes during a simulation, with the model's part that follows it
+ * in the same block (CoreLayout): copied verbatim by Get/SetFMUstate. */
 typedef struct {
-    Variables v;
     int mode;
     int dirty;                   /* calculated values out of date */
     double next_event_time;      /* INFINITY if none */
     double h;                    /* solver: suggested next step, 0 = not yet chosen */
-    double z_prev[NZ > 0 ? NZ : 1];
     int z_valid;
     double start_time;
     int terminated;              /* the model asked to terminate (ModelEventInfo.terminate) */
     unsigned long n_steps, n_rejected, n_events;
-    /* Co-Simulation input derivatives (FMI 2 fmi2SetRealInputDerivatives), per continuous
-     * Real input (MODEL_U_VR): over a step the input is u_ref + u_der (t - u_tref), where
-     * (u_tref, u_ref) is the last time the value or the derivative was set and the value
-     * then; u_der = 0 (none set) leaves the input as set (held). */
-    double u_der[NU > 0 ? NU : 1];
-    double u_ref[NU > 0 ? NU : 1];
-    double u_tref[NU > 0 ? NU : 1];
     int rel_tol_set;             /* rel_tol was set by the importer: the experiment
                                   * tolerance does not replace it */
 } CoreState;
+
+/* Where the model's part of a state block lies: byte offsets from its start (the
+ * CoreState) of
+ *   vars    the Variables (MODEL_INFO.vars_size bytes);
+ *   z_prev  the event indicators after the last accepted step (nz doubles);
+ *   u_der, u_ref, u_tref  Co-Simulation input derivatives (FMI 2
+ *           fmi2SetRealInputDerivatives), nu doubles each, per continuous Real input
+ *           (MODEL_U_VR): over a step the input is u_ref + u_der (t - u_tref), where
+ *           (u_tref, u_ref) is the last time the value or the derivative was set and the
+ *           value then; u_der = 0 (none set) leaves the input as set (held);
+ * and size, the bytes of the block.  The same for every instance of a model. */
+typedef struct {
+    size_t vars, z_prev, u_der, u_ref, u_tref, size;
+} CoreLayout;
 
 struct Instance;
 typedef void (*CoreLogFn)(struct Instance *inst, Status status, const char *category,
                           const char *message);
 
 typedef struct Instance {
-    CoreState s;
+    CoreState *s;                /* the state block (layout.size bytes) */
+    /* into the block s: */
+    Variables *v;
+    double *z_prev, *u_der, *u_ref, *u_tref;
+    CoreLayout layout;
+    unsigned char *saved;        /* layout.size bytes: a copy to roll back a failed set */
+    double *work;                /* the Co-Simulation step's arrays (core_do_step) */
     char *name;
     Kind kind;
     int logging_on;
@@ -66,10 +78,12 @@ typedef struct Instance {
      * importer and earlier ones are handled inside doStep as without event mode. */
     int cs_event_mode;
     int cs_early_return;
-    int event_pending;           /* doStep stopped at an event at s.v.time, not yet handled */
+    int event_pending;           /* doStep stopped at an event at the current time, not yet
+                                  * handled */
 } Instance;
 
-/* Snapshot stored by Get/SetFMUstate. */
+/* Snapshot stored by Get/SetFMUstate: the magic, then a state block (CoreLayout; s is
+ * its start, allocated with the rest of the block after it). */
 typedef struct {
     unsigned long magic;
     CoreState s;
@@ -82,6 +96,9 @@ int core_init(Instance *inst, const char *name, Kind kind, int logging_on, CoreL
 void core_free(Instance *inst);
 void core_reset(Instance *inst);
 
+/* The current time (the variable time). */
+double core_time(const Instance *inst);
+
 /* Logging: printf-like; errors are always logged, other messages only if logging is on. */
 void core_log(Instance *inst, Status status, const char *category, const char *fmt, ...)
 #if defined(__GNUC__)
@@ -89,12 +106,12 @@ void core_log(Instance *inst, Status status, const char *category, const char *f
 #endif
     ;
 
-/* "<prefix><given>: expected <MODEL_GUID>." into msg (truncated to len): the message of a
+/* "<prefix><given>: expected <MODEL_INFO.guid>." into msg (truncated to len): the message of a
  * wrong instantiation token, before an instance exists.  '%' in the given token becomes
  * '?' (FMI 2 loggers take the message as a printf format). */
 void core_format_token(char *msg, size_t len, const char *prefix, const char *given);
 
-/* Return non-zero (and log "Illegal call sequence") if inst->s.mode is not in allowed. */
+/* Return non-zero (and log "Illegal call sequence") if inst->s->mode is not in allowed. */
 int core_bad_mode(Instance *inst, const char *function, int allowed);
 /* Return non-zero (and log) if a pointer argument is NULL while n > 0. */
 int core_null_arg(Instance *inst, const char *function, const char *arg, const void *p, size_t n);

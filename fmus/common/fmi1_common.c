@@ -18,7 +18,7 @@ Fmi1Instance *fmi1_instantiate(const char *function, fmi1String instanceName, fm
 {
     Fmi1Instance *c;
     if (!instanceName) return NULL;
-    if (!GUID || strcmp(GUID, MODEL_GUID) != 0) {
+    if (!GUID || strcmp(GUID, MODEL_INFO.guid) != 0) {
         char prefix[64], msg[256];
         strcpy(prefix, function);
         strcat(prefix, ": wrong GUID ");
@@ -62,11 +62,11 @@ FMI1_EXPORT fmi1Status FMI1(fmiSetDebugLogging)(fmi1Component c, fmi1Boolean log
  * input in its Event Mode only, so Continuous-Time Mode is Event Mode for the set. */
 #define WITH_SETTABLE_MODE(call)                                                            \
     do {                                                                                    \
-        int cont_ = INST->s.mode == MODE_CONT;                                              \
+        int cont_ = INST->s->mode == MODE_CONT;                                              \
         Status st_;                                                                         \
-        if (cont_) INST->s.mode = MODE_EVENT;                                               \
+        if (cont_) INST->s->mode = MODE_EVENT;                                               \
         st_ = (call);                                                                       \
-        if (cont_ && INST->s.mode == MODE_EVENT) INST->s.mode = MODE_CONT;                  \
+        if (cont_ && INST->s->mode == MODE_EVENT) INST->s->mode = MODE_CONT;                  \
         return (fmi1Status)st_;                                                             \
     } while (0)
 
@@ -75,13 +75,13 @@ FMI1_EXPORT fmi1Status FMI1(fmiSetDebugLogging)(fmi1Component c, fmi1Boolean log
  * Initialization Mode, from the start values and parameters set so far. */
 #define WITH_GETTABLE_MODE(call)                                                            \
     do {                                                                                    \
-        int inst_ = INST->s.mode == MODE_INSTANTIATED;                                      \
+        int inst_ = INST->s->mode == MODE_INSTANTIATED;                                      \
         Status st_;                                                                         \
-        if (inst_) INST->s.mode = MODE_INIT;                                                \
+        if (inst_) INST->s->mode = MODE_INIT;                                                \
         st_ = (call);                                                                       \
         if (inst_) {                                                                        \
-            INST->s.mode = MODE_INSTANTIATED;                                               \
-            INST->s.dirty = 1;                                                              \
+            INST->s->mode = MODE_INSTANTIATED;                                               \
+            INST->s->dirty = 1;                                                              \
         }                                                                                   \
         return (fmi1Status)st_;                                                             \
     } while (0)

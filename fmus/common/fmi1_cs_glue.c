@@ -39,7 +39,7 @@ FMI1_EXPORT fmi1Status FMI1(fmiTerminateSlave)(fmi1Component c)
 {
     CHECK_C;
     if (core_bad_mode(INST, "fmiTerminateSlave", MODE_STEP)) return fmi1Error;
-    INST->s.mode = MODE_TERMINATED;
+    INST->s->mode = MODE_TERMINATED;
     return fmi1OK;
 }
 
@@ -119,7 +119,7 @@ FMI1_EXPORT fmi1Status FMI1(fmiGetRealStatus)(fmi1Component c, const fmi1StatusK
     CHECK_C;
     if (core_null_arg(INST, "fmiGetRealStatus", "value", value, 1)) return fmi1Error;
     if (s == fmi1LastSuccessfulTime) {
-        *value = INST->s.v.time;
+        *value = core_time(INST);
         return fmi1OK;
     }
     core_log(INST, ST_ERROR, "logStatusError", "fmiGetRealStatus: unsupported status kind.");

@@ -11,6 +11,7 @@
 
 #include "fmi1Functions.h"
 #include "core.h"
+#include "model_vars.h"  /* MODEL_ID_TOKEN: the FMI 1.0 glue is compiled for each model */
 
 #define FMI1_CAT2(a, b) a##_##b
 #define FMI1_CAT(a, b) FMI1_CAT2(a, b)

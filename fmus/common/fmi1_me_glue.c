@@ -57,7 +57,7 @@ static fmi1Status event_update(fmi1Component c, fmi1EventInfo *eventInfo)
     eventInfo->terminateSimulation = info.terminate ? fmi1True : fmi1False;
     eventInfo->upcomingTimeEvent = isinf(info.next_event_time) ? fmi1False : fmi1True;
     eventInfo->nextEventTime = isinf(info.next_event_time) ? 0.0 : info.next_event_time;
-    INST->s.mode = MODE_CONT;
+    INST->s->mode = MODE_CONT;
     return fmi1OK;
 }
 
@@ -68,7 +68,7 @@ FMI1_EXPORT fmi1Status FMI1(fmiInitialize)(fmi1Component c, fmi1Boolean toleranc
     Status st;
     CHECK_C;
     if (core_null_arg(INST, "fmiInitialize", "eventInfo", eventInfo, 1)) return fmi1Error;
-    st = core_enter_init(INST, INST->s.v.time, toleranceControlled != fmi1False,
+    st = core_enter_init(INST, core_time(INST), toleranceControlled != fmi1False,
                          relativeTolerance);
     if (st != ST_OK) return (fmi1Status)st;
     st = core_exit_init(INST);
@@ -83,7 +83,7 @@ FMI1_EXPORT fmi1Status FMI1(fmiEventUpdate)(fmi1Component c, fmi1Boolean interme
     CHECK_C;
     if (core_null_arg(INST, "fmiEventUpdate", "eventInfo", eventInfo, 1)) return fmi1Error;
     if (core_bad_mode(INST, "fmiEventUpdate", MODE_CONT)) return fmi1Error;
-    INST->s.mode = MODE_EVENT;
+    INST->s->mode = MODE_EVENT;
     return event_update(c, eventInfo);
 }
 
@@ -142,6 +142,6 @@ FMI1_EXPORT fmi1Status FMI1(fmiTerminate)(fmi1Component c)
 {
     CHECK_C;
     if (core_bad_mode(INST, "fmiTerminate", MODE_EVENT | MODE_CONT)) return fmi1Error;
-    INST->s.mode = MODE_TERMINATED;
+    INST->s->mode = MODE_TERMINATED;
     return fmi1OK;
 }

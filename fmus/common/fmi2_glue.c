@@ -55,7 +55,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               "logStatusError", "fmi2Instantiate: unknown fmuType.");
         return NULL;
     }
-    if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
+    if (!fmuGUID || strcmp(fmuGUID, MODEL_INFO.guid) != 0) {
         char msg[256];
         core_format_token(msg, sizeof msg, "fmi2Instantiate: wrong GUID ", fmuGUID);
         if (functions->logger)
@@ -115,7 +115,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
     CHECK_C("Terminate");
     if (core_bad_mode(INST, "fmi2Terminate", MODE_STEP | MODE_EVENT | MODE_CONT))
         return fmi2Error;
-    INST->s.mode = MODE_TERMINATED;
+    INST->s->mode = MODE_TERMINATED;
     return fmi2OK;
 }
 
@@ -247,7 +247,7 @@ fmi2Status fmi2EnterEventMode(fmi2Component c)
     CHECK_C("EnterEventMode");
     if (core_bad_mode(INST, "fmi2EnterEventMode", MODE_CONT | MODE_EVENT))
         return fmi2Error;
-    INST->s.mode = MODE_EVENT;
+    INST->s->mode = MODE_EVENT;
     return fmi2OK;
 }
 
@@ -273,7 +273,7 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
     CHECK_C("EnterContinuousTimeMode");
     if (core_bad_mode(INST, "fmi2EnterContinuousTimeMode", MODE_EVENT))
         return fmi2Error;
-    INST->s.mode = MODE_CONT;
+    INST->s->mode = MODE_CONT;
     return fmi2OK;
 }
 
@@ -336,17 +336,14 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        const fmi2Integer order[], const fmi2Real value[])
 {
     CHECK_C("SetRealInputDerivatives");
-#if MODEL_CAN_INTERPOLATE_INPUTS
-    return (fmi2Status)core_set_input_derivatives(INST, "fmi2SetRealInputDerivatives", vr, nvr,
-                                                  order, value);
-#else
-    (void)vr; (void)order; (void)value;
+    if (MODEL_INFO.can_interpolate_inputs)
+        return (fmi2Status)core_set_input_derivatives(INST, "fmi2SetRealInputDerivatives", vr,
+                                                      nvr, order, value);
     if (nvr == 0) return fmi2OK;
     core_log(INST, ST_ERROR, "logStatusError",
              "fmi2SetRealInputDerivatives: inputs are held constant over a step "
              "(canInterpolateInputs=false).");
     return fmi2Error;
-#endif
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -394,7 +391,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     CHECK_C("GetRealStatus");
     if (core_null_arg(INST, "fmi2GetRealStatus", "value", value, 1)) return fmi2Error;
     if (s == fmi2LastSuccessfulTime) {
-        *value = INST->s.v.time;
+        *value = core_time(INST);
         return fmi2OK;
     }
     core_log(INST, ST_ERROR, "logStatusError", "fmi2GetRealStatus: unsupported status kind.");
@@ -414,7 +411,7 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
     CHECK_C("GetBooleanStatus");
     if (core_null_arg(INST, "fmi2GetBooleanStatus", "value", value, 1)) return fmi2Error;
     if (s == fmi2Terminated) {  /* after a DoStep that returned Discard */
-        *value = INST->s.terminated ? fmi2True : fmi2False;
+        *value = INST->s->terminated ? fmi2True : fmi2False;
         return fmi2OK;
     }
     return fmi2Discard;

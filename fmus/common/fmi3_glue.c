@@ -47,7 +47,7 @@ static fmi3Instance instantiate(fmi3String instanceName, fmi3String instantiatio
 {
     Fmi3Instance *c;
     if (!instanceName) return NULL;
-    if (!instantiationToken || strcmp(instantiationToken, MODEL_GUID) != 0) {
+    if (!instantiationToken || strcmp(instantiationToken, MODEL_INFO.guid) != 0) {
         char msg[256];
         core_format_token(msg, sizeof msg, "fmi3Instantiate: wrong instantiationToken ",
                           instantiationToken);
@@ -88,14 +88,14 @@ fmi3Instance fmi3InstantiateCoSimulation(
     (void)resourcePath; (void)visible;
     (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables;
     (void)intermediateUpdate;
-    if (eventModeUsed && !MODEL_HAS_EVENT_MODE) {
+    if (eventModeUsed && !MODEL_INFO.has_event_mode) {
         if (logMessage)
             logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                        "fmi3InstantiateCoSimulation: eventModeUsed is not supported "
                        "(hasEventMode=false): events are handled inside fmi3DoStep.");
         return NULL;
     }
-    if (eventModeUsed && MODEL_REFUSES_EVENT_MODE) {  /* a test model of a third-party FMU */
+    if (eventModeUsed && MODEL_INFO.refuses_event_mode) {  /* a test model of a third-party FMU */
         if (logMessage)
             logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                        "fmi3InstantiateCoSimulation: this instance cannot use Event Mode "
@@ -110,7 +110,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
          * return is allowed and the model might return early) */
         c->core.cs_event_mode = eventModeUsed != fmi3False;
         c->core.cs_early_return = c->core.cs_event_mode && c->early_return_allowed &&
-                                  MODEL_MIGHT_RETURN_EARLY;
+                                  MODEL_INFO.might_return_early;
     }
     return c;
 }
@@ -160,7 +160,7 @@ fmi3Status fmi3EnterEventMode(fmi3Instance instance)
     if (INST->kind != KIND_ME)
         return unsupported(instance, "fmi3EnterEventMode (Co-Simulation without eventModeUsed)");
     if (core_bad_mode(INST, "fmi3EnterEventMode", MODE_CONT | MODE_EVENT)) return fmi3Error;
-    INST->s.mode = MODE_EVENT;
+    INST->s->mode = MODE_EVENT;
     return fmi3OK;
 }
 
@@ -168,7 +168,7 @@ fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     CHECK_I;
     if (core_bad_mode(INST, "fmi3Terminate", MODE_STEP | MODE_EVENT | MODE_CONT)) return fmi3Error;
-    INST->s.mode = MODE_TERMINATED;
+    INST->s->mode = MODE_TERMINATED;
     return fmi3OK;
 }
 
@@ -195,7 +195,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                           fmi3Float64 values[], size_t nValues)
 {
     CHECK_I;
-    if (MODEL_HAS_ARRAYS)
+    if (MODEL_INFO.has_arrays)
         return (fmi3Status)core_get_typed(INST, "fmi3GetFloat64", vr, nvr, VT_REAL, values,
                                           nValues);
     if (check_n(instance, "fmi3GetFloat64", nvr, nValues)) return fmi3Error;
@@ -206,7 +206,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                           const fmi3Float64 values[], size_t nValues)
 {
     CHECK_I;
-    if (MODEL_HAS_ARRAYS)
+    if (MODEL_INFO.has_arrays)
         return (fmi3Status)core_set_typed(INST, "fmi3SetFloat64", vr, nvr, VT_REAL, values,
                                           nValues);
     if (check_n(instance, "fmi3SetFloat64", nvr, nValues)) return fmi3Error;
@@ -219,7 +219,7 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     int buf[64];
     size_t i0;
     CHECK_I;
-    if (MODEL_HAS_ARRAYS)
+    if (MODEL_INFO.has_arrays)
         return (fmi3Status)core_get_typed(INST, "fmi3GetInt32", vr, nvr, VT_INTEGER, values,
                                           nValues);
     if (check_n(instance, "fmi3GetInt32", nvr, nValues)) return fmi3Error;
@@ -239,7 +239,7 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     int buf[64];
     size_t i0;
     CHECK_I;
-    if (MODEL_HAS_ARRAYS)
+    if (MODEL_INFO.has_arrays)
         return (fmi3Status)core_set_typed(INST, "fmi3SetInt32", vr, nvr, VT_INTEGER, values,
                                           nValues);
     if (check_n(instance, "fmi3SetInt32", nvr, nValues)) return fmi3Error;
@@ -564,7 +564,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                                  "eventModeUsed)");
     st = core_event_update(INST, &info);
     if (st != ST_OK) return (fmi3Status)st;
-    if (INST->kind == KIND_CS && info.terminate) INST->s.terminated = 1;
+    if (INST->kind == KIND_CS && info.terminate) INST->s->terminated = 1;
     if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
     if (terminateSimulation) *terminateSimulation = info.terminate ? fmi3True : fmi3False;
     if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
@@ -580,7 +580,7 @@ fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
     CHECK_I;
     if (core_bad_mode(INST, "fmi3EnterContinuousTimeMode", MODE_EVENT))
         return fmi3Error;
-    INST->s.mode = MODE_CONT;
+    INST->s->mode = MODE_CONT;
     return fmi3OK;
 }
 
@@ -642,7 +642,7 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventI
     if (core_null_arg(INST, "fmi3GetNumberOfEventIndicators", "nEventIndicators",
                       nEventIndicators, 1))
         return fmi3Error;
-    *nEventIndicators = NZ;
+    *nEventIndicators = (size_t)MODEL_INFO.nz;
     return fmi3OK;
 }
 
@@ -652,7 +652,7 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
     if (core_null_arg(INST, "fmi3GetNumberOfContinuousStates", "nContinuousStates",
                       nContinuousStates, 1))
         return fmi3Error;
-    *nContinuousStates = NX;
+    *nContinuousStates = (size_t)MODEL_INFO.nx;
     return fmi3OK;
 }
 
@@ -690,18 +690,18 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     if (INST->event_pending) {
         core_log(INST, ST_ERROR, "logStatusError",
                  "fmi3DoStep: Illegal call sequence: the event at t = %.16g needs handling "
-                 "(fmi3EnterEventMode) first.", INST->s.v.time);
+                 "(fmi3EnterEventMode) first.", core_time(INST));
         return fmi3Error;
     }
     st = core_do_step(INST, currentCommunicationPoint, communicationStepSize);
     if (eventHandlingNeeded) *eventHandlingNeeded = INST->event_pending ? fmi3True : fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
-    if (lastSuccessfulTime) *lastSuccessfulTime = INST->s.v.time;
+    if (lastSuccessfulTime) *lastSuccessfulTime = core_time(INST);
     if (earlyReturn && INST->event_pending)  /* stopped at an event before the end */
-        *earlyReturn = INST->s.v.time < currentCommunicationPoint + communicationStepSize
+        *earlyReturn = core_time(INST) < currentCommunicationPoint + communicationStepSize
                        ? fmi3True : fmi3False;
-    if (st == ST_DISCARD && INST->s.terminated) {
+    if (st == ST_DISCARD && INST->s->terminated) {
         /* the model asked to terminate: the step ended at lastSuccessfulTime (an early
          * return if the importer allowed it) */
         if (terminateSimulation) *terminateSimulation = fmi3True;

@@ -12,15 +12,10 @@
 #define MODEL_API_H
 
 #include <stddef.h>
-#include "model_vars.h"
+#include "model_vars.h"  /* struct Variables; it includes model_info.h */
 
-/* Filled by model_event_update. */
-typedef struct {
-    double next_event_time;  /* time of the next time event; INFINITY if none */
-    int values_changed;      /* discrete variables changed */
-    int states_changed;      /* continuous states were re-initialised */
-    int terminate;           /* the model asks to terminate the simulation */
-} ModelEventInfo;
+/* ModelEventInfo (filled by model_event_update) and the types of the variable table:
+ * model_info.h, included by model_vars.h. */
 
 /*
  * Check the parameters (called when leaving initialization mode and after a tunable

@@ -32,7 +32,7 @@ static const double P[7][4] = {
 void dp5_step(RhsFn f, void *ctx, int n, double t, double h, const double x[],
               double xnew[], double err[], Dp5Stages *st)
 {
-    double y[SOLVER_NX];
+    double *y = st->y;
     int s, j, i;
     f(ctx, t, x, st->K[0]);
     for (s = 1; s < 6; s++) {

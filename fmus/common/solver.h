@@ -5,15 +5,14 @@
 #ifndef SOLVER_H
 #define SOLVER_H
 
-#include "model_vars.h"
-
-#define SOLVER_NX (NX > 0 ? NX : 1)
-
 typedef void (*RhsFn)(void *ctx, double t, const double x[], double dx[]);
 
-/* Stage derivatives of one step; K[6] is f(t + h, xnew) (first-same-as-last). */
+/* Stage derivatives of one step of n states; K[6] is f(t + h, xnew)
+ * (first-same-as-last).  K[s] and y point to n doubles each, given by the caller (the
+ * core: its instance's work space), y the scratch of the stages. */
 typedef struct {
-    double K[7][SOLVER_NX];
+    double *K[7];
+    double *y;
 } Dp5Stages;
 
 /*
