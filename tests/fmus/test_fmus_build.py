@@ -296,6 +296,29 @@ def test_array_states_are_counted_by_element_in_the_c_tables(tmp_path):
             "x) + 2 * sizeof(double)};") in c_source(spec, 3)
 
 
+def test_model_info_h_agrees_with_the_generator():
+    """fmus/common/model_info.h is written by hand for every model: its type enum is the
+    order of codegen's table rows (VT_*), its TEXT_CAPACITY spec.py's, and MODEL_INFO of
+    the generated model_vars.c sets every field of its ModelInfo."""
+    import re
+
+    from fmus import codegen
+    from fmus.spec import TEXT_CAPACITY
+
+    header = (build.COMMON_DIR / "model_info.h").read_text()
+    enum = re.search(r"typedef enum \{([^}]*)\} VarType;", header)
+    assert enum is not None
+    assert [e.strip() for e in enum.group(1).split(",")] == [
+        codegen._VT[t] for t in codegen._VT_ORDER]
+    assert f"#define TEXT_CAPACITY {TEXT_CAPACITY}\n" in header
+    body = re.search(r"typedef struct \{([^}]*)\} ModelInfo;", header)
+    assert body is not None
+    fields = re.sub(r"/\*.*?\*/", "", body.group(1), flags=re.S)
+    declared = re.findall(r"(\w+)\s*[,;]", fields)
+    source = codegen.c_source(load_spec(MODELS / "Feedthrough"), 2)
+    assert re.findall(r"^    \.(\w+) = ", source, re.M) == declared
+
+
 def test_spec_missing_file(tmp_path):
     with pytest.raises(ConfigError, match="no variables.toml in the model folder"):
         load_spec(tmp_path)

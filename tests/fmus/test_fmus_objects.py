@@ -86,10 +86,34 @@ def test_headers_an_object_depends_on(feedthrough, tmp_path):
     build._stage_sources(feedthrough, build.load_spec(feedthrough), (2, None), src)
     names = {c: [p.name for p in build._local_headers(src, c)]
              for c in ("model.c", "core.c", "solver.c", "model_vars.c")}
-    assert names["model.c"] == ["gain.h", "inner.h", "model_api.h", "model_vars.h"]
-    assert names["core.c"] == ["core.h", "model_api.h", "model_vars.h", "solver.h"]
-    assert names["solver.c"] == ["model_vars.h", "solver.h"]
-    assert names["model_vars.c"] == ["model_vars.h"]
+    assert names["model.c"] == ["gain.h", "inner.h", "model_api.h", "model_info.h",
+                                "model_vars.h"]
+    assert names["core.c"] == ["core.h", "model_info.h", "solver.h"]  # not model_vars.h
+    assert names["solver.c"] == ["solver.h"]
+    assert names["model_vars.c"] == ["model_info.h", "model_vars.h"]
+
+
+@pytest.mark.parametrize("version, interface, per_model", [
+    (2, None, ["model.c", "model_vars.c"]),
+    (3, None, ["model.c", "model_vars.c"]),
+    # FMI 1.0's exported names carry the model identifier: its glue is the model's
+    (1, "co-simulation", ["fmi1_common.c", "fmi1_cs_glue.c", "model.c", "model_vars.c"]),
+    (1, "model-exchange", ["fmi1_common.c", "fmi1_me_glue.c", "model.c", "model_vars.c"]),
+])
+def test_the_shared_core_compiles_once_for_every_model(tmp_path, monkeypatch, version,
+                                                       interface, per_model):
+    """fmus/README.md: core.c, solver.c, fmi2_glue.c and fmi3_glue.c do not depend on
+    the model (its sizes and flags are data of model_vars.c): a build of a second model
+    compiles only its own files, and a third with other sizes (states, indicators,
+    inputs) too."""
+    compiled = _fake_compiler(monkeypatch, tmp_path / "objects")
+    build_fmu(MODELS / "Feedthrough", tmp_path / "a", version, interface)
+    shared = sorted(set(compiled) - set(per_model))
+    assert "core.c" in shared and "solver.c" in shared
+    for model in ("LinearODE", "Step"):
+        compiled.clear()
+        build_fmu(MODELS / model, tmp_path / model, version, interface)
+        assert sorted(compiled) == per_model, model
 
 
 @pytest.mark.parametrize("edited, recompiled", [

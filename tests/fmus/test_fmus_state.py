@@ -369,7 +369,7 @@ def test_intact_state_round_trips_bit_for_bit(plant, version):
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_serialized_state_layout_is_the_documented_one(two_mass_fmu, version):
-    """fmus/README.md: "COSIMFMU", format version 2, body size, token (40 bytes), the
+    """fmus/README.md: "COSIMFMU", format version 3, body size, token (40 bytes), the
     body, zlib's CRC-32 of every byte before; a state of another format or token (with a
     right checksum) is refused as a state of another build."""
     import struct
@@ -380,7 +380,7 @@ def test_serialized_state_layout_is_the_documented_one(two_mass_fmu, version):
     try:
         magic, fmt, body = struct.unpack_from("<8sII", data)
         token = data[16:56].rstrip(b"\x00").decode()
-        assert (magic, fmt, len(data)) == (b"COSIMFMU", 2, 56 + body + 4)
+        assert (magic, fmt, len(data)) == (b"COSIMFMU", 3, 56 + body + 4)
         assert token == d.md.guid if version == 2 else d.md.instantiationToken
         assert struct.unpack("<I", data[-4:])[0] == zlib.crc32(data[:-4])
         for edited, what in ((data[:8] + struct.pack("<I", 1) + data[12:], "format 1, token"),
