@@ -200,10 +200,12 @@ static void anchor_input(Instance *inst, int i, double value)
     inst->u_tref[i] = V_TIME(inst->v);
 }
 
-/* The inputs that have a derivative, at time t (a stage or output time of the solver). */
+/* The inputs that have a derivative, at time t (a stage or output time of the solver);
+ * none when core_do_step found every derivative 0 (inputs_move). */
 static void apply_inputs(Instance *inst, double t)
 {
     int i;
+    if (!inst->inputs_move) return;
     for (i = 0; i < NU; i++) {
         if (inst->u_der[i] != 0.0)
             *input_ptr(inst->v, i) = inst->u_ref[i] + inst->u_der[i] * (t - inst->u_tref[i]);
@@ -736,8 +738,8 @@ Status core_do_step(Instance *inst, double tc, double H)
     int i, nonfinite = 0, after_rejection = 0;
     unsigned long budget, n_tries = 0, n_rejected = 0, n_events = 0;
 
-    for (i = 0; i < 7; i++) st.K[i] = err + (size_t)(i + 1) * nx1;
-    st.y = err + 8 * nx1;
+    st.k = err + nx1;
+    st.y = st.k + 7 * nx1;
 
     if (bad_step_request(inst, tc, H)) return ST_ERROR;
     if (s->terminated) {
@@ -746,6 +748,8 @@ Status core_do_step(Instance *inst, double tc, double H)
         return ST_ERROR;
     }
     core_update(inst);
+    inst->inputs_move = 0;
+    for (i = 0; i < NU; i++) inst->inputs_move |= inst->u_der[i] != 0.0;
     t = tc;
     t_end = tc + H;
     budget = step_budget(v, H);

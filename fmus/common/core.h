@@ -80,6 +80,7 @@ typedef struct Instance {
     int cs_early_return;
     int event_pending;           /* doStep stopped at an event at the current time, not yet
                                   * handled */
+    int inputs_move;             /* in core_do_step: an input derivative is not 0 */
 } Instance;
 
 /* Snapshot stored by Get/SetFMUstate: the magic, then a state block (CoreLayout; s is

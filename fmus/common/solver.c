@@ -3,6 +3,9 @@
 #include <math.h>
 #include "solver.h"
 
+/* Element i of stage s of st (n states). */
+#define K(s, i) st->k[(s) * n + (i)]
+
 static const double C[7] = {0.0, 1.0 / 5, 3.0 / 10, 4.0 / 5, 8.0 / 9, 1.0, 1.0};
 static const double A[6][5] = {
     {0, 0, 0, 0, 0},
@@ -34,24 +37,24 @@ void dp5_step(RhsFn f, void *ctx, int n, double t, double h, const double x[],
 {
     double *y = st->y;
     int s, j, i;
-    f(ctx, t, x, st->K[0]);
+    f(ctx, t, x, &K(0, 0));
     for (s = 1; s < 6; s++) {
         for (i = 0; i < n; i++) {
             double acc = 0.0;
-            for (j = 0; j < s; j++) acc += A[s][j] * st->K[j][i];
+            for (j = 0; j < s; j++) acc += A[s][j] * K(j, i);
             y[i] = x[i] + h * acc;
         }
-        f(ctx, t + C[s] * h, y, st->K[s]);
+        f(ctx, t + C[s] * h, y, &K(s, 0));
     }
     for (i = 0; i < n; i++) {
         double acc = 0.0;
-        for (j = 0; j < 6; j++) acc += B[j] * st->K[j][i];
+        for (j = 0; j < 6; j++) acc += B[j] * K(j, i);
         xnew[i] = x[i] + h * acc;
     }
-    f(ctx, t + h, xnew, st->K[6]);
+    f(ctx, t + h, xnew, &K(6, 0));
     for (i = 0; i < n; i++) {
         double acc = 0.0;
-        for (j = 0; j < 7; j++) acc += E[j] * st->K[j][i];
+        for (j = 0; j < 7; j++) acc += E[j] * K(j, i);
         err[i] = h * acc;
     }
 }
@@ -66,7 +69,7 @@ void dp5_dense(int n, double h, const double x[], const Dp5Stages *st, double th
     }
     for (i = 0; i < n; i++) {
         double acc = 0.0;
-        for (j = 0; j < 7; j++) acc += st->K[j][i] * q[j];
+        for (j = 0; j < 7; j++) acc += K(j, i) * q[j];
         out[i] = x[i] + h * acc;
     }
 }

@@ -7,11 +7,12 @@
 
 typedef void (*RhsFn)(void *ctx, double t, const double x[], double dx[]);
 
-/* Stage derivatives of one step of n states; K[6] is f(t + h, xnew)
- * (first-same-as-last).  K[s] and y point to n doubles each, given by the caller (the
- * core: its instance's work space), y the scratch of the stages. */
+/* Stage derivatives of one step of n states: stage s (0..6) at k + s n (one block: the
+ * stages are read at a fixed stride), stage 6 f(t + h, xnew) (first-same-as-last); y the
+ * scratch of the stages (n doubles).  Given by the caller (the core: its instance's work
+ * space). */
 typedef struct {
-    double *K[7];
+    double *k;
     double *y;
 } Dp5Stages;
 
