@@ -5,15 +5,15 @@
 #ifndef SOLVER_H
 #define SOLVER_H
 
-#include "model_vars.h"
-
-#define SOLVER_NX (NX > 0 ? NX : 1)
-
 typedef void (*RhsFn)(void *ctx, double t, const double x[], double dx[]);
 
-/* Stage derivatives of one step; K[6] is f(t + h, xnew) (first-same-as-last). */
+/* Stage derivatives of one step of n states: stage s (0..6) at k + s n (one block: the
+ * stages are read at a fixed stride), stage 6 f(t + h, xnew) (first-same-as-last); y the
+ * scratch of the stages (n doubles).  Given by the caller (the core: its instance's work
+ * space). */
 typedef struct {
-    double K[7][SOLVER_NX];
+    double *k;
+    double *y;
 } Dp5Stages;
 
 /*
