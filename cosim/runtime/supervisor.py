@@ -201,6 +201,9 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
 
 def _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet,
                   preload) -> Supervised:
+    from cosim.fmi import fmu_description  # (here: fmpy loads with the first FMU)
+
+    fmu_description.extraction_root()  # this process's: removed even if the child dies
     old = _install(forward)
     flush_standard_streams()
     parent = os.getpid()

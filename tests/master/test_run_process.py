@@ -77,7 +77,8 @@ def start_run(build_test_fmu, tmp_path):
 
     def start(mode, stop=1.0, *args):
         sc, out = _scenario(tmp_path, fmu, mode, stop)
-        env = {**os.environ, "PYTHONFAULTHANDLER": "",
+        (tmp_path / "tmpdir").mkdir(exist_ok=True)
+        env = {**os.environ, "PYTHONFAULTHANDLER": "", "TMPDIR": str(tmp_path / "tmpdir"),
                "STEPCRASH_HANG_FILE": str(tmp_path / f"hanging{mode}")}
         proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out",
                                  str(out), "--no-plots", *args], stdout=subprocess.PIPE,
@@ -167,11 +168,14 @@ def test_fmu_crash_in_dostep_is_a_crashed_run_with_every_row(run_here, mode, com
     check_crashed(code, stdout, err, out, mode)
 
 
-def test_fmu_crash_in_dostep_from_the_command_line(start_run):
-    """The same through the ``cosim`` command in a process of its own (SIGSEGV)."""
+def test_fmu_crash_in_dostep_from_the_command_line(start_run, tmp_path):
+    """The same through the ``cosim`` command in a process of its own (SIGSEGV); the
+    FMU the crashed child extracted is removed with the command's temporary folder
+    (``TMPDIR``: nothing left in it)."""
     proc, out = start_run(1, 1.0)
     stdout, err = proc.communicate(timeout=120)
     check_crashed(proc.returncode, stdout, err, out, 1)
+    assert list((tmp_path / "tmpdir").iterdir()) == []
 
 
 def test_crash_during_initialization_names_the_call(run_here):
