@@ -51,6 +51,22 @@ def _private_trust_store(tmp_path_factory):
 
 
 @pytest.fixture(scope="session", autouse=True)
+def _shared_bytecode_cache(tmp_path_factory):
+    """Where ``PYTHONDONTWRITEBYTECODE`` is set (container images often set it), the
+    Python subprocesses of the session share one bytecode cache in its temporary folder
+    (``PYTHONPYCACHEPREFIX``) instead of compiling every module of cosim, fmus and
+    controllers anew at each start (about 0.2 s of CPU each); nothing is written into the
+    source tree."""
+    if not os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        yield
+        return
+    with pytest.MonkeyPatch.context() as mp:
+        mp.delenv("PYTHONDONTWRITEBYTECODE")
+        mp.setenv("PYTHONPYCACHEPREFIX", str(tmp_path_factory.mktemp("pycache")))
+        yield
+
+
+@pytest.fixture(scope="session", autouse=True)
 def _shared_object_cache():
     """The tests that build into an FMU cache of their own (``COSIM_FMU_CACHE`` in
     tmp_path) share the compiled objects of the session's cache
