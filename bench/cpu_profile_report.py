@@ -20,6 +20,17 @@ def read_profile(path: str) -> dict[str, tuple[float, float, float]]:
                 for row in csv.DictReader(f, delimiter="\t")}
 
 
+def read_system(path: str) -> tuple[float, float] | None:
+    """The system seconds of the pytest process and of its children over all tests, or
+    ``None`` for a profile written before the plugin recorded them."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f, delimiter="\t"))
+    if not rows or "self_sys_s" not in rows[0]:
+        return None
+    return (sum(float(r["self_sys_s"]) for r in rows),
+            sum(float(r["children_sys_s"]) for r in rows))
+
+
 def per_file(profile: dict[str, tuple[float, float, float]]) -> dict[str, float]:
     """CPU seconds (self + children) per test file."""
     files: dict[str, float] = collections.defaultdict(float)
@@ -40,6 +51,10 @@ def main(argv=None) -> None:
     wall_s = sum(v[2] for v in prof.values())
     print(f"{len(prof)} tests: {self_s + child_s:.1f} s CPU ({self_s:.1f} s pytest, "
           f"{child_s:.1f} s children), {wall_s:.1f} s wall")
+    system = read_system(args.profile)
+    if system is not None:
+        print(f"  of which system (kernel) time: {system[0]:.1f} s pytest, "
+              f"{system[1]:.1f} s children")
     for limit in (1.0, 0.5):
         big = [v[0] + v[1] for v in prof.values() if v[0] + v[1] >= limit]
         print(f"  tests of >= {limit:g} s CPU: {len(big)}, {sum(big):.1f} s")
