@@ -182,6 +182,20 @@ class SharedRegion:
             self._write_registry()
         self.words[EXIT] = 1 + int(code)
 
+    def reset(self) -> None:
+        """Start a new run in the same child (:mod:`cosim.runtime.point_process`: a
+        sweep's next point): no breadcrumb, no exit report, no row buffers, no compiled
+        loop.  The call codes stay registered (an object may hold its codes), so the
+        registry of calls only grows with new ``(component, call)`` pairs."""
+        self.words[EXIT] = 0
+        self.floats[CODE] = -1.0
+        self.floats[TIME] = 0.0
+        self.words[MODE] = 0
+        self.words[STATUS:STATUS + 6] = 0
+        self._next = _DATA
+        self._registry = {"calls": self._registry["calls"], "buffers": [], "compiled": None}
+        self._write_registry()
+
     def _write_registry(self) -> None:
         data = json.dumps(self._registry).encode()
         if _REGISTRY + 8 + len(data) > _DATA:

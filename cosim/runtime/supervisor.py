@@ -221,32 +221,69 @@ def _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet,
         os.close(r)
         _restore(old)
     code = os.waitstatus_to_exitcode(status)
-    snap = region.read()
-    out = Supervised(pid=pid, signal=state["signals"][-1] if state["signals"] else None)
     try:
-        kind = None
-        if data:
-            kind, value, written, (extracted, loaded) = pickle.loads(data)
-            from cosim.fmi import fmu_description  # (here: fmpy loads with the first FMU)
-
-            fmu_description.adopt_extracted(extracted)
-            if preload:
-                _preload(loaded)
-            for name, text in written.items():  # the child's text of a captured stream
-                getattr(sys, name).write(text)
-            if kind == "raise":
-                raise value
-        if kind == "value":
-            out.value, out.returned = value, True
-        elif snap.exit_code is not None:
-            out.exit_code, out.exit_message = snap.exit_code, snap.exit_message
-        else:
-            out.exit_code = code
-            out.crash = _crash(region, snap, code, pid, out.signal)
+        out = outcome(data, region, pid, state["signals"][-1] if state["signals"] else None,
+                      preload, lambda: code)
     finally:
         region.close()
     if redeliver and out.signal is not None and not out.returned:
         signal.raise_signal(out.signal)
+    return out
+
+
+def outcome(data: bytes, region: breadcrumbs.SharedRegion, pid: int,
+            forwarded: int | None, preload: bool, wait: Callable[[], int]) -> Supervised:
+    """The end of one supervised call, from the child's reply and its region.
+
+    Parameters
+    ----------
+    data : bytes
+        The child's pickled reply (empty: it sent none, it died).
+    region : cosim.process.breadcrumbs.SharedRegion
+        The child's region (read when it did not return).
+    pid : int
+        The child.
+    forwarded : int or None
+        The last signal forwarded to it during the call.
+    preload : bool
+        Import the :data:`PRELOAD` modules it loaded.
+    wait : callable
+        Reaps the child and returns its exit code (as
+        :attr:`subprocess.Popen.returncode`); called when it did not return a value.
+
+    Returns
+    -------
+    Supervised
+
+    Raises
+    ------
+    BaseException
+        What the function raised in the child.
+    """
+    out = Supervised(pid=pid, signal=forwarded)
+    kind, value = "none", None
+    if data:
+        kind, value, written, (extracted, loaded) = pickle.loads(data)
+        from cosim.fmi import fmu_description  # (here: fmpy loads with the first FMU)
+
+        fmu_description.adopt_extracted(extracted)
+        if preload:
+            _preload(loaded)
+        for name, text in written.items():  # the child's text of a captured stream
+            getattr(sys, name).write(text)
+    if kind == "value":
+        out.value, out.returned = value, True
+        return out
+    code = wait()
+    if kind == "raise":
+        assert isinstance(value, BaseException)  # (child_call sends one)
+        raise value
+    snap = region.read()
+    if snap.exit_code is not None:
+        out.exit_code, out.exit_message = snap.exit_code, snap.exit_message
+    else:
+        out.exit_code = code
+        out.crash = _crash(region, snap, code, pid, forwarded)
     return out
 
 
@@ -295,41 +332,8 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
     """Run ``fn(*args)``; send ``("value", x)`` or ``("raise", exc)``; exit."""
     code = 0
     try:
-        die_with_parent(parent)
-        watchdog.end_supervising()  # this process ends its run itself on a signal
-        _restore(old)
-        if own_group:
-            try:
-                os.setpgid(0, 0)
-            except OSError:
-                pass
-        _quiet_faulthandler()
-        breadcrumbs.set_current(region)
-        region.quiet = quiet
-        from cosim.fmi import fmu_description  # (here: fmpy loads with the first FMU)
-
-        unzipped = fmu_description.extracted_count()
-        texts = _collect_streams()
-        try:
-            payload = ("value", fn(*args))
-        except KeyboardInterrupt as exc:
-            code, payload = 128 + (getattr(exc, "signum", None) or signal.SIGINT), ("none", None)
-        except BaseException as exc:  # noqa: BLE001 - sent to the parent
-            code = 1
-            try:
-                pickle.dumps(exc)
-                payload = ("raise", exc)
-            except Exception:  # noqa: BLE001 - not picklable: its text
-                payload = ("raise", RuntimeError("".join(
-                    traceback.format_exception_only(type(exc), exc)).strip()))
-        extracted = (fmu_description.hand_over_extracted(unzipped),
-                     [m for m in PRELOAD if m in sys.modules])
-        written = {name: io.getvalue() for name, io in texts.items()}
-        try:
-            data = pickle.dumps((*payload, written, extracted))
-        except Exception as exc:  # noqa: BLE001
-            data = pickle.dumps(("raise", RuntimeError(f"result not picklable: {exc}"), written,
-                                 extracted))
+        texts = child_setup(region, old, quiet, own_group, parent)
+        code, data = child_call(fn, args, texts)
         view = memoryview(data)
         while view:
             view = view[os.write(w, view):]
@@ -343,6 +347,70 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
         flush_standard_streams()
         region.report_exit(code)
         os._exit(code)
+
+
+def child_setup(region: breadcrumbs.SharedRegion, old: dict | None, quiet: bool,
+                own_group: bool, parent: int) -> dict:
+    """Make a forked process a supervised child: it dies with ``parent``, ends its run
+    itself on a signal (under the handlers ``old`` the parent had before forwarding),
+    in its own process group (``own_group``), leaves its breadcrumbs in ``region``.
+
+    Returns
+    -------
+    dict
+        The standard streams captured in memory (:func:`_collect_streams`), for
+        :func:`child_call`.
+    """
+    die_with_parent(parent)
+    watchdog.end_supervising()  # this process ends its run itself on a signal
+    _restore(old)
+    if own_group:
+        try:
+            os.setpgid(0, 0)
+        except OSError:
+            pass
+    _quiet_faulthandler()
+    breadcrumbs.set_current(region)
+    region.quiet = quiet
+    return _collect_streams()
+
+
+def child_call(fn: Callable[..., Any], args: tuple, texts: dict) -> tuple[int, bytes]:
+    """In a supervised child: call ``fn(*args)``; the exit code it calls for (0 after a
+    value) and the pickled reply ``(kind, value, written, (extracted, loaded))``:
+    ``kind`` ``"value"``, ``"raise"`` or ``"none"`` (interrupted), the text of the
+    ``texts`` streams (emptied), the FMUs extracted during the call and the
+    :data:`PRELOAD` modules loaded."""
+    from cosim.fmi import fmu_description  # (here: fmpy loads with the first FMU)
+
+    code = 0
+    unzipped = fmu_description.extracted_count()
+    try:
+        payload = ("value", fn(*args))
+    except KeyboardInterrupt as exc:
+        code, payload = 128 + (getattr(exc, "signum", None) or signal.SIGINT), ("none", None)
+    except BaseException as exc:  # noqa: BLE001 - sent to the parent
+        code = 1
+        try:
+            pickle.dumps(exc)
+            payload = ("raise", exc)
+        except Exception:  # noqa: BLE001 - not picklable: its text
+            payload = ("raise", RuntimeError("".join(
+                traceback.format_exception_only(type(exc), exc)).strip()))
+    extracted = (fmu_description.hand_over_extracted(unzipped),
+                 [m for m in PRELOAD if m in sys.modules])
+    written = {}
+    for name, io in texts.items():
+        written[name] = io.getvalue()
+        io.seek(0)
+        io.truncate()
+    try:
+        data = pickle.dumps((*payload, written, extracted))
+    except Exception as exc:  # noqa: BLE001
+        code = code or 1
+        data = pickle.dumps(("raise", RuntimeError(f"result not picklable: {exc}"), written,
+                             extracted))
+    return code, data
 
 
 def flush_standard_streams() -> None:

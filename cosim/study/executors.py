@@ -30,6 +30,8 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from cosim.process import parent_death
+from cosim.runtime import point_process
+from cosim.runtime.point_process import PointProcess
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
            "die_with_parent", "worker_signals"]
@@ -65,18 +67,35 @@ class Executor(abc.ABC):
 
 
 class SerialExecutor(Executor):
-    """Runs every item in this process, in order."""
+    """Runs every item in this process, in order.
+
+    Its supervised sweep points (:func:`cosim.study.points.compute_point`) run in one
+    child kept from the first point to :meth:`close`
+    (:class:`cosim.runtime.point_process.PointProcess`), replaced when it dies.
+    """
 
     description = "serial"
 
+    def __init__(self) -> None:
+        self._points: PointProcess | None = None
+
     def imap_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Item]:
-        for i, item in enumerate(items):
-            try:
-                result = fn(item)
-            except Exception as exc:  # noqa: BLE001 - infrastructure (PointKilled)
-                yield i, None, exc
-                continue
-            yield i, result, None
+        if self._points is None:
+            self._points = PointProcess()
+        with point_process.using(self._points):
+            for i, item in enumerate(items):
+                try:
+                    result = fn(item)
+                except Exception as exc:  # noqa: BLE001 - infrastructure (PointKilled)
+                    yield i, None, exc
+                    continue
+                yield i, result, None
+
+    def close(self) -> None:
+        """End the child of the sweep points."""
+        points, self._points = self._points, None
+        if points is not None:
+            points.close()
 
 
 class ProcessExecutor(Executor):
@@ -143,9 +162,16 @@ class ProcessExecutor(Executor):
 
 
 def _start_worker(parent_pid: int) -> None:
-    """Initializer of a pool worker: :func:`worker_signals`, :func:`die_with_parent`."""
+    """Initializer of a pool worker: :func:`worker_signals`, :func:`die_with_parent`;
+    the worker's sweep points run in one child kept for its life
+    (:class:`cosim.runtime.point_process.PointProcess`, ended when the worker exits)."""
+    import multiprocessing.util
+
     worker_signals()
     die_with_parent(parent_pid)
+    points = PointProcess()
+    point_process.install(points)
+    multiprocessing.util.Finalize(points, points.close, exitpriority=10)
 
 
 def worker_signals() -> None:

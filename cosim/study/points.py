@@ -282,12 +282,14 @@ def compute_point(task: PointTask) -> dict:
     dict
         As :func:`run_point`.
     """
-    from cosim.runtime import supervisor
+    from cosim.runtime import point_process, supervisor
 
     if not supervisor.available() or threading.current_thread() is not threading.main_thread():
         return run_point(task)
     start = time.perf_counter()
-    out = supervisor.run(_run_point_in_child, task, quiet=True)
+    process = point_process.current()
+    out = (process.call(_run_point_in_child, task) if process is not None
+           else supervisor.run(_run_point_in_child, task, quiet=True))
     if out.returned:
         return out.value
     if out.crash is not None and out.exit_code == -signal.SIGKILL:

@@ -1,0 +1,169 @@
+"""One supervised child for a sweep's successive points (cosim.runtime.point_process):
+the serial executor and each pool worker fork it at their first point and keep it; a
+point that crashes it (SIGSEGV), hangs past its limit or exits is a failed row, the
+child is replaced and the other points are computed as before; the child is replaced
+after ``max_points`` calls, ends with its executor, and a new sweep's child sees the
+parent's state of then; a call whose arguments cannot be pickled runs in a child of
+its own."""
+
+import ctypes
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from cosim.runtime import point_process
+from cosim.runtime.point_process import PointProcess
+from cosim.study.config import MetricSpec
+from cosim.study.executors import ProcessExecutor, SerialExecutor
+from cosim.study.points import FunctionRunner, PointTask, RunOutcome, compute_point
+
+#: no test here looks at the sweeps' figures (tests/study/conftest.py)
+SWEEP_PLOTS = False
+
+#: read by a point: changed in this process between two sweeps
+SETTING = {"scale": 1.0}
+
+METRIC = (MetricSpec("xmax", "max_abs", "x"),)
+
+
+def _point(ov):
+    """x(t) = a t on [0, 1] (max |x| = |a|); ``crash``, ``hang``, ``exit`` end the process."""
+    what = ov.get("what")
+    if what == "crash":
+        ctypes.string_at(0)  # a NULL dereference: SIGSEGV
+    elif what == "hang":
+        ctypes.CDLL(None).sleep(60)  # a foreign call that ignores the limit
+    elif what == "exit":
+        os._exit(0)
+    t = np.linspace(0.0, 1.0, 11)
+    data = np.zeros(t.size, dtype=[("time", float), ("x", float), ("pid", float)])
+    data["time"], data["x"] = t, ov["a"] * SETTING["scale"] * t
+    return RunOutcome(data, metadata={"pid": os.getpid()})
+
+
+RUNNER = FunctionRunner(_point)
+
+
+def _task(i, what=None, timeout=None):
+    return PointTask(f"k{i}", RUNNER, {"a": float(i + 1), "what": what}, METRIC,
+                     timeout=timeout)
+
+
+def _run(executor, tasks):
+    out = {}
+    for i, record, error in executor.imap_unordered(compute_point, tasks):
+        assert error is None
+        out[i] = record
+    return [out[i] for i in range(len(tasks))]
+
+
+def _gone(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    with open(f"/proc/{pid}/stat") as f:  # a zombie is gone too (not reaped yet by init)
+        return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+
+
+def test_serial_points_share_one_child_that_ends_with_the_executor():
+    executor = SerialExecutor()
+    with executor:
+        records = _run(executor, [_task(i) for i in range(6)])
+        records += _run(executor, [_task(i) for i in range(6, 8)])  # a second batch
+        child = executor._points.pid
+        assert executor._points.forks == 1
+    assert [r["status"] for r in records] == ["ok"] * 8
+    assert [r["metrics"]["xmax"] for r in records] == [float(i + 1) for i in range(8)]
+    assert {r["pid"] for r in records} == {child} and child != os.getpid()
+    assert _gone(child)  # ended with the executor
+
+
+@pytest.mark.parametrize("what, reason", [
+    ("crash", "the run's process crashed (SIGSEGV) before any FMU call"),
+    ("exit", "the run's process crashed (exit code 0 before the run ended) before any FMU call"),
+])
+def test_a_crashing_point_is_failed_and_the_child_replaced(what, reason):
+    with SerialExecutor() as executor:
+        records = _run(executor, [_task(0), _task(1, what), _task(2), _task(3)])
+        assert executor._points.forks == 2
+    assert [r["status"] for r in records] == ["ok", "failed", "ok", "ok"]
+    assert records[1]["reason"] == reason and "timed_out" not in records[1]
+    assert [records[i]["metrics"]["xmax"] for i in (0, 2, 3)] == [1.0, 3.0, 4.0]
+    assert records[1]["metrics"] == {"xmax": None}
+    assert records[0]["pid"] == records[1]["pid"] != records[2]["pid"] == records[3]["pid"]
+
+
+def test_a_point_hung_past_its_limit_ends_the_child_and_is_marked_timed_out():
+    with SerialExecutor() as executor:
+        records = _run(executor, [_task(0), _task(1, "hang", timeout=0.1), _task(2)])
+    assert [r["status"] for r in records] == ["ok", "failed", "ok"]
+    assert records[1]["timed_out"] is True
+    assert records[1]["reason"].startswith("timeout after 0.1 s; the FMU call did not return")
+    assert records[2]["metrics"]["xmax"] == 3.0 and records[0]["pid"] != records[2]["pid"]
+
+
+def test_the_child_is_replaced_after_max_points():
+    with PointProcess(max_points=2) as process, point_process.using(process):
+        records = [compute_point(_task(i)) for i in range(5)]
+        assert process.forks == 3
+    pids = [r["pid"] for r in records]
+    assert pids[0] == pids[1] != pids[2] == pids[3] != pids[4]
+    assert [r["metrics"]["xmax"] for r in records] == [1.0, 2.0, 3.0, 4.0, 5.0]
+
+
+def test_a_new_sweep_sees_the_parent_state_of_then(monkeypatch):
+    with SerialExecutor() as executor:
+        first = _run(executor, [_task(1)])
+    monkeypatch.setitem(SETTING, "scale", 10.0)
+    with SerialExecutor() as executor:
+        second = _run(executor, [_task(1)])
+    assert first[0]["metrics"]["xmax"] == 2.0 and second[0]["metrics"]["xmax"] == 20.0
+
+
+def test_a_child_killed_while_idle_is_replaced():
+    with PointProcess() as process:
+        assert process.call(abs, -2).value == 2
+        os.kill(process.pid, signal.SIGKILL)
+        while not _gone(process.pid):  # (a zombie: its parent has not reaped it)
+            os.sched_yield()
+        out = process.call(abs, -3)
+        assert out.returned and out.value == 3 and process.forks == 2
+
+
+def test_arguments_that_cannot_be_pickled_run_in_a_child_of_their_own():
+    local = 5
+    with PointProcess() as process:
+        kept = process.call(os.getpid).value
+        out = process.call(lambda: (os.getpid(), local))
+        assert out.returned and out.value[1] == 5
+        assert out.value[0] not in (kept, os.getpid())
+        assert process.call(os.getpid).value == kept and process.forks == 1
+
+
+def test_an_exception_comes_back_and_the_next_call_gets_a_new_child():
+    with PointProcess() as process:
+        first = process.call(os.getpid).value
+        with pytest.raises(ValueError, match="invalid literal"):
+            process.call(int, "x")
+        assert process.call(os.getpid).value != first
+
+
+def test_a_pool_worker_keeps_one_child(tmp_path):
+    counter = tmp_path / "pids"
+    tasks = [PointTask(f"k{i}", FunctionRunner(_point_writing_pid),
+                       {"a": float(i), "counter": str(counter)}, METRIC) for i in range(4)]
+    with ProcessExecutor(1) as executor:
+        records = _run(executor, tasks)
+    pids = counter.read_text().split()
+    assert len(pids) == 4 and len(set(pids)) == 1
+    assert {r["pid"] for r in records} == {int(pids[0])} != {os.getpid()}
+    assert [r["metrics"]["xmax"] for r in records] == [0.0, 1.0, 2.0, 3.0]
+
+
+def _point_writing_pid(ov):
+    with open(ov["counter"], "a") as f:
+        f.write(f"{os.getpid()}\n")
+    return _point(ov)
