@@ -1,7 +1,10 @@
 """Supervised runs: a run in a child process whose death is a failure, not the end.
 
-``cosim run`` and each sweep point (:func:`cosim.study.points.compute_point`) run in a
-child process forked by :func:`run`, while the parent waits.  Whatever an FMU does in
+``cosim run`` runs in a child process forked by :func:`run`, while the parent waits;
+each sweep point (:func:`cosim.study.points.compute_point`) in the child a
+:class:`cosim.runtime.point_process.PointProcess` keeps across a sweep's points, which
+this module's child code serves (:func:`child_setup`, :func:`child_call`,
+:func:`outcome`).  Whatever an FMU does in
 the child (a signal: NULL dereference, ``abort()``, a stack overflow; ``exit(3)``,
 ``exit(0)`` or ``_exit(0)``), the parent survives it and:
 
@@ -51,6 +54,7 @@ from cosim.process.parent_death import die_with_parent
 from cosim.runtime import watchdog
 
 __all__ = ["ENABLED", "PRELOAD", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
+           "outcome", "child_setup", "child_call",
            "describe_end", "flush_standard_streams"]
 
 _FORWARDED = (signal.SIGINT, signal.SIGTERM)
@@ -355,6 +359,20 @@ def child_setup(region: breadcrumbs.SharedRegion, old: dict | None, quiet: bool,
     itself on a signal (under the handlers ``old`` the parent had before forwarding),
     in its own process group (``own_group``), leaves its breadcrumbs in ``region``.
 
+    Parameters
+    ----------
+    region : cosim.process.breadcrumbs.SharedRegion
+        Created by the parent before the fork.
+    old : dict or None
+        The parent's SIGINT / SIGTERM handlers before it installed its forwarding
+        (``None``: it installed none, outside the main thread).
+    quiet : bool
+        The watchdog prints no line of its own.
+    own_group : bool
+        Leave the parent's process group (a terminal's Ctrl-C reaches only the parent).
+    parent : int
+        The parent's process id.
+
     Returns
     -------
     dict
@@ -376,11 +394,24 @@ def child_setup(region: breadcrumbs.SharedRegion, old: dict | None, quiet: bool,
 
 
 def child_call(fn: Callable[..., Any], args: tuple, texts: dict) -> tuple[int, bytes]:
-    """In a supervised child: call ``fn(*args)``; the exit code it calls for (0 after a
-    value) and the pickled reply ``(kind, value, written, (extracted, loaded))``:
-    ``kind`` ``"value"``, ``"raise"`` or ``"none"`` (interrupted), the text of the
-    ``texts`` streams (emptied), the FMUs extracted during the call and the
-    :data:`PRELOAD` modules loaded."""
+    """In a supervised child: call ``fn(*args)`` and make the reply for the parent.
+
+    Parameters
+    ----------
+    fn : callable
+    args : tuple
+    texts : dict
+        The captured streams of :func:`child_setup` (emptied here).
+
+    Returns
+    -------
+    (int, bytes)
+        The exit code the call asks for (0 after a value) and the pickled reply
+        ``(kind, value, written, (extracted, loaded))``: ``kind`` ``"value"``,
+        ``"raise"`` or ``"none"`` (interrupted), the streams' text, the FMUs extracted
+        during the call and the :data:`PRELOAD` modules loaded (read by
+        :func:`outcome`).
+    """
     from cosim.fmi import fmu_description  # (here: fmpy loads with the first FMU)
 
     code = 0

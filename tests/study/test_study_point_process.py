@@ -2,13 +2,14 @@
 the serial executor and each pool worker fork it at their first point and keep it; a
 point that crashes it (SIGSEGV), hangs past its limit or exits is a failed row, the
 child is replaced and the other points are computed as before; the child is replaced
-after ``max_points`` calls, ends with its executor, and a new sweep's child sees the
-parent's state of then; a call whose arguments cannot be pickled runs in a child of
+after ``max_points`` calls, ends with its executor and dies with its parent (``kill -9``),
+and a new sweep's child sees the parent's state of then; a call whose arguments cannot be pickled runs in a child of
 its own."""
 
 import ctypes
 import os
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -64,8 +65,11 @@ def _gone(pid):
         os.kill(pid, 0)
     except ProcessLookupError:
         return True
-    with open(f"/proc/{pid}/stat") as f:  # a zombie is gone too (not reaped yet by init)
-        return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+    try:
+        with open(f"/proc/{pid}/stat") as f:  # a zombie is gone too (not reaped yet)
+            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:  # reaped meanwhile
+        return True
 
 
 def test_serial_points_share_one_child_that_ends_with_the_executor():
@@ -167,3 +171,26 @@ def _point_writing_pid(ov):
     with open(ov["counter"], "a") as f:
         f.write(f"{os.getpid()}\n")
     return _point(ov)
+
+
+def test_the_child_dies_with_its_parent_killed_by_sigkill():
+    r, w = os.pipe()
+    parent = os.fork()
+    if parent == 0:  # a sweep's process: it starts its point child, says its pid, waits
+        try:
+            process = PointProcess()
+            child = process.call(os.getpid).value
+            os.write(w, f"{child}\n".encode())
+            signal.pause()
+        finally:
+            os._exit(1)
+    os.close(w)
+    with os.fdopen(r) as f:
+        child = int(f.readline())
+    assert not _gone(child)
+    os.kill(parent, signal.SIGKILL)
+    os.waitpid(parent, 0)
+    deadline = time.monotonic() + 60  # only against a hang: PR_SET_PDEATHSIG acts at once
+    while not _gone(child) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert _gone(child)
