@@ -1,6 +1,7 @@
 """Benchmark: the CPU a serial sweep spends per cheap point, old code (from git) against new.
 
     python bench/bench_sweep_points.py [--old REV] [--points 64] [--pad-mb 400] [--repeat 3]
+                                       [--kind function|scenario]
 
 A sweep's points run supervised: main forks a child per point
 (:func:`cosim.runtime.supervisor.run`), this tree keeps one child across the points
@@ -11,18 +12,23 @@ memory the sweep's process has mapped, so each side runs in its own Python proce
 ``--pad-mb`` MB of touched memory (a notebook with data loaded), and runs a serial
 sweep (``workers=1``) of ``--points`` points of the analytic point function of
 ``tests/study/study_pointfns.py`` (``integrator_loop``: sample periods from 0.01 to
-1.5 s, 10 s each; no criterion, no plot) into a fresh directory, after a warm-up sweep
+1.5 s, 10 s each; no criterion, no plot; ``--kind scenario``: the sampled P loop of
+Python components of ``tests/study/loop_scenario.toml``, 1 s at h = 1/10 ... 1/73 s, through the master) into a
+fresh directory, after a warm-up sweep
 of 2 points (imports).  The sides alternate (old, new, old, ...), ``--repeat`` times.
 
 Printed for each run: user and system CPU seconds of the sweep (its process and the
 children it reaped: the points' processes) per point, and the ratio old / new of the
 medians of user + system per point; the two sides' ``summary.csv`` must be identical
-(the script fails otherwise).
+but for the ``key`` column (the script fails otherwise; a scenario's key holds the path of
+its base file).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import io
 import json
 import os
 import pathlib
@@ -54,6 +60,23 @@ reference = "ref.r"
 last = 5.0
 """
 
+#: ``--kind scenario``: the sampled P loop of Python components of the study tests
+#: (``tests/study/loop_scenario.toml``), 1 s per point
+SCENARIO_SWEEP = """
+base = "{base}"
+set = {{ "simulation.stop" = 1.0 }}
+[[axis]]
+key = "components.ctrl.sample_period"
+values = {periods}
+[derived]
+"simulation.step" = "${{components.ctrl.sample_period}}"
+[[metric]]
+name = "iae"
+kind = "iae"
+signal = "plant.x"
+reference = 1.0
+"""
+
 DRIVER = r"""
 import json, resource, sys
 import numpy as np
@@ -76,19 +99,33 @@ print(json.dumps({"user": u1 - u0, "sys": s1 - s0, "computed": result.n_computed
 """
 
 
-def run_side(tree: pathlib.Path, work: pathlib.Path, name: str, pad_mb: int) -> dict:
+def run_side(tree: pathlib.Path, work: pathlib.Path, name: str, pad_mb: int,
+             args: argparse.Namespace) -> dict:
     """One sweep in a fresh Python process on ``tree``'s code; its JSON line."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tree), str(tree / "tests" / "study")]),
            "CI": "1"}
     out = work / name
-    proc = subprocess.run([sys.executable, "-c", DRIVER, str(work / "sweep.toml"),
-                           str(work / "warm.toml"), str(out), str(pad_mb)],
+    for file, num in (("sweep", args.points), ("warm", 2)):
+        text = (SWEEP.format(num=num) if args.kind == "function" else SCENARIO_SWEEP.format(
+            periods=[1.0 / n for n in range(10, 10 + num)],
+            base=tree / "tests" / "study" / "loop_scenario.toml"))
+        (work / f"{file}-{name}.toml").write_text(text)
+    proc = subprocess.run([sys.executable, "-c", DRIVER, str(work / f"sweep-{name}.toml"),
+                           str(work / f"warm-{name}.toml"), str(out), str(pad_mb)],
                           cwd=work, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"{tree}: the sweep failed:\n{proc.stderr[-3000:]}")
     info = json.loads(proc.stdout.strip().splitlines()[-1])
-    info["summary"] = (out / "summary.csv").read_text()
+    info["summary"] = _without_keys((out / "summary.csv").read_text())
     return info
+
+
+def _without_keys(table: str) -> str:
+    """``summary.csv`` without its ``key`` column (a scenario's key holds the path of its
+    base file, which is each side's own)."""
+    rows = list(csv.reader(io.StringIO(table)))
+    k = rows[0].index("key")
+    return "\n".join(",".join(r[:k] + r[k + 1:]) for r in rows)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,19 +135,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pad-mb", type=int, default=400,
                    help="touched memory of the sweep's process in MB (default 400)")
     p.add_argument("--repeat", type=int, default=3, help="runs of each side (default 3)")
+    p.add_argument("--kind", choices=("function", "scenario"), default="function",
+                   help="the points: the analytic point function (default), or a scenario "
+                        "of Python components (tests/study/loop_scenario.toml, 1 s)")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench-sweep-points-") as tmp:
         work = pathlib.Path(tmp)
         old = export_revision(args.old, work / "old")
-        (work / "sweep.toml").write_text(SWEEP.format(num=args.points))
-        (work / "warm.toml").write_text(SWEEP.format(num=2))
         print(f"old: {args.old} ({resolve_revision(args.old)[:10]}), new: {ROOT}; "
-              f"{args.points} points, process padded to {args.pad_mb} MB", flush=True)
+              f"{args.points} points ({args.kind}), process padded to {args.pad_mb} MB",
+              flush=True)
         per_point: dict[str, list[float]] = {"old": [], "new": []}
         summaries: dict[str, str] = {}
         for r in range(args.repeat):
             for side, tree in (("old", old), ("new", ROOT)):
-                info = run_side(tree, work, f"{side}{r}", args.pad_mb)
+                info = run_side(tree, work, f"{side}{r}", args.pad_mb, args)
                 if info["computed"] != args.points:
                     raise SystemExit(f"{side}: {info['computed']} points computed, "
                                      f"expected {args.points}")
@@ -125,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit("the two sides' summary.csv differ")
         med = {side: statistics.median(v) for side, v in per_point.items()}
         print(f"median CPU per point: old {med['old']:.2f} ms, new {med['new']:.2f} ms; "
-              f"old / new = {med['old'] / med['new']:.1f}; summary.csv identical")
+              f"old / new = {med['old'] / med['new']:.1f}; summary.csv identical (keys aside)")
     return 0
 
 
