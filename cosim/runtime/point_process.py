@@ -42,6 +42,7 @@ import os
 import pickle
 import signal
 import struct
+import threading
 import time
 import weakref
 from collections.abc import Callable, Iterator
@@ -70,13 +71,19 @@ class PointProcess:
         Calls served by one child before it is replaced.
     quiet : bool
         The child's watchdog prints no line of its own (a sweep point: its row says it).
+    preload : bool
+        Import the :data:`~cosim.runtime.supervisor.PRELOAD` modules the child loaded
+        into this process too, for the children forked later (the next sweep of a
+        notebook); ``False`` in a pool's worker, which ends with its sweep.
     """
 
-    def __init__(self, max_points: int = MAX_POINTS, quiet: bool = True) -> None:
+    def __init__(self, max_points: int = MAX_POINTS, quiet: bool = True,
+                 preload: bool = True) -> None:
         if max_points < 1:
             raise ValueError(f"max_points must be >= 1, got {max_points}")
         self.max_points = max_points
         self.quiet = quiet
+        self.preload = preload
         self.pid = 0        #: the child's process id (0: none)
         self.served = 0     #: calls served by the current child
         self.forks = 0      #: children forked so far
@@ -87,7 +94,7 @@ class PointProcess:
 
     # ------------------------------------------------------------------ calls
     def call(self, fn: Callable[..., Any], *args: Any, redeliver: bool = True,
-             preload: bool = True) -> supervisor.Supervised:
+             preload: bool | None = None) -> supervisor.Supervised:
         """Call ``fn(*args)`` in the child; its value or how the child died.
 
         Parameters
@@ -97,8 +104,10 @@ class PointProcess:
         *args
             Its arguments (pickled; if they cannot be, the call runs in a child of its
             own, :func:`cosim.runtime.supervisor.run`).
-        redeliver, preload : bool
+        redeliver : bool
             As for :func:`cosim.runtime.supervisor.run`.
+        preload : bool, optional
+            As for :func:`cosim.runtime.supervisor.run` (default: :attr:`preload`).
 
         Returns
         -------
@@ -106,6 +115,8 @@ class PointProcess:
         """
         if os.getpid() != self._owner:
             raise RuntimeError("a PointProcess is used only by the process that made it")
+        if preload is None:
+            preload = self.preload
         try:
             request = pickle.dumps((fn, args))
         except Exception:  # noqa: BLE001 - a local function, an open file: fork for it
@@ -314,8 +325,9 @@ def _read_exactly(fd: int, n: int) -> bytes:
 
 # ------------------------------------------------------------ this process's child
 def current() -> PointProcess | None:
-    """The :class:`PointProcess` this process runs its sweep points in, if any."""
-    return _CURRENT[0]
+    """The :class:`PointProcess` this process runs its sweep points in, if any (only
+    the main thread runs points supervised)."""
+    return _CURRENT[0] if threading.current_thread() is threading.main_thread() else None
 
 
 def install(process: PointProcess | None) -> None:
@@ -330,12 +342,16 @@ def install(process: PointProcess | None) -> None:
 
 @contextmanager
 def using(process: PointProcess) -> Iterator[PointProcess]:
-    """Within the block, this process's sweep points run in ``process``.
+    """Within the block, this process's sweep points run in ``process`` (in the main
+    thread; elsewhere a no-op).
 
     Parameters
     ----------
     process : PointProcess
     """
+    if threading.current_thread() is not threading.main_thread():
+        yield process
+        return
     previous, _CURRENT[0] = _CURRENT[0], process
     try:
         yield process

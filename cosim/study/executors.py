@@ -169,7 +169,7 @@ def _start_worker(parent_pid: int) -> None:
 
     worker_signals()
     die_with_parent(parent_pid)
-    points = PointProcess()
+    points = PointProcess(preload=False)  # no child is forked after the worker's end
     point_process.install(points)
     multiprocessing.util.Finalize(points, points.close, exitpriority=10)
 
