@@ -145,7 +145,11 @@ class PointProcess:
                     for signum in state["signals"]:  # arrived before the fork returned
                         os.kill(self.pid, signum)
                 self.served += 1
-                reply = self._exchange(request)
+                try:
+                    reply = self._exchange(request)
+                except BaseException:  # this process interrupted: the call's reply is lost
+                    self._kill()
+                    raise
             finally:
                 supervisor._restore(old)
         return self._end(reply, state, redeliver, preload)
@@ -216,6 +220,15 @@ class PointProcess:
             except InterruptedError:  # pragma: no cover - retried by Python (PEP 475)
                 continue
 
+    def _kill(self) -> None:
+        """End the child now (its call's reply would answer the next call)."""
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        self._reap()
+        self._forget()
+
     def _forget(self) -> None:
         """Drop the child's pipes and region (it has ended and was reaped)."""
         for fd in (self._tasks, self._replies):
@@ -241,9 +254,8 @@ class PointProcess:
         deadline = time.monotonic() + grace
         while not _ended(self.pid):
             if time.monotonic() > deadline:
-                os.kill(self.pid, signal.SIGKILL)
-                self._reap()
-                break
+                self._kill()
+                return
             time.sleep(0.001)
         self._forget()
 

@@ -194,3 +194,26 @@ def test_the_child_dies_with_its_parent_killed_by_sigkill():
     while not _gone(child) and time.monotonic() < deadline:
         time.sleep(0.01)
     assert _gone(child)
+
+
+class _Stop(Exception):
+    pass
+
+
+def _stop(signum, frame):
+    raise _Stop
+
+
+def test_a_call_interrupted_in_this_process_ends_its_child():
+    old = signal.signal(signal.SIGALRM, _stop)
+    try:
+        with PointProcess() as process:
+            first = process.call(os.getpid).value
+            signal.setitimer(signal.ITIMER_REAL, 0.3)  # while the child sleeps
+            with pytest.raises(_Stop):
+                process.call(time.sleep, 60)
+            assert process.pid == 0 and _gone(first)  # not left to answer the next call
+            assert process.call(abs, -4).value == 4 and process.forks == 2
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
