@@ -20,6 +20,8 @@ When a child is replaced:
   and the next call forks a new one;
 * a signal was forwarded to it during the call: it is ended after the call (the
   signal may reach it after its reply);
+* this process was interrupted while it waited for the reply (an exception raised
+  there): the child is killed, so that the lost reply cannot answer the next call;
 * it has served :attr:`PointProcess.max_points` calls (default :data:`MAX_POINTS`):
   a leak of an FMU (memory, file descriptors, global state) grows for at most that
   many points, and the fork is paid once per that many points;
