@@ -2,7 +2,8 @@
 the serial executor and each pool worker fork it at their first point and keep it; a
 point that crashes it (SIGSEGV), hangs past its limit or exits is a failed row, the
 child is replaced and the other points are computed as before; the child is replaced
-after ``max_points`` calls, ends with its executor and dies with its parent (``kill -9``),
+after ``max_points`` calls and after a call during which a signal was forwarded to it, or when
+this process is interrupted while waiting; it ends with its executor and dies with its parent (``kill -9``),
 and a new sweep's child sees the parent's state of then; a call whose arguments cannot be pickled runs in a child of
 its own."""
 
@@ -217,3 +218,23 @@ def test_a_call_interrupted_in_this_process_ends_its_child():
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+
+
+def _term_parent_then_return():
+    os.kill(os.getppid(), signal.SIGTERM)  # forwarded back here by the parent
+    time.sleep(0.2)  # (the forwarded signal arrives meanwhile: recorded, not fatal)
+    return os.getpid()
+
+
+def test_a_child_a_signal_was_forwarded_to_is_replaced_after_its_call():
+    received = []
+    old = signal.signal(signal.SIGTERM, lambda signum, frame: received.append(signum))
+    try:
+        with PointProcess() as process:
+            out = process.call(_term_parent_then_return, redeliver=False)
+            assert out.returned and out.signal == signal.SIGTERM
+            assert process.pid == 0 and _gone(out.value)  # ended after its reply
+            assert process.call(abs, -5).value == 5 and process.forks == 2
+        assert received == []  # this process's handler was not called: forwarded only
+    finally:
+        signal.signal(signal.SIGTERM, old)
