@@ -1,11 +1,11 @@
 """One supervised child for a sweep's successive points (cosim.runtime.point_process):
 the serial executor and each pool worker fork it at their first point and keep it; a
 point that crashes it (SIGSEGV), hangs past its limit or exits is a failed row, the
-child is replaced and the other points are computed as before; the child is replaced
-after ``max_points`` calls and after a call during which a signal was forwarded to it, or when
-this process is interrupted while waiting; it ends with its executor and dies with its parent (``kill -9``),
-and a new sweep's child sees the parent's state of then; a call whose arguments cannot be pickled runs in a child of
-its own."""
+child is replaced and the other points are computed as before.  The child is also
+replaced after ``max_points`` calls, after a call during which a signal was forwarded
+to it, and when this process is interrupted while waiting for a reply; it ends with its
+executor and dies with its parent (``kill -9``); a new sweep's child sees the parent's
+state of then; a call whose arguments cannot be pickled runs in a child of its own."""
 
 import ctypes
 import os
