@@ -22,11 +22,12 @@ import fmpy
 from fmpy.model_description import ModelDescription, read_model_description
 
 from cosim.errors import FMULoadError
+from cosim.process.scratch import scratch_root
 
 from .fmu_signals import element_names, left_out, port_type
 
 __all__ = ["FMUInfo", "load_fmu_info", "describe_fmu", "REAL_TYPES", "extracted_count",
-           "hand_over_extracted", "adopt_extracted", "extraction_root"]
+           "hand_over_extracted", "adopt_extracted"]
 
 #: Variable types exchanged as floats by the master.
 REAL_TYPES = ("Real", "Float64", "Float32")
@@ -35,9 +36,6 @@ _log = logging.getLogger(__name__)
 _cache: dict[tuple, FMUInfo] = {}
 _lock = threading.Lock()
 _unzipped: list[str] = []
-#: ``(folder, pid of the process that made it)``: where this process tree extracts FMUs
-#: (:func:`_extraction_root`)
-_root: list[tuple[str, int]] = []
 
 
 @dataclass(frozen=True)
@@ -92,7 +90,7 @@ class FMUInfo:
             if d is None or not os.path.isdir(d):
                 try:
                     d = fmpy.extract(str(self.path),
-                                     unzipdir=tempfile.mkdtemp(dir=extraction_root()))
+                                     unzipdir=tempfile.mkdtemp(dir=scratch_root()))
                 except (zipfile.BadZipFile, OSError, zlib.error, EOFError) as exc:
                     # zlib.error, EOFError: a damaged member of a valid archive
                     raise FMULoadError(f"{self.path}: cannot extract the FMU: the archive is "
@@ -102,30 +100,10 @@ class FMUInfo:
             return d
 
 
-def extraction_root() -> str:
-    """The folder (``cosim-fmus-*`` in the temporary directory) in which this process and
-    the processes forked from it extract FMUs, made by the first of them that needs it
-    and removed, whatever is left in it, when that process exits: the folders of a
-    child that died (an FMU that crashed its supervised run, a point ended by its time
-    limit) go with it instead of staying behind.  A process about to fork a child that
-    may extract FMUs calls it first (:mod:`cosim.runtime.supervisor`), so that the
-    folder is the parent's.
-
-    Returns
-    -------
-    str
-    """
-    if not _root or not os.path.isdir(_root[0][0]):
-        _root[:] = [(tempfile.mkdtemp(prefix="cosim-fmus-"), os.getpid())]
-    return _root[0][0]
-
-
 @atexit.register
 def _cleanup() -> None:  # pragma: no cover - process exit
     for d in _unzipped:
         shutil.rmtree(d, ignore_errors=True)
-    if _root and _root[0][1] == os.getpid():  # not a forked child's inherited root
-        shutil.rmtree(_root[0][0], ignore_errors=True)
 
 
 def _feedthrough(md: ModelDescription, inputs: tuple[str, ...], outputs: tuple[str, ...],

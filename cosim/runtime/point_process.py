@@ -51,7 +51,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from cosim.process import breadcrumbs
+from cosim.process import breadcrumbs, scratch
 from cosim.runtime import supervisor, watchdog
 
 __all__ = ["PointProcess", "MAX_POINTS", "current", "install", "using"]
@@ -197,6 +197,7 @@ class PointProcess:
         tasks_r, tasks_w = os.pipe()
         replies_r, replies_w = os.pipe()
         supervisor.flush_standard_streams()
+        scratch.scratch_root()  # this process's: what the child extracts goes with it
         parent = os.getpid()
         gc.freeze()  # the child's collections leave the inherited objects alone
         pid = os.fork()

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import ComponentCrashed
-from cosim.process import breadcrumbs
+from cosim.process import breadcrumbs, scratch
 from cosim.process.parent_death import die_with_parent
 from cosim.runtime import watchdog
 
@@ -205,9 +205,7 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
 
 def _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet,
                   preload) -> Supervised:
-    from cosim.fmi import fmu_description  # (here: fmpy loads with the first FMU)
-
-    fmu_description.extraction_root()  # this process's: removed even if the child dies
+    scratch.scratch_root()  # this process's: what the child extracts goes even if it dies
     old = _install(forward)
     flush_standard_streams()
     parent = os.getpid()

@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from cosim.process import parent_death
+from cosim.process import parent_death, scratch
 from cosim.runtime import point_process
 from cosim.runtime.point_process import PointProcess
 
@@ -114,6 +114,7 @@ class ProcessExecutor(Executor):
 
     def _get_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
+            scratch.scratch_root()  # the sweep's: what the workers extract goes with it
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers,
                                                 initializer=_start_worker,
                                                 initargs=(os.getpid(),))

@@ -6,6 +6,8 @@ computed."""
 
 import csv
 import json
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +15,7 @@ import pytest
 from fmpy.util import read_csv
 
 from cosim.cli import main
+from cosim.process import scratch
 from fmus.build import build_fmu
 
 #: no test here looks at the sweeps' figures (tests/study/conftest.py)
@@ -61,7 +64,14 @@ def _rows(out):
 
 @pytest.mark.parametrize("workers", ["1", "2"], ids=["serial", "pool"])
 def test_crashing_points_are_failed_rows_and_the_others_run(sweep_file, tmp_path, capsys,
-                                                            workers):
+                                                            workers, monkeypatch):
+    """... and every FMU the points' processes extracted (the crashed ones' too) is in
+    the sweep process's own temporary folder (cosim.process.scratch), which goes when
+    that process exits: nothing else is left in the temporary directory."""
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
+    monkeypatch.setattr(scratch, "_root", [])
     out = tmp_path / "out"
     args = ["sweep", str(sweep_file), "--out", str(out), "--workers", workers,
             "--no-progress", "--no-report", "--save-runs"]
@@ -88,6 +98,8 @@ def test_crashing_points_are_failed_rows_and_the_others_run(sweep_file, tmp_path
             't = 0.099", 1 x "plant: fmi2DoStep crashed (exit code 0 before the run ended) at '
             't = 0.099"), 0 computed, 3 reused') in capsys.readouterr().out
     assert _rows(out)[1]["reason"] == REASONS[1]
+    assert [name for name, pid in scratch._root] == [str(p) for p in temp.iterdir()]
+    assert scratch._root[0][1] == os.getpid()  # made here, removed at this process's exit
 
 
 def test_a_serial_point_killed_from_outside_is_retried_not_stored(loop_sweep, tmp_path):
