@@ -129,15 +129,7 @@ class PointProcess:
         if self.pid and _ended(self.pid):  # died idle (killed from outside): replaced
             self._forget()
         state: dict = {"pid": self.pid, "signals": []}
-
-        def forward(signum, frame):
-            state["signals"].append(signum)
-            if state["pid"]:
-                try:
-                    os.kill(state["pid"], signum)
-                except ProcessLookupError:
-                    pass
-
+        forward = supervisor.forwarder(state)
         with watchdog.supervising():  # the child ends the point on a signal, then this process
             old = supervisor._install(forward)
             try:

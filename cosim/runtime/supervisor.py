@@ -54,7 +54,7 @@ from cosim.process.parent_death import die_with_parent
 from cosim.runtime import watchdog
 
 __all__ = ["ENABLED", "PRELOAD", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
-           "outcome", "child_setup", "child_call",
+           "outcome", "child_setup", "child_call", "forwarder",
            "describe_end", "flush_standard_streams"]
 
 _FORWARDED = (signal.SIGINT, signal.SIGTERM)
@@ -189,8 +189,26 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
     """
     region = breadcrumbs.SharedRegion()
     r, w = os.pipe()
-    state = {"pid": 0, "signals": []}
+    state: dict = {"pid": 0, "signals": []}
+    forward = forwarder(state)
+    with watchdog.supervising():  # the child ends the run on a signal, then this process
+        return _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet, preload)
 
+
+def forwarder(state: dict) -> Callable[[int, Any], None]:
+    """A SIGINT / SIGTERM handler that records the signal in ``state["signals"]`` and
+    sends it on to the child ``state["pid"]`` (once forked; 0 before).
+
+    Parameters
+    ----------
+    state : dict
+        ``{"pid": int, "signals": list}``, shared with the caller.
+
+    Returns
+    -------
+    callable
+        The handler, for :func:`signal.signal`.
+    """
     def forward(signum, frame):
         state["signals"].append(signum)
         if state["pid"]:
@@ -199,8 +217,7 @@ def run(fn: Callable[..., Any], *args: Any, redeliver: bool = True,
             except ProcessLookupError:
                 pass
 
-    with watchdog.supervising():  # the child ends the run on a signal, then this process
-        return _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet, preload)
+    return forward
 
 
 def _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet,
