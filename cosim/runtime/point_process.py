@@ -131,7 +131,7 @@ class PointProcess:
         state: dict = {"pid": self.pid, "signals": []}
         forward = supervisor.forwarder(state)
         with watchdog.supervising():  # the child ends the point on a signal, then this process
-            old = supervisor._install(forward)
+            old = supervisor.install_forwarding(forward)
             try:
                 if not self.pid:
                     self._fork(old)
@@ -145,7 +145,7 @@ class PointProcess:
                     self._kill()
                     raise
             finally:
-                supervisor._restore(old)
+                supervisor.restore_handlers(old)
         return self._end(reply, state, redeliver, preload)
 
     def _end(self, reply: bytes, state: dict, redeliver: bool,

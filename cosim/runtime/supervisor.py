@@ -54,7 +54,8 @@ from cosim.process.parent_death import die_with_parent
 from cosim.runtime import watchdog
 
 __all__ = ["ENABLED", "PRELOAD", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
-           "outcome", "child_setup", "child_call", "forwarder",
+           "outcome", "child_setup", "child_call", "forwarder", "install_forwarding",
+           "restore_handlers",
            "describe_end", "flush_standard_streams"]
 
 _FORWARDED = (signal.SIGINT, signal.SIGTERM)
@@ -223,7 +224,7 @@ def forwarder(state: dict) -> Callable[[int, Any], None]:
 def _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet,
                   preload) -> Supervised:
     scratch.scratch_root()  # this process's: what the child extracts goes even if it dies
-    old = _install(forward)
+    old = install_forwarding(forward)
     flush_standard_streams()
     parent = os.getpid()
     gc.freeze()  # the child's collections leave the inherited objects (and their pages) alone
@@ -241,7 +242,7 @@ def _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet,
         _, status = _wait(pid)
     finally:
         os.close(r)
-        _restore(old)
+        restore_handlers(old)
     code = os.waitstatus_to_exitcode(status)
     try:
         out = outcome(data, region, pid, state["signals"][-1] if state["signals"] else None,
@@ -399,7 +400,7 @@ def child_setup(region: breadcrumbs.SharedRegion, old: dict | None, quiet: bool,
     """
     die_with_parent(parent)
     watchdog.end_supervising()  # this process ends its run itself on a signal
-    _restore(old)
+    restore_handlers(old)
     if own_group:
         try:
             os.setpgid(0, 0)
@@ -512,9 +513,21 @@ def _quiet_faulthandler() -> None:
 
 
 # ---------------------------------------------------------------------- the parent
-def _install(handler):
-    """Install ``handler`` for SIGINT / SIGTERM (not where they are ignored); the old
-    handlers, or ``None`` outside the main thread (nothing installed)."""
+def install_forwarding(handler: Callable[[int, Any], None]) -> dict | None:
+    """Install ``handler`` (:func:`forwarder`) for SIGINT / SIGTERM, except where they
+    are ignored.
+
+    Parameters
+    ----------
+    handler : callable
+        The signal handler.
+
+    Returns
+    -------
+    dict or None
+        The replaced handlers, for :func:`restore_handlers`; ``None`` outside the main
+        thread (nothing installed).
+    """
     if threading.current_thread() is not threading.main_thread():
         return None
     old = {}
@@ -526,7 +539,14 @@ def _install(handler):
     return old
 
 
-def _restore(old) -> None:
+def restore_handlers(old: dict | None) -> None:
+    """Put back the handlers :func:`install_forwarding` replaced.
+
+    Parameters
+    ----------
+    old : dict or None
+        What :func:`install_forwarding` returned.
+    """
     for s, h in (old or {}).items():
         signal.signal(s, h)
 
