@@ -6,14 +6,15 @@ and :func:`start_cli_in_fork`, the ``cosim`` command line without an interpreter
 start-up.
 
 CPU budget: the default suite (``python -m pytest``) is to cost at most 150 s of CPU on
-2 cores, FMU builds of a fresh clone included; it is far from that: 315 s of user + sys
-at c27c6a7 and 266 s at 701a4bf (198 user + 68 sys; the per-test profile 249 s: 114 s
-in the pytest process, 135 s in its children), FMU and numba caches empty, on a shared
-2-core machine, 2026-12-22 (``/usr/bin/time`` and ``bench/pytest_cpu_profile.py``,
-which measures each test with its subprocesses; bench/README.md,
-"pytest_cpu_profile.py"; the same files cost up to 1.5 times more from one run to the
-next under the other engineers' load, so changes are measured file by file, old and
-new interleaved).  A fresh clone builds 72 FMUs (about 0.9 s of CPU each) and numba
+2 cores, FMU builds of a fresh clone included; it is not there: 315 s of user + sys
+at c27c6a7, 266 s at 701a4bf and 232 s at bd6981e (193 user + 40 sys; the per-test
+profile 212 s: 119 s in the pytest process, 93 s in its children), FMU and numba caches
+empty, on a shared 2-core machine, 2026-12-22 (``/usr/bin/time`` and
+``bench/pytest_cpu_profile.py``, which measures each test with its subprocesses;
+bench/README.md, "pytest_cpu_profile.py"; the same files cost up to 1.5 times more
+from one run to the next under the other engineers' load, so changes are measured file
+by file, old and new interleaved).  A fresh clone builds about 70 FMUs (the shared C
+core is compiled once: a build is then mostly its model's files and the link) and numba
 compiles the master's engine once (about 16 s, in the first test that runs it), again
 in any pool worker that starts before the cache is written.  A new test
 should cost well under a second: reuse the session's FMUs (``two_mass_fmu``,
