@@ -31,6 +31,7 @@ loaded it first (``lti_fmu``, ``scenario_sweep``).  Longer end-to-end runs are m
 from __future__ import annotations
 
 import os
+import pathlib
 import signal
 import sys
 import tempfile
@@ -88,15 +89,33 @@ def _plants_built(_shared_object_cache):
             locate(name, version)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _engine_compiled(_plants_built):
+    """The master's compiled engine in numba's cache before any test (a run of 10 steps
+    of scenarios/two_mass_open_loop.toml in this process): a test that compares a
+    ``cosim`` subprocess's stderr line by line then never sees the first-use notice
+    ``cosim: compiling the master's engine ...``, whichever tests run and in which order
+    (a fresh clone pays the compilation, about 16 s of CPU, here instead of in the first
+    test that runs the engine)."""
+    from cosim.components.kernel import numba_enabled
+
+    if numba_enabled():
+        import cosim
+
+        scenario = cosim.load_scenario(pathlib.Path(__file__).parents[1] / "scenarios" /
+                                       "two_mass_open_loop.toml", {"simulation.stop": 0.01})
+        assert scenario.run().status == "ok"
+
+
 @pytest.fixture(scope="session")
-def two_mass_fmu() -> dict[int, pathlib.Path]:  # noqa: F821
+def two_mass_fmu() -> dict[int, pathlib.Path]:
     """TwoMassContact built from source (or taken from the cache when its sources,
     the toolchain and the compiler are unchanged): ``{2: path, 3: path}``."""
     return {v: locate("TwoMassContact", v) for v in (2, 3)}
 
 
 @pytest.fixture(scope="session")
-def arm_fmu() -> dict[int, pathlib.Path]:  # noqa: F821
+def arm_fmu() -> dict[int, pathlib.Path]:
     """ConstrainedArm built from source (or taken from the cache, as TwoMassContact):
     ``{2: path, 3: path}``."""
     return {v: locate("ConstrainedArm", v) for v in (2, 3)}
