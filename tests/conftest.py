@@ -53,6 +53,20 @@ def _private_trust_store(tmp_path_factory):
 
 
 @pytest.fixture(scope="session", autouse=True)
+def _session_temporary_directory(tmp_path_factory):
+    """The session's temporary files (fmpy's and the test drivers' extracted FMUs, ecos's
+    and Dask's scratch folders, those of every subprocess) in a folder of its own under
+    pytest's base directory, which pytest removes after three more sessions
+    (``TMPDIR`` for the subprocesses, :data:`tempfile.tempdir` here), not in the
+    machine's temporary directory, where a full run left about 30 folders behind."""
+    folder = tmp_path_factory.mktemp("tmp")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("TMPDIR", str(folder))
+        mp.setattr(tempfile, "tempdir", str(folder))
+        yield
+
+
+@pytest.fixture(scope="session", autouse=True)
 def _shared_bytecode_cache(tmp_path_factory):
     """Where ``PYTHONDONTWRITEBYTECODE`` is set (container images often set it), the
     Python subprocesses of the session share one bytecode cache in its temporary folder
