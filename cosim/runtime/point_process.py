@@ -173,7 +173,7 @@ class PointProcess:
     def _exchange(self, request: bytes) -> bytes:
         """Send ``request``; the reply, or ``b""`` when the child died first."""
         try:
-            _write(self._tasks, _HEADER.pack(len(request)) + request)
+            supervisor.write_all(self._tasks, _HEADER.pack(len(request)) + request)
         except BrokenPipeError:  # died idle (killed from outside)
             return b""
         head = _read_exactly(self._replies, _HEADER.size)
@@ -206,14 +206,7 @@ class PointProcess:
 
     def _reap(self) -> int:
         """Wait for the child to end; its exit code (as ``Popen.returncode``)."""
-        while True:
-            try:
-                _, status = os.waitpid(self.pid, 0)
-                return os.waitstatus_to_exitcode(status)
-            except ChildProcessError:  # pragma: no cover - reaped elsewhere
-                return 0
-            except InterruptedError:  # pragma: no cover - retried by Python (PEP 475)
-                continue
+        return supervisor.wait_exit_code(self.pid)
 
     def _kill(self) -> None:
         """End the child now (its call's reply would answer the next call)."""
@@ -224,17 +217,21 @@ class PointProcess:
         self._reap()
         self._forget()
 
-    def _forget(self) -> None:
-        """Drop the child's pipes and region (it has ended and was reaped)."""
+    def _close_pipes(self) -> None:
+        """Close this side's ends of the child's two pipes."""
         for fd in (self._tasks, self._replies):
             if fd >= 0:
                 try:
                     os.close(fd)
                 except OSError:
                     pass
+        self._tasks = self._replies = -1
+
+    def _forget(self) -> None:
+        """Drop the child's pipes and region (it has ended and was reaped)."""
+        self._close_pipes()
         if self._region is not None:
             self._region.close()
-        self._tasks = self._replies = -1
         self._region, self.pid, self.served = None, 0, 0
 
     def close(self, grace: float = 5.0) -> None:
@@ -243,7 +240,7 @@ class PointProcess:
         if not self.pid or os.getpid() != self._owner:
             return
         try:
-            _write(self._tasks, _HEADER.pack(0))
+            supervisor.write_all(self._tasks, _HEADER.pack(0))
         except OSError:
             pass
         deadline = time.monotonic() + grace
@@ -265,8 +262,6 @@ def _serve(tasks: int, replies: int, region: breadcrumbs.SharedRegion, old: dict
            quiet: bool, parent: int) -> None:
     """The child: serve calls until the stop message; exit after a call that did not
     return a value."""
-    import traceback
-
     code = 0
     try:
         texts = supervisor.child_setup(region, old, quiet, own_group=old is not None,
@@ -283,19 +278,14 @@ def _serve(tasks: int, replies: int, region: breadcrumbs.SharedRegion, old: dict
             request = _read_exactly(tasks, n)
             region.reset()
             code, reply = supervisor.child_call(_unpickled_call, (request,), texts)
-            _write(replies, _HEADER.pack(len(reply)) + reply)
+            supervisor.write_all(replies, _HEADER.pack(len(reply)) + reply)
             if code:
                 break
     except BaseException:  # noqa: BLE001 - never return into the parent's code
         code = code or 1
-        try:
-            traceback.print_exc()
-        except Exception:  # noqa: BLE001
-            pass
+        supervisor.print_child_error()
     finally:
-        supervisor.flush_standard_streams()
-        region.report_exit(code)
-        os._exit(code)
+        supervisor.exit_child(region, code)
 
 
 def _ended(pid: int) -> bool:
@@ -310,12 +300,6 @@ def _ended(pid: int) -> bool:
 def _unpickled_call(request: bytes) -> Any:
     fn, args = pickle.loads(request)
     return fn(*args)
-
-
-def _write(fd: int, data: bytes) -> None:
-    view = memoryview(data)
-    while view:
-        view = view[os.write(fd, view):]
 
 
 def _read_exactly(fd: int, n: int) -> bytes:
@@ -370,15 +354,9 @@ def _after_fork_in_child() -> None:
     """A forked process uses none of its parent's children, nor holds their pipes."""
     _CURRENT[0] = None
     for process in list(_LIVE):
-        for fd in (process._tasks, process._replies):
-            if fd >= 0:
-                try:
-                    os.close(fd)
-                except OSError:
-                    pass
-        process._tasks = process._replies = -1
+        process._close_pipes()
         process.pid = 0
-        process._region = None
+        process._region = None  # the parent's to close
 
 
 if hasattr(os, "register_at_fork"):

@@ -44,7 +44,7 @@ import threading
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -55,7 +55,7 @@ from cosim.runtime import watchdog
 
 __all__ = ["ENABLED", "PRELOAD", "available", "run", "run_command", "Supervised", "Crash", "recover_streams",
            "outcome", "child_setup", "child_call", "forwarder", "install_forwarding",
-           "restore_handlers",
+           "restore_handlers", "exit_child", "print_child_error", "write_all", "wait_exit_code",
            "describe_end", "flush_standard_streams"]
 
 _FORWARDED = (signal.SIGINT, signal.SIGTERM)
@@ -239,11 +239,10 @@ def _run_and_wait(fn, args, region, r, w, state, forward, redeliver, quiet,
         os.kill(pid, signum)
     try:
         data = _read_all(r)
-        _, status = _wait(pid)
+        code = wait_exit_code(pid)
     finally:
         os.close(r)
         restore_handlers(old)
-    code = os.waitstatus_to_exitcode(status)
     try:
         out = outcome(data, region, pid, state["signals"][-1] if state["signals"] else None,
                       preload, lambda: code)
@@ -357,19 +356,48 @@ def _child(fn, args, w: int, region, old, quiet: bool, own_group: bool,
     try:
         texts = child_setup(region, old, quiet, own_group, parent)
         code, data = child_call(fn, args, texts)
-        view = memoryview(data)
-        while view:
-            view = view[os.write(w, view):]
+        write_all(w, data)
     except BaseException:  # noqa: BLE001 - never return into the parent's code
         code = code or 1
-        try:
-            traceback.print_exc()
-        except Exception:  # noqa: BLE001
-            pass
+        print_child_error()
     finally:
-        flush_standard_streams()
-        region.report_exit(code)
-        os._exit(code)
+        exit_child(region, code)
+
+
+def print_child_error() -> None:
+    """In a supervised child, print the traceback of the exception being handled (an
+    error of the supervision itself, not of the call), if stderr still takes it."""
+    try:
+        traceback.print_exc()
+    except Exception:  # noqa: BLE001 - stderr gone: nothing to tell
+        pass
+
+
+def exit_child(region: breadcrumbs.SharedRegion, code: int) -> NoReturn:
+    """End a supervised child: flush the standard streams, report ``code`` in
+    ``region`` (the parent then knows the child ended on purpose) and ``os._exit``.
+
+    Parameters
+    ----------
+    region : cosim.process.breadcrumbs.SharedRegion
+    code : int
+    """
+    flush_standard_streams()
+    region.report_exit(code)
+    os._exit(code)
+
+
+def write_all(fd: int, data: bytes) -> None:
+    """Write every byte of ``data`` to the (blocking) descriptor ``fd``.
+
+    Parameters
+    ----------
+    fd : int
+    data : bytes
+    """
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
 
 
 def child_setup(region: breadcrumbs.SharedRegion, old: dict | None, quiet: bool,
@@ -560,12 +588,24 @@ def _read_all(fd: int) -> bytes:
         chunks.append(chunk)
 
 
-def _wait(pid: int) -> tuple[int, int]:
-    while True:
-        try:
-            return os.waitpid(pid, 0)
-        except ChildProcessError:  # pragma: no cover - reaped elsewhere
-            return pid, 0
+def wait_exit_code(pid: int) -> int:
+    """Wait for the child ``pid`` to end; its exit code (as
+    :attr:`subprocess.Popen.returncode`: ``-N`` for signal N; 0 if it was reaped
+    elsewhere).
+
+    Parameters
+    ----------
+    pid : int
+
+    Returns
+    -------
+    int
+    """
+    try:
+        _, status = os.waitpid(pid, 0)
+    except ChildProcessError:  # pragma: no cover - reaped elsewhere
+        return 0
+    return os.waitstatus_to_exitcode(status)
 
 
 def _crash(region, snap, code: int, pid: int, forwarded: int | None) -> Crash:
