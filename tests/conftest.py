@@ -15,8 +15,8 @@ bench/README.md, "pytest_cpu_profile.py"; the same files cost up to 1.5 times mo
 from one run to the next under the other engineers' load, so changes are measured file
 by file, old and new interleaved).  A fresh clone builds about 70 FMUs (the shared C
 core is compiled once: a build is then mostly its model's files and the link) and numba
-compiles the master's engine once (about 16 s, in the first test that runs it), again
-in any pool worker that starts before the cache is written.  A new test
+compiles the master's engine once (about 16 s, in ``_engine_compiled`` at the session's
+start).  A new test
 should cost well under a second: reuse the session's FMUs (``two_mass_fmu``,
 ``arm_fmu``, ``build_test_fmu``, ``conformance_fmu``: built once, then cached by
 ``fmus.build``), call the Python API or :func:`cli_in_fork` (:func:`start_cli_in_fork`
